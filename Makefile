@@ -31,6 +31,8 @@ APP_DIR        ?= firmware/app
 PORT_LINUX_DIR ?= firmware/port/linux
 CROSS_DIR      ?= firmware/cross
 PORT_BAREMETAL_DIR ?= firmware/port/baremetal
+# Linked with every port: the node loop (tbm_node.h) and what all ports share.
+PORT_COMMON_DIR ?= firmware/port/common
 UNIT_DIR       ?= tests/unit
 PYTEST_DIR     ?= tests
 BUILD          ?= build
@@ -71,6 +73,7 @@ MAKEFLAGS += --no-builtin-rules
 SRCS       := $(sort $(wildcard $(SRC_DIR)/*.c))
 APP_SRCS   := $(sort $(wildcard $(APP_DIR)/*.c))
 PORT_SRCS  := $(sort $(wildcard $(PORT_LINUX_DIR)/*.c))
+PORT_COMMON_SRCS := $(sort $(wildcard $(PORT_COMMON_DIR)/*.c))
 UNIT_SRCS  := $(sort $(wildcard $(UNIT_DIR)/test_*.c))
 UNIT_NAMES := $(patsubst $(UNIT_DIR)/%.c,%,$(UNIT_SRCS))
 
@@ -126,7 +129,17 @@ $$($(1)_DIR)/libtbm.a: $$($(1)_OBJS)
 	@rm -f $$@
 	$$(AR) rcs $$@ $$($(1)_OBJS)
 
--include $$($(1)_OBJS:.o=.d)
+# The node loop and the port-independent port code (firmware/port/common): not libtbm (it calls
+# the port), linked before a port (host programs) or a test's fake port (tests/unit/test_node.c).
+$(1)_NODE_OBJS := $$(patsubst $(PORT_COMMON_DIR)/%.c,$$($(1)_DIR)/node/%.o,$$(PORT_COMMON_SRCS))
+$$($(1)_DIR)/node/%.o: $(PORT_COMMON_DIR)/%.c $$($(1)_DIR)/cflags
+	@mkdir -p $$(@D)
+	$$(CC) $$(HOST_CFLAGS) $$($(1)_DEFS) -MMD -MP -c $$< -o $$@
+$$($(1)_DIR)/libtbm_node.a: $$($(1)_NODE_OBJS)
+	@rm -f $$@
+	$$(AR) rcs $$@ $$($(1)_NODE_OBJS)
+
+-include $$($(1)_OBJS:.o=.d) $$($(1)_NODE_OBJS:.o=.d)
 endef
 $(eval $(call host_variant,float))
 $(eval $(call host_variant,double))
@@ -142,9 +155,9 @@ $(BUILD)/host/libtbm_port_linux.a: $(PORT_OBJS)
 -include $(PORT_OBJS:.o=.d)
 
 # Host programs: one per firmware/app/*.c, linked with the float library.
-$(APP_BINS): $(BUILD)/host/bin/%: $(APP_DIR)/%.c $(LIB_FLOAT_A) $(PORT_LIB) $(float_DIR)/cflags
+$(APP_BINS): $(BUILD)/host/bin/%: $(APP_DIR)/%.c $(LIB_FLOAT_A) $(BUILD)/host/libtbm_node.a $(PORT_LIB) $(float_DIR)/cflags
 	@mkdir -p $(@D)
-	$(CC) $(HOST_CFLAGS) -MMD -MP -MF $@.d $(LDFLAGS) $< -o $@ $(PORT_LIB) $(LIB_FLOAT_A) -lm
+	$(CC) $(HOST_CFLAGS) -MMD -MP -MF $@.d $(LDFLAGS) $< -o $@ $(BUILD)/host/libtbm_node.a $(PORT_LIB) $(LIB_FLOAT_A) -lm
 -include $(APP_BINS:=.d)
 
 # ---------------------------------------------------------------------------
@@ -216,8 +229,9 @@ $(BUILD)/tests/$(1)/%.o: $(UNIT_DIR)/%.c $(UNITY_DIR)/VERSION $$($(1)_DIR)/cflag
 	@mkdir -p $$(@D)
 	$$(CC) $$(TEST_CFLAGS) $$($(1)_DEFS) -MMD -MP -c $$< -o $$@
 
-$$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES)): $(BUILD)/tests/$(1)/%: $(BUILD)/tests/$(1)/%.o $(UNITY_OBJ) $$($(1)_LIB_A)
-	$$(CC) $$(LDFLAGS) -o $$@ $$< $(UNITY_OBJ) $$($(1)_LIB_A) -lm
+$$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES)): $(BUILD)/tests/$(1)/%: $(BUILD)/tests/$(1)/%.o $(UNITY_OBJ) \
+        $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A)
+	$$(CC) $$(LDFLAGS) -o $$@ $$< $(UNITY_OBJ) $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A) -lm
 
 -include $$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES:=.d))
 endef
@@ -301,8 +315,9 @@ demo: all setup vm-setup
 cross-toolchain:
 	@tools/ensure_apt.sh gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
 
-# The image: firmware/cross/*.c (startup.c, main.c, ...) and the bare-metal port
-# firmware/port/baremetal/*.c, linked with the target's libtbm.a.
+# The image: firmware/cross/*.c (startup.c, main.c, ...), the bare-metal port
+# firmware/port/baremetal/*.c and the node loop firmware/port/common/*.c, linked with the
+# target's libtbm.a.
 CROSS_IMG_SRCS := $(sort $(wildcard $(CROSS_DIR)/*.c))
 CROSS_PORT_SRCS := $(sort $(wildcard $(PORT_BAREMETAL_DIR)/*.c))
 
@@ -310,7 +325,8 @@ define cross_target
 $(1)_DIR   := $(BUILD)/cross/$(1)
 $(1)_OBJS  := $$(patsubst $(SRC_DIR)/%.c,$$($(1)_DIR)/obj/%.o,$$(SRCS))
 $(1)_IMG   := $$(patsubst $(CROSS_DIR)/%.c,$$($(1)_DIR)/image/%.o,$$(CROSS_IMG_SRCS)) \
-              $$(patsubst $(PORT_BAREMETAL_DIR)/%.c,$$($(1)_DIR)/port/%.o,$$(CROSS_PORT_SRCS))
+              $$(patsubst $(PORT_BAREMETAL_DIR)/%.c,$$($(1)_DIR)/port/%.o,$$(CROSS_PORT_SRCS)) \
+              $$(patsubst $(PORT_COMMON_DIR)/%.c,$$($(1)_DIR)/node/%.o,$$(PORT_COMMON_SRCS))
 $$(eval $$(call flags_rule,$$($(1)_DIR)/cflags,$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) $$(CROSS_LDFLAGS)))
 
 $$($(1)_DIR)/obj/%.o: $(SRC_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolchain
@@ -322,6 +338,10 @@ $$($(1)_DIR)/image/%.o: $(CROSS_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolchain
 	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) -DTBM_CROSS_NUM_IRQ=$$($(1)_NUM_IRQ) -fcallgraph-info=su -MMD -MP -c $$< -o $$@
 
 $$($(1)_DIR)/port/%.o: $(PORT_BAREMETAL_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolchain
+	@mkdir -p $$(@D)
+	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) -fcallgraph-info=su -MMD -MP -c $$< -o $$@
+
+$$($(1)_DIR)/node/%.o: $(PORT_COMMON_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolchain
 	@mkdir -p $$(@D)
 	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) -fcallgraph-info=su -MMD -MP -c $$< -o $$@
 

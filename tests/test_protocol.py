@@ -20,7 +20,7 @@ DB = protocol.database()
 MESSAGES = sorted(DB.messages, key=lambda m: m.frame_id)
 STATUS = {"mode": 2, "iterations_used": 3, "converged": 1, "conv_residual_Nm": 0.1234, "qp_residual": 2.5e-5,
           "compute_us": 1234, "rejects": [0, 11, 22, 33, 44, 55, 66, 77], "timeouts": 4, "substituted": 5,
-          "bus_errors": 6, "faults": 7}
+          "bus_errors": 6, "faults": 7, "saturated": 8}
 
 
 @pytest.fixture(params=[False, True], ids=["float", "double"], scope="module")
@@ -169,6 +169,24 @@ def test_cantools_frames_decode_in_c(clib: native.Lib, m: Any) -> None:
         assert verdict == "ok", (m.name, verdict)
         assert c is not None
         assert_same_logical(protocol.decode(f), c, rel)
+    assert enc.saturated == {}, "values inside the DBC ranges are never counted as clamped"
+
+
+@pytest.mark.parametrize("kind", ["classic", "fd"])
+def test_out_of_range_values_are_clamped_and_counted_alike(clib: native.Lib, kind: str) -> None:
+    """C and cantools clamp the same values to the same frames, and both count what they clamped."""
+    omega_p = [20.0, 100.0, float("nan"), -70.0]          # 100 and -70 beyond +-65.534 rad/s, NaN sent as 0
+    p, enc = native.Proto(clib), protocol.Encoder()
+    c_frames_ = p.pack_meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)   # omega_m > 32.767 rad/s, load > 16.38 MN m
+    py_frames = enc.meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)
+    assert [f.data for f in c_frames_] == [f.data for f in py_frames]
+    assert p.saturated == 5
+    assert enc.saturated == {"OmegaM": 1, "LoadTorque": 1, "OmegaP1": 1, "OmegaP2": 1, "OmegaP3": 1}
+    p.pack_setpoint(kind, 0, 9, [1500.0, 1700.0])
+    p.pack_seq(kind, 0, 9, 1, 0, [0.5, 1.2, -0.1])
+    assert p.saturated == 8
+    p.pack_status(0, 9, dict(STATUS, compute_us=10**6))   # status values saturate by design: not counted
+    assert p.saturated == 8
 
 
 def _all_frames() -> list[protocol.Frame]:

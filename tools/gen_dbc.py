@@ -214,6 +214,8 @@ def status_signals() -> list[Sig]:
         Sig("Timeouts", 32, 8, mux=4, comment=f"{cnt} of step timeouts."),
         Sig("Substituted", 40, 8, mux=4, comment=f"{cnt} of substituted upstream sequences."),
         Sig("BusErrors", 48, 8, mux=4, comment=f"{cnt} of CAN error frames."),
+        Sig("Saturated", 56, 8, mux=4,
+            comment=f"{cnt} of values this agent sent clamped to their DBC range (SEQ, SETPOINT; NaN counts)."),
     ]
 
 

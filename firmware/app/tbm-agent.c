@@ -6,9 +6,8 @@
  * Builds one agent (tbm_agent_init with tbm_params_default and tbm_agent_settings_default, then
  * the config file and the command line override), one bus node (tbm_bus_init), opens the CAN
  * interface through the port (tbm_port.h, SocketCAN on Linux) with the node's receive
- * identifiers, and loops: wait for a frame until the node's next deadline, feed it
- * (tbm_bus_on_frame; error frames: tbm_bus_count_bus_error), tbm_bus_poll, send every queued
- * frame, and report the compute time of the calls that solved (tbm_bus_report_compute).
+ * identifiers, and runs the node loop of tbm_node.h (the one the bare-metal image runs) until
+ * SIGINT or SIGTERM, telling the user what each pass did.
  *
  * Agent ids and motors are 1-based here (agent 1 owns motors 1,2 by default), 0-based in the
  * library. `--help` lists the options, the config file format and the exit codes; docs/agent.md
@@ -30,6 +29,7 @@
 
 #include "tbm/tbm.h"
 #include "tbm/tbm_bus.h"
+#include "tbm/tbm_node.h"
 #include "tbm/tbm_port.h"
 
 #define PROG "tbm-agent"
@@ -1150,98 +1150,56 @@ static void port_error(const char *what)
         g_port.os_error ? strerror(g_port.os_error) : "failed", hint[0] ? ": " : "", hint);
 }
 
-typedef struct {
-    unsigned long samples_done;
-    unsigned long samples_dropped;
-    uint32_t compute_us;     /* compute time of the current sample so far */
-} run_stats_t;
-
-/* Bookkeeping after one node call that ran from t0 to t1. */
-static void after_call(const opts_t *o, run_stats_t *st, uint32_t t0, uint32_t t1)
+/* What a pass of the node loop did, told to the user. */
+static void report_pass(const opts_t *o, const tbm_node_pass_t *pass, const tbm_node_stats_t *st)
 {
-    const tbm_bus_events_t *ev = tbm_bus_events(&g_node);
     int i;
-    if (ev == NULL) {
-        return;
+    if (pass->rx == TBM_PORT_ERROR_FRAME && o->verbose) {
+        msg("agent %ld: CAN error frame on %s (class 0x%08lX)", o->id, o->bus, (unsigned long)pass->error_class);
     }
-    if (ev->sample_dropped) {
-        st->samples_dropped++;
-        st->compute_us = 0u;
-        if (o->verbose) {
-            msg("agent %ld: sample %u dropped", o->id, (unsigned)g_node.sample);
-        }
+    if (pass->samples_dropped > 0 && o->verbose) {
+        msg("agent %ld: sample %u dropped", o->id, (unsigned)g_node.sample);
     }
-    if (ev->solved > 0) {
-        st->compute_us += (uint32_t)(t1 - t0);
-    }
-    if (ev->tx_dropped > 0) {
+    if (pass->outbox_dropped > 0) {
         msg("agent %ld: sample %u: %d frame(s) did not fit in the node's outbox and were not sent", o->id,
-            (unsigned)g_node.sample, ev->tx_dropped);
+            (unsigned)g_node.sample, pass->outbox_dropped);
     }
-    if (ev->sample_done) {
-        /* Goes out in the next sample's STATUS. */
-        tbm_bus_report_compute(&g_node, st->compute_us);
-        st->samples_done++;
-        if (o->verbose) {
-            char line[MAX_STR * 4];
-            size_t used;
-            used = (size_t)snprintf(line, sizeof(line), "agent %ld: sample %u: %u iteration(s), %s, compute %lu us, T =",
-                                    o->id, (unsigned)g_node.sample, (unsigned)g_node.status.iterations_used,
-                                    g_node.status.converged == 1u ? "converged" : "not converged",
-                                    (unsigned long)st->compute_us);
-            for (i = 0; i < g_agent.cache.n_own && used < sizeof(line); ++i) {
-                used += (size_t)snprintf(line + used, sizeof(line) - used, " %.1f", (double)g_node.last_setpoint_Nm[i]);
-            }
-            msg("%s N m", line);
+    /* Every clamped value once verbose, otherwise at the powers of two (a persistent cause is not
+     * allowed to flood the log). */
+    if (pass->saturated > 0 && (o->verbose || (st->saturated & (st->saturated - 1u)) == 0u)) {
+        msg("agent %ld: sample %u: %d value(s) outside their DBC range sent clamped (%lu so far)", o->id,
+            (unsigned)g_node.sample, pass->saturated, st->saturated);
+    }
+    if (pass->tx_full > 0 && (o->verbose || (g_port.tx_dropped & (g_port.tx_dropped - 1u)) == 0u)) {
+        msg("agent %ld: CAN transmit queue of %s full: frame 0x%03X dropped (%lu so far)", o->id, o->bus,
+            (unsigned)pass->tx_full_id, (unsigned long)g_port.tx_dropped);
+    }
+    if (pass->samples_done > 0 && o->verbose) {
+        char line[MAX_STR * 4];
+        size_t used;
+        used = (size_t)snprintf(line, sizeof(line), "agent %ld: sample %u: %u iteration(s), %s, compute %lu us, T =",
+                                o->id, (unsigned)g_node.sample, (unsigned)g_node.status.iterations_used,
+                                g_node.status.converged == 1u ? "converged" : "not converged",
+                                (unsigned long)st->last_compute_us);
+        for (i = 0; i < g_agent.cache.n_own && used < sizeof(line); ++i) {
+            used += (size_t)snprintf(line + used, sizeof(line) - used, " %.1f", (double)g_node.last_setpoint_Nm[i]);
         }
-        st->compute_us = 0u;
+        msg("%s N m", line);
     }
-}
-
-/* Send everything the node queued. Returns 0 or EXIT_CAN_IO. */
-static int flush(const opts_t *o)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(&g_node, &f)) {
-        const tbm_port_status_t st = tbm_port_send(&g_port, &f);
-        if (st == TBM_PORT_TX_FULL) {
-            if (o->verbose || (g_port.tx_dropped & (g_port.tx_dropped - 1u)) == 0u) {
-                msg("agent %ld: CAN transmit queue of %s full: frame 0x%03X dropped (%lu so far)", o->id, o->bus,
-                    (unsigned)f.id, (unsigned long)g_port.tx_dropped);
-            }
-        } else if (st != TBM_PORT_OK) {
-            port_error("CAN send failed on");
-            return EXIT_CAN_IO;
-        }
-    }
-    return 0;
-}
-
-static int library_error(const opts_t *o, const char *call, tbm_err_t err)
-{
-    msg("agent %ld: %s failed at sample %u: %s", o->id, call, (unsigned)g_node.sample, tbm_err_str(err));
-    return EXIT_LIBRARY;
 }
 
 static int run(const opts_t *o)
 {
     uint32_t ids[TBM_PORT_MAX_IDS];
-    tbm_port_config_t cfg;
-    run_stats_t stats;
-    int rc = 0;
+    tbm_node_stats_t stats;
+    int n_ids, rc = 0;
 
-    memset(&stats, 0, sizeof(stats));
-    cfg.ifname = o->bus;
-    cfg.kind = g_node.set.kind;
-    cfg.rx_ids = ids;
-    cfg.n_rx_ids = tbm_bus_rx_ids(&g_node, ids, TBM_PORT_MAX_IDS);
-    if (cfg.n_rx_ids > TBM_PORT_MAX_IDS) {
-        msg("agent %ld needs %d receive identifiers, the port filters at most %d", o->id, cfg.n_rx_ids,
-            TBM_PORT_MAX_IDS);
+    n_ids = tbm_bus_rx_ids(&g_node, ids, TBM_PORT_MAX_IDS);
+    if (n_ids > TBM_PORT_MAX_IDS) {
+        msg("agent %ld needs %d receive identifiers, the port filters at most %d", o->id, n_ids, TBM_PORT_MAX_IDS);
         return EXIT_CONFIG;
     }
-    cfg.error_frames = 1;
-    if (tbm_port_open(&g_port, &cfg) != TBM_PORT_OK) {
+    if (tbm_node_open(&g_port, &g_node, o->bus, &stats) != TBM_PORT_OK) {
         port_error("cannot open CAN interface");
         return EXIT_CAN_OPEN;
     }
@@ -1254,75 +1212,34 @@ static int run(const opts_t *o)
     }
     if (o->verbose) {
         msg("agent %d of %d (%s, %s CAN) on %s: %d receive identifiers, ready", g_agent.cache.id + 1,
-            g_agent.settings.n_agents, mode_name(g_agent.settings.mode), cfg.kind == TBM_BUS_FD ? "FD" : "classic",
-            o->bus, cfg.n_rx_ids);
+            g_agent.settings.n_agents, mode_name(g_agent.settings.mode),
+            g_node.set.kind == TBM_BUS_FD ? "FD" : "classic", o->bus, n_ids);
     }
 
-    while (!g_stop && rc == 0) {
-        tbm_can_frame_t f;
-        tbm_port_status_t st;
-        tbm_err_t err;
-        uint32_t t0, t1, wait;
-
-        wait = tbm_bus_next_deadline(&g_node, tbm_port_time_us());
-        if (wait > IDLE_WAIT_US) {
-            wait = IDLE_WAIT_US;
+    /* IDLE_WAIT_US bounds every wait, so that a stop request is seen even without traffic. */
+    while (!g_stop) {
+        tbm_node_pass_t pass;
+        const tbm_node_result_t r = tbm_node_pass(&g_port, &g_node, &stats, IDLE_WAIT_US, &pass);
+        report_pass(o, &pass, &stats);
+        if (r == TBM_NODE_LIBRARY) {
+            msg("agent %ld: %s failed at sample %u: %s", o->id, pass.failed_call, (unsigned)g_node.sample,
+                tbm_err_str(pass.err));
+            rc = EXIT_LIBRARY;
+            break;
         }
-        st = tbm_port_recv(&g_port, &f, wait);
-        switch (st) {
-        case TBM_PORT_FRAME:
-            t0 = tbm_port_time_us();
-            err = tbm_bus_on_frame(&g_node, &f, t0);
-            t1 = tbm_port_time_us();
-            if (err != TBM_OK) {
-                rc = library_error(o, "tbm_bus_on_frame", err);
-                break;
-            }
-            after_call(o, &stats, t0, t1);
-            break;
-        case TBM_PORT_ERROR_FRAME:
-            tbm_bus_count_bus_error(&g_node);
-            if (o->verbose) {
-                msg("agent %ld: CAN error frame on %s (class 0x%08lX)", o->id, o->bus,
-                    (unsigned long)g_port.last_error_class);
-            }
-            break;
-        case TBM_PORT_TIMEOUT:
-        case TBM_PORT_INTERRUPTED:
-            break;
-        case TBM_PORT_OK:
-        case TBM_PORT_TX_FULL:
-        case TBM_PORT_FAILURE:
-        case TBM_PORT_STATUS_COUNT_:
-        default:
-            port_error("CAN receive failed on");
+        if (r != TBM_NODE_OK) {
+            port_error(r == TBM_NODE_PORT_SEND ? "CAN send failed on" : "CAN receive failed on");
             rc = EXIT_CAN_IO;
             break;
         }
-        if (rc != 0) {
-            break;
-        }
-        rc = flush(o);
-        if (rc != 0) {
-            break;
-        }
-        t0 = tbm_port_time_us();
-        err = tbm_bus_poll(&g_node, t0);
-        t1 = tbm_port_time_us();
-        if (err != TBM_OK) {
-            rc = library_error(o, "tbm_bus_poll", err);
-            break;
-        }
-        after_call(o, &stats, t0, t1);
-        rc = flush(o);
     }
 
     if (o->verbose) {
         msg("agent %ld: %s; %lu samples done, %lu dropped; frames: %lu received, %lu sent, %lu dropped, %lu error "
-            "frames",
+            "frames; %lu values sent clamped",
             o->id, g_stop ? (g_stop == SIGTERM ? "SIGTERM" : "SIGINT") : "stopping", stats.samples_done,
             stats.samples_dropped, (unsigned long)g_port.rx_frames, (unsigned long)g_port.tx_frames,
-            (unsigned long)g_port.tx_dropped, (unsigned long)g_port.rx_error_frames);
+            (unsigned long)g_port.tx_dropped, (unsigned long)g_port.rx_error_frames, stats.saturated);
     }
     tbm_port_close(&g_port);
     if (o->ready_file[0] != '\0') {

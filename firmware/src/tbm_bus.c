@@ -97,6 +97,17 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
             }
         }
     }
+    {
+        /* a setpoint the frame cannot carry would reach the drives clamped */
+        tbm_real_t lo, hi;
+        int i;
+        tbm_proto_setpoint_range(&lo, &hi);
+        for (i = 0; i < agent->cache.n_motors; ++i) {
+            if (agent->cache.T_min_Nm[i] < lo || agent->cache.T_max_Nm[i] > hi) {
+                return TBM_ERR_LIMITS;
+            }
+        }
+    }
     memset(node, 0, sizeof(*node));
     node->agent = agent;
     node->set = *s;
@@ -190,11 +201,13 @@ static tbm_err_t solve_and_send(tbm_bus_node_t *n, uint32_t now_us)
         if (n->p >= a->settings.max_iterations) {
             flags |= TBM_SEQ_FLAG_FINAL;
         }
+        const uint32_t sat0 = n->tx.saturated;
         count = tbm_proto_pack_seq(&n->tx, n->set.kind, me, n->sample, n->p, flags, a->sol.z, a->cache.n_z, frames,
                                    TBM_PROTO_MAX_FRAMES);
         if (count < 0) {
             return TBM_ERR_SIZE;
         }
+        n->ev.saturated += (int)(n->tx.saturated - sat0);
         queue(n, frames, count);
     }
     n->substituted = 0;
@@ -211,17 +224,20 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     tbm_real_t applied[TBM_MAX_MOTORS];
     tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
     int i, j, count;
+    uint32_t sat0;
     tbm_err_t err;
 
     err = tbm_agent_first_torques(a, own);
     if (err != TBM_OK) {
         return err;
     }
+    sat0 = n->tx.saturated;
     count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, own, c->n_own, frames,
                                     TBM_PROTO_MAX_FRAMES);
     if (count < 0) {
         return TBM_ERR_SIZE;
     }
+    n->ev.saturated += (int)(n->tx.saturated - sat0);
     queue(n, frames, count);
     /* Applied torques of every motor: own exact, the others' from the first block of their
      * last sequence (what their drives receive, up to the setpoint quantisation). */
@@ -250,6 +266,7 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     for (i = 1; i < (int)TBM_RX_CLASS_COUNT_; ++i) {
         n->status.rejects[i] = sat8(n->rx.rejects[i]);
     }
+    n->status.saturated = sat8(n->tx.saturated);
     /* One status page per sample keeps the bus load of the status at one frame per agent. */
     if (tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, (int)n->status_page, &n->status, frames) == 1) {
         queue(n, frames, 1);

@@ -179,6 +179,17 @@ static int slots_of(tbm_bus_kind_t kind)
     return (int)kind == (int)TBM_BUS_FD ? TBM_PROTO_VALUES_FD : TBM_PROTO_VALUES_CLASSIC;
 }
 
+void tbm_proto_setpoint_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm)
+{
+    const tbm_codec_signal_t *s = sig(TBM_CODEC_LAYOUT_SETPOINT, TBM_CODEC_SETPOINT_SLOT0);
+    if (min_Nm != NULL) {
+        *min_Nm = s->minimum;
+    }
+    if (max_Nm != NULL) {
+        *max_Nm = s->maximum;
+    }
+}
+
 int tbm_proto_frames_needed(tbm_bus_kind_t kind, tbm_msg_type_t type, int values)
 {
     int frames;
@@ -270,7 +281,7 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
                 g = MEAS_FD_HEAD_VALUES + (c - MEAS_CLASSIC_HEAD_CHUNKS) * TBM_PROTO_VALUES_CLASSIC + j;
             }
             if (g < n_values) {
-                (void)tbm_codec_put(f->data, &s[j], meas_value(m, g));
+                tx->saturated += (uint32_t)tbm_codec_put(f->data, &s[j], meas_value(m, g));
             }
         }
         frame_end(f);
@@ -279,12 +290,12 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
 }
 
 /* Chunked values into the generic slots of a SEQ or SETPOINT layout. */
-static void put_slots(tbm_can_frame_t *f, tbm_codec_layout_id_t lid, int slot0, int slots, const tbm_real_t *v,
-                      int first, int count)
+static void put_slots(tbm_proto_tx_t *tx, tbm_can_frame_t *f, tbm_codec_layout_id_t lid, int slot0, int slots,
+                      const tbm_real_t *v, int first, int count)
 {
     int j;
     for (j = 0; j < slots && first + j < count; ++j) {
-        (void)tbm_codec_put(f->data, sig(lid, slot0 + j), v[first + j]);
+        tx->saturated += (uint32_t)tbm_codec_put(f->data, sig(lid, slot0 + j), v[first + j]);
     }
 }
 
@@ -311,7 +322,7 @@ int tbm_proto_pack_seq(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint1
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SEQ_SIG_CONVERGED), (flags & TBM_SEQ_FLAG_CONVERGED) != 0u);
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SEQ_SIG_SUBSTITUTED), (flags & TBM_SEQ_FLAG_SUBSTITUTED) != 0u);
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SEQ_SIG_FINAL), (flags & TBM_SEQ_FLAG_FINAL) != 0u);
-        put_slots(f, lid, slot0, slots, z, c * slots, n_z);
+        put_slots(tx, f, lid, slot0, slots, z, c * slots, n_z);
         frame_end(f);
     }
     return frames;
@@ -335,7 +346,7 @@ int tbm_proto_pack_setpoint(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, 
         tbm_can_frame_t *f = &out[c];
         frame_begin(tx, lid, id, sample, f);
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SETPOINT_SIG_CHUNK), (uint32_t)c);
-        put_slots(f, lid, slot0, slots, torque_Nm, c * slots, count);
+        put_slots(tx, f, lid, slot0, slots, torque_Nm, c * slots, count);
         frame_end(f);
     }
     return frames;
@@ -380,6 +391,7 @@ int tbm_proto_pack_status_page(tbm_proto_tx_t *tx, int agent, uint16_t sample, i
         (void)tbm_codec_put_count(d, STATUS_SIG(TIMEOUTS), st->timeouts);
         (void)tbm_codec_put_count(d, STATUS_SIG(SUBSTITUTED), st->substituted);
         (void)tbm_codec_put_count(d, STATUS_SIG(BUS_ERRORS), st->bus_errors);
+        (void)tbm_codec_put_count(d, STATUS_SIG(SATURATED), st->saturated);
         break;
     }
     frame_end(out);
@@ -473,6 +485,7 @@ static void decode_status(const uint8_t *d, int page, tbm_status_t *st)
         st->timeouts = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(TIMEOUTS));
         st->substituted = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(SUBSTITUTED));
         st->bus_errors = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(BUS_ERRORS));
+        st->saturated = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(SATURATED));
         break;
     }
 }

@@ -411,8 +411,13 @@ class BusController:
     # -- the Controller protocol ----------------------------------------------------------------
 
     def _meas_frames(self, k: int, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> list[Any]:
-        return self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
-                             [float(v) for v in np.asarray(omega_p).ravel()])
+        before = sum(self.enc.saturated.values())
+        frames = self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
+                               [float(v) for v in np.asarray(omega_p).ravel()])
+        if before == 0 and self.enc.saturated:
+            print(f"tbm-hil: warning: sample {k}: measurement(s) {', '.join(sorted(self.enc.saturated))} outside "
+                  "their DBC range, sent clamped (counted in the summary's meas_saturated)", file=sys.stderr)
+        return frames
 
     def _open(self, k: int) -> None:
         self.period = k
@@ -571,7 +576,7 @@ class BusController:
             agents_rej[str(a.index + 1)] = {c: int(rej[i]) for i, c in enumerate(protocol.RX_CLASSES)
                                             if c != "ok" and rej[i]}
             agent_status[str(a.index + 1)] = {k: a.status[k] for k in ("timeouts", "substituted", "bus_errors",
-                                                                       "faults") if k in a.status}
+                                                                       "faults", "saturated") if k in a.status}
         loads = {}
         for b in busload.BUSES:
             if b.fd or not self.bc.fd:
@@ -593,13 +598,14 @@ class BusController:
             "foreign_frames": self.foreign,
             "faults": len(self.faults), "fault_list": self.faults[:50],
             "agent_status": agent_status,
+            "meas_saturated": dict(self.enc.saturated, total=sum(self.enc.saturated.values())),
             "wall_time_s": wall,
             "realtime_factor": duration / wall,
         }
 
 
 _PAGE_FIELDS = {0: ("mode", "converged", "iterations_used", "conv_residual_Nm"), 1: ("qp_residual", "compute_us"),
-                2: (), 3: ("faults",), 4: ("timeouts", "substituted", "bus_errors")}
+                2: (), 3: ("faults",), 4: ("timeouts", "substituted", "bus_errors", "saturated")}
 _RXI = {c: i for i, c in enumerate(protocol.RX_CLASSES)}
 _PAGE_REJECTS = {2: [_RXI[c] for c in ("bad_crc", "bad_counter", "stale_counter", "unknown_id")],
                  3: [_RXI[c] for c in ("bad_length", "bad_fd", "past_sample")]}

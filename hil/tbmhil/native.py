@@ -624,12 +624,12 @@ def _declare_proto(lib: Lib) -> dict[str, type[C.Structure]]:
     lib.ProtoStatus = struct("ProtoStatus", [
         ("mode", u8), ("iterations_used", u8), ("converged", u8), ("conv_residual_Nm", real),
         ("qp_residual", real), ("compute_us", u32), ("rejects", u8 * n_classes), ("timeouts", u8),
-        ("substituted", u8), ("bus_errors", u8), ("faults", u8)])
+        ("substituted", u8), ("bus_errors", u8), ("faults", u8), ("saturated", u8)])
     lib.ProtoMsg = struct("ProtoMsg", [
         ("type", i32), ("source", u8), ("fd", u8), ("sample", u16), ("chunk", u8), ("iteration", u8),
         ("flags", u8), ("n_values", u8), ("values", real * PROTO_VALUES["fd"]), ("code", u16),
         ("detail", u16), ("status", lib.ProtoStatus)])
-    lib.ProtoTx = struct("ProtoTx", [("counter", u8 * 0x800)])
+    lib.ProtoTx = struct("ProtoTx", [("counter", u8 * 0x800), ("saturated", u32)])
     lib.ProtoRx = struct("ProtoRx", [("last_counter", u8 * 0x800), ("rejects", u32 * n_classes)])
     lib.MeasAsm = struct("MeasAsm", [("sample_lo", u8), ("fd", u8), ("n_motors", i32), ("have", u32),
                                      ("need", u32), ("meas", lib.Meas)])
@@ -671,7 +671,7 @@ class RawFrame(NamedTuple):
 
 
 STATUS_FIELDS = ("mode", "iterations_used", "converged", "conv_residual_Nm", "qp_residual", "compute_us",
-                 "timeouts", "substituted", "bus_errors", "faults")
+                 "timeouts", "substituted", "bus_errors", "faults", "saturated")
 
 
 def _kind(kind: str) -> int:
@@ -789,6 +789,11 @@ class Proto:
                 "chunk": int(m.chunk), "iteration": int(m.iteration), "flags": int(m.flags),
                 "values": [float(x) for x in m.values[: m.n_values]], "code": int(m.code), "detail": int(m.detail),
                 "status": status}
+
+    @property
+    def saturated(self) -> int:
+        """MEAS / SEQ / SETPOINT values packed outside their DBC range or NaN (tbm_proto_tx_t.saturated)."""
+        return int(self.tx.saturated)
 
     @property
     def rejects(self) -> dict[str, int]:

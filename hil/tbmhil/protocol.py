@@ -62,7 +62,7 @@ _LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "SYNC": "sync", "MEAS": "meas"
 _STATUS_FIELDS = {"Mode": "mode", "Converged": "converged", "Iterations": "iterations_used",
                   "ConvResidual": "conv_residual_Nm", "QpResidual": "qp_residual", "ComputeTime": "compute_us",
                   "Faults": "faults", "Timeouts": "timeouts", "Substituted": "substituted",
-                  "BusErrors": "bus_errors"}
+                  "BusErrors": "bus_errors", "Saturated": "saturated"}
 _STATUS_REJECTS = {"RejCrc": "bad_crc", "RejRepeated": "bad_counter", "RejStale": "stale_counter",
                    "RejUnknownId": "unknown_id", "RejLength": "bad_length", "RejFd": "bad_fd",
                    "RejPastSample": "past_sample"}
@@ -176,14 +176,16 @@ def _mux_values(msg: cantools.database.can.Message) -> list[int]:
     return sorted({v for s in msg.signals if s.multiplexer_ids for v in s.multiplexer_ids})
 
 
-def _saturate(sig: Any, value: float) -> float:
-    """Clamp a physical value to the signal's DBC range (the C codec saturates the same way)."""
+def _saturate(sig: Any, value: float) -> tuple[float, bool]:
+    """Clamp a physical value to the signal's DBC range (the C codec saturates the same way); True if
+    it had to (NaN included: sent as 0)."""
     v = float(value)
     if v != v:
-        v = 0.0
+        return 0.0, True
     lo = sig.minimum if sig.minimum is not None else v
     hi = sig.maximum if sig.maximum is not None else v
-    return min(max(v, lo), hi)
+    c = min(max(v, lo), hi)
+    return c, c != v
 
 
 # -- messages ----------------------------------------------------------------------------------------
@@ -256,13 +258,15 @@ def decode(frame: Frame) -> Message:
 class Encoder:
     """One sender: alive counters per identifier and the frames of every message type.
 
-    Values saturate to the DBC ranges; cantools rounds to the nearest raw value; the CRC comes from
-    the C library. Every frame returned must be sent (the alive counter advanced for it).
+    Values saturate to the DBC ranges and every clamped (or NaN) value is counted in ``saturated``
+    by signal name, so that a caller can report it; cantools rounds to the nearest raw value; the CRC comes from the C
+    library. Every frame returned must be sent (the alive counter advanced for it).
     """
 
     def __init__(self) -> None:
         self.db = database()
         self.counter: dict[int, int] = {}
+        self.saturated: dict[str, int] = {}
 
     def frame(self, name: str, values: dict[str, float]) -> Frame:
         m = self.db.get_message_by_name(name)
@@ -273,9 +277,12 @@ class Encoder:
             if k in ("Crc", "Alive"):
                 raise ValueError(f"{k} is set by the encoder")
             s = by_name[k]
-            sig[k] = _saturate(s, v) if not s.is_multiplexer else int(v)
             if s.is_multiplexer:
-                mux_value = int(v)
+                sig[k] = mux_value = int(v)
+                continue
+            sig[k], clamped = _saturate(s, v)
+            if clamped:
+                self.saturated[k] = self.saturated.get(k, 0) + 1
         if mux_value is not None:
             for s in _mux_signals(m, mux_value):
                 sig.setdefault(s.name, 0)

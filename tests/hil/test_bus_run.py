@@ -48,6 +48,9 @@ def _assert_clean(result: Any) -> dict[str, Any]:
     s = summarize(result.trace)
     assert s["constraint_violations"] == 0
     assert s["frames_rejected"]["total"] == 0, s["frames_rejected"]
+    # nothing went out clamped: not the harness's measurements, not the agents' sequences or setpoints
+    assert s["meas_saturated"]["total"] == 0, s["meas_saturated"]
+    assert all(a["saturated"] == 0 for a in s["agent_status"].values()), s["agent_status"]
     return s
 
 

@@ -198,6 +198,8 @@ static tbm_meas_t bus_sample(uint16_t k, const tbm_meas_t *m, const faults_t *fl
     TEST_ASSERT_TRUE(guard < 10000);
     for (i = 0; i < M; ++i) {
         out->status[i] = nodes[i].status;
+        /* the controller's sequences and setpoints stay inside the frames' ranges */
+        TEST_ASSERT_EQUAL_UINT32(0u, nodes[i].tx.saturated);
     }
     return a.meas;
 }
@@ -480,6 +482,27 @@ static void test_sequence_too_long_for_classic_is_rejected_at_init(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
 }
 
+static void test_torque_limits_beyond_the_setpoint_frame_are_rejected_at_init(void)
+{
+    /* T_N = 1875 N m of Remark 1 does not fit the SETPOINT frame (+-1638 N m): the drives would get
+     * clamped setpoints, so the node refuses to start; an agent's other motors count as well
+     * (their applied torques come from the sequences) */
+    tbm_params_t p;
+    tbm_agent_settings_t s;
+    tbm_bus_settings_t bs;
+    tbm_real_t lo, hi;
+    tbm_proto_setpoint_range(&lo, &hi);
+    tbm_bus_settings_default(&bs);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, 2, TBM_MODE_SEQUENTIAL));
+    p = params;
+    p.motor[N_MOT - 1].T_max_Nm = 1875.0;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], 0, &p, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+    p.motor[N_MOT - 1].T_max_Nm = (double)hi;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], 0, &p, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+}
+
 static void test_node_settings_and_ids(void)
 {
     tbm_bus_settings_t bs;
@@ -516,6 +539,7 @@ int main(void)
     RUN_TEST(test_frames_from_a_past_sample_are_ignored);
     RUN_TEST(test_sequences_before_measurements_are_kept);
     RUN_TEST(test_sequence_too_long_for_classic_is_rejected_at_init);
+    RUN_TEST(test_torque_limits_beyond_the_setpoint_frame_are_rejected_at_init);
     RUN_TEST(test_node_settings_and_ids);
     return UNITY_END();
 }

@@ -374,6 +374,7 @@ static void test_roundtrip_status_pages(void)
     st.substituted = 5;
     st.bus_errors = 6;
     st.faults = 7;
+    st.saturated = 8;
     TEST_ASSERT_EQUAL_INT(TBM_PROTO_STATUS_PAGES, tbm_proto_pack_status(&tx, 5, 40, &st, frames, 64));
     memset(&got, 0, sizeof(got));
     for (k = 0; k < TBM_PROTO_STATUS_PAGES; ++k) {
@@ -396,6 +397,7 @@ static void test_roundtrip_status_pages(void)
         got.substituted |= msg.status.substituted;
         got.bus_errors |= msg.status.bus_errors;
         got.faults |= msg.status.faults;
+        got.saturated |= msg.status.saturated;
     }
     TEST_ASSERT_EQUAL_UINT8(st.mode, got.mode);
     TEST_ASSERT_EQUAL_UINT8(3, got.iterations_used);
@@ -410,6 +412,7 @@ static void test_roundtrip_status_pages(void)
     TEST_ASSERT_EQUAL_UINT8(5, got.substituted);
     TEST_ASSERT_EQUAL_UINT8(6, got.bus_errors);
     TEST_ASSERT_EQUAL_UINT8(7, got.faults);
+    TEST_ASSERT_EQUAL_UINT8(8, got.saturated);
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_status_page(&tx, 5, 41, 4, &st, &frames[0]));
     TEST_ASSERT_EQUAL_INT(-1, tbm_proto_pack_status_page(&tx, 5, 41, TBM_PROTO_STATUS_PAGES, &st, &frames[0]));
     TEST_ASSERT_EQUAL_INT(-1, tbm_proto_pack_status(&tx, 5, 41, &st, frames, TBM_PROTO_STATUS_PAGES - 1));
@@ -423,8 +426,16 @@ static void test_saturation_on_overflow(void)
     tbm_real_t z[2] = {(tbm_real_t)1.7, (tbm_real_t)-0.2};
     tbm_real_t t[2] = {(tbm_real_t)5000.0, (tbm_real_t)-5000.0};
     tbm_status_t st;
+    tbm_real_t lo, hi;
     int k;
     memset(&m, 0, sizeof(m));
+    m.omega_m_rad_s = (tbm_real_t)4.0;         /* in range: not counted */
+    m.omega_ref_rad_s = (tbm_real_t)4.1;
+    m.load_Nm = (tbm_real_t)9.0e4;
+    m.omega_p_rad_s[0] = (tbm_real_t)20.0;
+    m.omega_p_rad_s[1] = (tbm_real_t)-20.0;
+    TEST_ASSERT_EQUAL_INT(3, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
+    TEST_ASSERT_EQUAL_UINT32(0u, tx.saturated);
     m.omega_m_rad_s = (tbm_real_t)50.0;        /* > 32.767 */
     m.omega_ref_rad_s = (tbm_real_t)-50.0;
     m.load_Nm = (tbm_real_t)4.0e7;             /* > 16.38 MN m */
@@ -443,14 +454,28 @@ static void test_saturation_on_overflow(void)
             TEST_ASSERT_DOUBLE_WITHIN(1e-9, 0.0, msg.values[1]);   /* NaN is sent as 0 */
         }
     }
+    TEST_ASSERT_EQUAL_UINT32(5u, tx.saturated);   /* every clamped value and the NaN counted */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_seq(&tx, TBM_BUS_CLASSIC, 0, 1, 1, 0, z, 2, frames, 64));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 1));
     TEST_ASSERT_DOUBLE_WITHIN(1e-9, 1.0, msg.values[0]);
     TEST_ASSERT_DOUBLE_WITHIN(1e-9, 0.0, msg.values[1]);
+    TEST_ASSERT_EQUAL_UINT32(7u, tx.saturated);
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_setpoint(&tx, TBM_BUS_CLASSIC, 0, 1, t, 2, frames, 64));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 1));
     TEST_ASSERT_DOUBLE_WITHIN(1e-3, 1638.35, msg.values[0]);
     TEST_ASSERT_DOUBLE_WITHIN(1e-3, -1638.4, msg.values[1]);
+    TEST_ASSERT_EQUAL_UINT32(9u, tx.saturated);
+    /* the range tbm_bus_init() checks the limits against is where the frames clamp (FD too) */
+    tbm_proto_setpoint_range(&lo, &hi);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-3, -1638.4, lo);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-3, 1638.35, hi);
+    t[0] = hi;
+    t[1] = lo;
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_setpoint(&tx, TBM_BUS_FD, 0, 1, t, 2, frames, 64));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 1));
+    TEST_ASSERT_DOUBLE_WITHIN(1e-3, hi, msg.values[0]);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-3, lo, msg.values[1]);
+    TEST_ASSERT_EQUAL_UINT32(9u, tx.saturated);
     memset(&st, 0, sizeof(st));
     st.conv_residual_Nm = (tbm_real_t)1e4;     /* > 655.35 */
     st.iterations_used = 200;
@@ -465,6 +490,7 @@ static void test_saturation_on_overflow(void)
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[1], 1));
     TEST_ASSERT_DOUBLE_WITHIN(1e-7, 0.065535, msg.status.qp_residual);
     TEST_ASSERT_EQUAL_UINT32(65535u, msg.status.compute_us);
+    TEST_ASSERT_EQUAL_UINT32(9u, tx.saturated);   /* status values saturate by design: not counted */
 }
 
 /* ---- receiver checks ------------------------------------------------------------------------- */

@@ -63,6 +63,8 @@ typedef struct {
     int sample_done;            /**< 1 if a sample ended (setpoints queued) */
     int sample_dropped;         /**< 1 if a sample was dropped (measurement timeout) */
     int tx_dropped;             /**< frames that did not fit in the outbox (the port should report them) */
+    int saturated;              /**< values of the SEQ / SETPOINT frames queued in this call that were
+                                     clamped to their DBC range (the port should report them) */
 } tbm_bus_events_t;
 
 /** One agent node. Caller-owned; the agent must outlive the node. */
@@ -105,7 +107,8 @@ typedef struct {
 void tbm_bus_settings_default(tbm_bus_settings_t *s);
 
 /** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SIZE if an agent's
- *  sequence needs more SEQ chunks than the protocol has on this bus kind. */
+ *  sequence needs more SEQ chunks than the protocol has on this bus kind, TBM_ERR_LIMITS if a
+ *  motor's torque limits leave the range a SETPOINT frame carries (tbm_proto_setpoint_range()). */
 tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_settings_t *s);
 
 /** Feed one received frame at time now_us. Frames not for this node are ignored. */

@@ -130,7 +130,7 @@ typedef enum {
 
 /** Status of an agent (STATUS pages 0..4: 0 mode, converged, iterations, conv. residual; 1 QP residual,
  *  compute time; 2 rejects CRC, repeated, stale, unknown id; 3 rejects length, FD, past sample, faults;
- *  4 timeouts, substituted, bus errors). Values saturate on the bus (docs/protocol.md). */
+ *  4 timeouts, substituted, bus errors, saturated values). Values saturate on the bus (docs/protocol.md). */
 typedef struct {
     uint8_t mode;                           /**< tbm_mode_t */
     uint8_t iterations_used;                /**< coordination iterations of the last sample */
@@ -143,6 +143,8 @@ typedef struct {
     uint8_t substituted;                    /**< saturating count of substituted upstream sequences */
     uint8_t bus_errors;                     /**< saturating count of CAN error frames */
     uint8_t faults;                         /**< saturating count of FAULT frames sent */
+    uint8_t saturated;                      /**< saturating count of SEQ / SETPOINT values sent clamped
+                                                 to their DBC range (or NaN): tbm_proto_tx_t.saturated */
 } tbm_status_t;
 
 /** A decoded frame, values in physical units (rad/s, N m, scaled torque for SEQ). */
@@ -162,9 +164,13 @@ typedef struct {
     tbm_status_t status;     /**< STATUS: the fields of this page (others zero) */
 } tbm_msg_t;
 
-/** Transmit state: alive counters per identifier. */
+/** Transmit state: alive counters per identifier, and what the packing had to clamp. */
 typedef struct {
     uint8_t counter[0x800];
+    /** Values of MEAS, SEQ and SETPOINT frames packed since tbm_proto_tx_init that lay outside their
+     *  DBC range (sent saturated) or were NaN (sent as 0). STATUS values saturate by design (a huge
+     *  residual reads as the largest value) and are not counted. */
+    uint32_t saturated;
 } tbm_proto_tx_t;
 
 /** Receive state: last alive counter per identifier and the rejection counters. */
@@ -194,6 +200,10 @@ uint8_t tbm_proto_crc8(uint32_t id, const uint8_t *data, uint8_t len);
 /** Frames a message needs on this bus kind: SEQ and SETPOINT of `values` values, MEAS of `values`
  *  motors, STATUS all pages, SYNC/TRIP/FAULT 1; -1 if the message cannot carry that many. */
 int tbm_proto_frames_needed(tbm_bus_kind_t kind, tbm_msg_type_t type, int values);
+
+/** Range of the torque setpoints a SETPOINT frame carries (same on both bus kinds), N m: a motor
+ *  whose limits leave it is rejected by tbm_bus_init() instead of being clamped on the bus. */
+void tbm_proto_setpoint_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm);
 
 /** SYNC of sample `sample`; returns the number of frames written (1) or -1 on bad arguments. */
 int tbm_proto_pack_sync(tbm_proto_tx_t *tx, uint16_t sample, uint8_t flags, tbm_can_frame_t *out);

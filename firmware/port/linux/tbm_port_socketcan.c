@@ -337,21 +337,6 @@ const char *tbm_port_op_str(tbm_port_op_t op)
     }
 }
 
-const char *tbm_port_status_str(tbm_port_status_t st)
-{
-    switch (st) {
-    case TBM_PORT_OK: return "ok";
-    case TBM_PORT_FRAME: return "frame";
-    case TBM_PORT_TIMEOUT: return "timeout";
-    case TBM_PORT_ERROR_FRAME: return "error frame";
-    case TBM_PORT_INTERRUPTED: return "interrupted";
-    case TBM_PORT_TX_FULL: return "transmit queue full";
-    case TBM_PORT_FAILURE: return "failure";
-    case TBM_PORT_STATUS_COUNT_:
-    default: return "unknown result";
-    }
-}
-
 const char *tbm_port_hint(const tbm_port_t *port)
 {
     if (port == NULL || port->failed_op == TBM_PORT_OP_NONE) {
