@@ -21,6 +21,19 @@ def test_struct_declarations_match_the_build(lib: native.Lib, lib_double: native
     assert not lib.double and lib_double.double
 
 
+def test_protocol_constants_are_the_librarys(lib: native.Lib, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The protocol's constants and enum name lists here are checked against the build at load."""
+    assert lib.limits["proto_values_fd"] == native.PROTO_VALUES["fd"] == 30
+    assert lib.limits["rx_class_count"] == len(native.RX_CLASSES)
+    native._check_proto_constants(lib.limits, lib.path)
+    monkeypatch.setattr(native, "FAULT_CODES", native.FAULT_CODES[:-1])
+    with pytest.raises(RuntimeError, match="binding out of date: fault_code_count is 7 here, 8 in"):
+        native._check_proto_constants(lib.limits, lib.path)
+    monkeypatch.setattr(native, "PROTO_STATUS_PAGES", 4)
+    with pytest.raises(RuntimeError, match="proto_status_pages is 4 here, 5"):
+        native._check_proto_constants(lib.limits, lib.path)
+
+
 def test_default_params_are_table1() -> None:
     p = native.default_params(3)
     assert p.plant.n == 3

@@ -44,6 +44,12 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_MAX_NU: return TBM_MAX_NU;
     case TBM_ABI_MAX_NP: return TBM_MAX_NP;
     case TBM_ABI_VERSION: return TBM_VERSION_MAJOR * 10000L + TBM_VERSION_MINOR * 100L + TBM_VERSION_PATCH;
+    case TBM_ABI_PROTO_VALUES_CLASSIC: return TBM_PROTO_VALUES_CLASSIC;
+    case TBM_ABI_PROTO_VALUES_FD: return TBM_PROTO_VALUES_FD;
+    case TBM_ABI_PROTO_STATUS_PAGES: return TBM_PROTO_STATUS_PAGES;
+    case TBM_ABI_MSG_TYPE_COUNT: return TBM_MSG_TYPE_COUNT_;
+    case TBM_ABI_RX_CLASS_COUNT: return TBM_RX_CLASS_COUNT_;
+    case TBM_ABI_FAULT_CODE_COUNT: return TBM_FAULT_CODE_COUNT_;
     case TBM_ABI_LIMIT_COUNT_:
     default: return -1;
     }

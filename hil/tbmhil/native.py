@@ -40,6 +40,8 @@ _ABI_STRUCTS = (
 _ABI_LIMITS = (
     "real_size", "max_motors", "max_agents", "max_blocks", "max_nz", "max_horizon", "max_nx",
     "max_ny", "max_nu", "max_np", "version",
+    "proto_values_classic", "proto_values_fd", "proto_status_pages", "msg_type_count", "rx_class_count",
+    "fault_code_count",
 )
 
 # tbm_motor_params_t, in header order (all double)
@@ -208,6 +210,7 @@ class Lib:
         names = tuple(d.tbm_mode_str(i).decode() for i in range(len(MODES)))
         if names != MODES:   # the mode names here must be the library's (tbm_mode_t order)
             raise RuntimeError(f"binding out of date: modes {MODES} here, {names} in {path}")
+        _check_proto_constants(self.limits, path)
 
     # -- helpers -----------------------------------------------------------------------------
 
@@ -610,6 +613,16 @@ PROTO_STATUS_PAGES = 5
 PROTO_VALUES = {"classic": 2, "fd": 30}
 SUPERVISOR = 0xFF
 CAN_MAX_LEN = 64
+
+
+def _check_proto_constants(limits: dict[str, int], path: Path) -> None:
+    """The protocol's constants and enum names here must be the library's (tbm_proto.h)."""
+    here = {"proto_values_classic": PROTO_VALUES["classic"], "proto_values_fd": PROTO_VALUES["fd"],
+            "proto_status_pages": PROTO_STATUS_PAGES, "msg_type_count": len(PROTO_MSG_TYPES),
+            "rx_class_count": len(RX_CLASSES), "fault_code_count": len(FAULT_CODES)}
+    for name, value in here.items():
+        if limits[name] != value:
+            raise RuntimeError(f"binding out of date: {name} is {value} here, {limits[name]} in {path}")
 
 
 def _declare_proto(lib: Lib) -> dict[str, type[C.Structure]]:

@@ -50,6 +50,12 @@ typedef enum {
     TBM_ABI_MAX_NU,
     TBM_ABI_MAX_NP,
     TBM_ABI_VERSION,         /**< major * 10000 + minor * 100 + patch */
+    TBM_ABI_PROTO_VALUES_CLASSIC, /**< tbm_proto.h: value slots of a classic SEQ / SETPOINT frame */
+    TBM_ABI_PROTO_VALUES_FD,      /**< value slots of an FD SEQ / SETPOINT frame */
+    TBM_ABI_PROTO_STATUS_PAGES,   /**< STATUS pages */
+    TBM_ABI_MSG_TYPE_COUNT,       /**< message types (tbm_msg_type_t) */
+    TBM_ABI_RX_CLASS_COUNT,       /**< receiver verdicts (tbm_rx_class_t) */
+    TBM_ABI_FAULT_CODE_COUNT,     /**< fault codes (tbm_fault_t) */
     TBM_ABI_LIMIT_COUNT_
 } tbm_abi_limit_t;
 

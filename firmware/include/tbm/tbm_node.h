@@ -76,7 +76,8 @@ tbm_port_status_t tbm_node_open(tbm_port_t *port, const tbm_bus_node_t *node, co
 /**
  * One pass of the node loop (see the file comment); waits for a frame at most
  * min(the node's next deadline, max_wait_us) (UINT32_MAX: until the deadline). Fills *pass and
- * updates *stats; returns TBM_NODE_OK or the failure that ended the pass.
+ * updates *stats; returns TBM_NODE_OK or the failure that ended the pass (a NULL argument:
+ * TBM_NODE_LIBRARY with TBM_ERR_NULL in pass->err when pass itself is not NULL).
  */
 tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_stats_t *stats,
                                 uint32_t max_wait_us, tbm_node_pass_t *pass);
