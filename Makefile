@@ -131,6 +131,7 @@ $$($(1)_DIR)/libtbm.a: $$($(1)_OBJS)
 
 # The node loop and the port-independent port code (firmware/port/common): not libtbm (it calls
 # the port), linked before a port (host programs) or a test's fake port (tests/unit/test_node.c).
+# A port must therefore not call into it (tbm_port_status_str is for the port's callers).
 $(1)_NODE_OBJS := $$(patsubst $(PORT_COMMON_DIR)/%.c,$$($(1)_DIR)/node/%.o,$$(PORT_COMMON_SRCS))
 $$($(1)_DIR)/node/%.o: $(PORT_COMMON_DIR)/%.c $$($(1)_DIR)/cflags
 	@mkdir -p $$(@D)
@@ -168,8 +169,12 @@ $(APP_BINS): $(BUILD)/host/bin/%: $(APP_DIR)/%.c $(LIB_FLOAT_A) $(BUILD)/host/li
 # tail-call elimination) and at the real -O2 (stack sizes of the code that runs).
 # $(1) name, $(2) precision (float|double), $(3) extra flags
 define callgraph_variant
-CG_$(1)_CI := $$(patsubst $(SRC_DIR)/%.c,$(BUILD)/callgraph/$(1)/%.ci,$$(SRCS))
+CG_$(1)_CI := $$(patsubst $(SRC_DIR)/%.c,$(BUILD)/callgraph/$(1)/%.ci,$$(SRCS)) \
+              $$(patsubst $(PORT_COMMON_DIR)/%.c,$(BUILD)/callgraph/$(1)/node/%.ci,$$(PORT_COMMON_SRCS))
 $(BUILD)/callgraph/$(1)/%.ci: $(SRC_DIR)/%.c $$($(2)_DIR)/cflags
+	@mkdir -p $$(@D)
+	$$(CC) $$(HOST_CFLAGS) $$($(2)_DEFS) $(3) -fcallgraph-info=su -MMD -MP -MT $$@ -MF $$(@:.ci=.d) -c $$< -o $$(@:.ci=.o)
+$(BUILD)/callgraph/$(1)/node/%.ci: $(PORT_COMMON_DIR)/%.c $$($(2)_DIR)/cflags
 	@mkdir -p $$(@D)
 	$$(CC) $$(HOST_CFLAGS) $$($(2)_DEFS) $(3) -fcallgraph-info=su -MMD -MP -MT $$@ -MF $$(@:.ci=.d) -c $$< -o $$(@:.ci=.o)
 -include $$(CG_$(1)_CI:.ci=.d)
@@ -181,11 +186,14 @@ $(eval $(call callgraph_variant,src-double,double,-O0 -fno-inline))
 
 check: check-symbols check-callgraph
 
-check-symbols: $(LIB_FLOAT_SO) $(LIB_DOUBLE_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_A)
+check-symbols: $(LIB_FLOAT_SO) $(LIB_DOUBLE_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_A) \
+        $(float_DIR)/libtbm_node.a $(double_DIR)/libtbm_node.a
 	tools/check_symbols.sh $(LIB_FLOAT_SO) --nm $(NM) --dynamic
 	tools/check_symbols.sh $(LIB_DOUBLE_SO) --nm $(NM) --dynamic
 	tools/check_symbols.sh $(LIB_FLOAT_A) --nm $(NM) --static
 	tools/check_symbols.sh $(LIB_DOUBLE_A) --nm $(NM) --static
+	tools/check_symbols.sh $(float_DIR)/libtbm_node.a --nm $(NM) --static
+	tools/check_symbols.sh $(double_DIR)/libtbm_node.a --nm $(NM) --static
 
 check-callgraph: $(CG_float_CI) $(CG_double_CI) $(CG_src-float_CI) $(CG_src-double_CI)
 	$(no_sources)

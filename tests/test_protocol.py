@@ -182,7 +182,11 @@ def test_out_of_range_values_are_clamped_and_counted_alike(clib: native.Lib, kin
     assert [f.data for f in c_frames_] == [f.data for f in py_frames]
     assert p.saturated == 5
     assert enc.saturated == {"OmegaM": 1, "LoadTorque": 1, "OmegaP1": 1, "OmegaP2": 1, "OmegaP3": 1}
-    p.pack_setpoint(kind, 0, 9, [1500.0, 1700.0])
+    # 1638.37 N m lies within half a step (0.025 N m) of the range's end: rounded, not clamped
+    setpoints = [1500.0, 1700.0, 1638.37]
+    assert [f.data for f in p.pack_setpoint(kind, 0, 9, setpoints)] == \
+        [f.data for f in enc.setpoint(kind, 0, 9, setpoints)]
+    assert p.saturated == 6 and enc.saturated["T1"] == 1 and "T2" not in enc.saturated
     p.pack_seq(kind, 0, 9, 1, 0, [0.5, 1.2, -0.1])
     assert p.saturated == 8
     p.pack_status(0, 9, dict(STATUS, compute_us=10**6))   # status values saturate by design: not counted

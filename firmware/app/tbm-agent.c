@@ -1150,6 +1150,14 @@ static void port_error(const char *what)
         g_port.os_error ? strerror(g_port.os_error) : "failed", hint[0] ? ": " : "", hint);
 }
 
+/* 1 if the count went from total - added to total past a power of two (1, 2, 4, 8, ...): a pass
+ * can add several at once, so testing total alone could stay silent forever. */
+static int passed_power_of_two(unsigned long total, unsigned long added)
+{
+    const unsigned long before = total - added;
+    return added > 0u && (total ^ before) > before;
+}
+
 /* What a pass of the node loop did, told to the user. */
 static void report_pass(const opts_t *o, const tbm_node_pass_t *pass, const tbm_node_stats_t *st)
 {
@@ -1166,11 +1174,11 @@ static void report_pass(const opts_t *o, const tbm_node_pass_t *pass, const tbm_
     }
     /* Every clamped value once verbose, otherwise at the powers of two (a persistent cause is not
      * allowed to flood the log). */
-    if (pass->saturated > 0 && (o->verbose || (st->saturated & (st->saturated - 1u)) == 0u)) {
+    if (pass->saturated > 0 && (o->verbose || passed_power_of_two(st->saturated, (unsigned long)pass->saturated))) {
         msg("agent %ld: sample %u: %d value(s) outside their DBC range sent clamped (%lu so far)", o->id,
             (unsigned)g_node.sample, pass->saturated, st->saturated);
     }
-    if (pass->tx_full > 0 && (o->verbose || (g_port.tx_dropped & (g_port.tx_dropped - 1u)) == 0u)) {
+    if (pass->tx_full > 0 && (o->verbose || passed_power_of_two(g_port.tx_dropped, (unsigned long)pass->tx_full))) {
         msg("agent %ld: CAN transmit queue of %s full: frame 0x%03X dropped (%lu so far)", o->id, o->bus,
             (unsigned)pass->tx_full_id, (unsigned long)g_port.tx_dropped);
     }
@@ -1190,11 +1198,12 @@ static void report_pass(const opts_t *o, const tbm_node_pass_t *pass, const tbm_
 
 static int run(const opts_t *o)
 {
-    uint32_t ids[TBM_PORT_MAX_IDS];
+    uint32_t unused;
     tbm_node_stats_t stats;
     int n_ids, rc = 0;
 
-    n_ids = tbm_bus_rx_ids(&g_node, ids, TBM_PORT_MAX_IDS);
+    /* tbm_node_open checks this too; here it gets a message with the numbers */
+    n_ids = tbm_bus_rx_ids(&g_node, &unused, 0);
     if (n_ids > TBM_PORT_MAX_IDS) {
         msg("agent %ld needs %d receive identifiers, the port filters at most %d", o->id, n_ids, TBM_PORT_MAX_IDS);
         return EXIT_CONFIG;

@@ -66,16 +66,20 @@ int main(void)
     for (;;) {
         tbm_node_pass_t pass;
         const tbm_node_result_t r = tbm_node_pass(&port, &node, &stats, UINT32_MAX, &pass);
-        /* The first failure stays visible (a board would reset the node and report it). */
-        if (r != TBM_NODE_OK && tbm_image_node_result == TBM_NODE_OK) {
+        tbm_image_compute_us = stats.last_compute_us;
+        tbm_image_samples = stats.samples_done;
+        if (r != TBM_NODE_OK) {
+            /* The failure stays visible (the port's failed_op / os_error say which step); the node
+             * stops, off the bus: a board would report it and reset. */
             tbm_image_node_result = r;
             if (r == TBM_NODE_LIBRARY) {
                 tbm_image_status = pass.err;
             } else {
                 tbm_image_port_status = TBM_PORT_FAILURE;
             }
+            tbm_port_close(&port);
+            for (;;) {
+            }
         }
-        tbm_image_compute_us = stats.last_compute_us;
-        tbm_image_samples = stats.samples_done;
     }
 }

@@ -177,15 +177,16 @@ def _mux_values(msg: cantools.database.can.Message) -> list[int]:
 
 
 def _saturate(sig: Any, value: float) -> tuple[float, bool]:
-    """Clamp a physical value to the signal's DBC range (the C codec saturates the same way); True if
-    it had to (NaN included: sent as 0)."""
+    """Clamp a physical value to the signal's DBC range as the C codec does, and say whether it
+    counts as clamped there: NaN (sent as 0), or more than half a step outside the range (a value
+    that rounds to the end of the range is merely rounded)."""
     v = float(value)
     if v != v:
         return 0.0, True
     lo = sig.minimum if sig.minimum is not None else v
     hi = sig.maximum if sig.maximum is not None else v
-    c = min(max(v, lo), hi)
-    return c, c != v
+    half = 0.5 * abs(float(sig.scale))
+    return min(max(v, lo), hi), v < lo - half or v > hi + half
 
 
 # -- messages ----------------------------------------------------------------------------------------

@@ -183,6 +183,7 @@ static tbm_bus_node_t nodes[N_NODES];
 static tbm_port_t ports[N_NODES];
 static tbm_node_stats_t stats[N_NODES];
 static tbm_node_pass_t last[N_NODES];
+static int solving_passes[N_NODES];   /* passes of run_until() in which a node call solved */
 static tbm_proto_tx_t sup_tx;
 
 void setUp(void)
@@ -214,15 +215,15 @@ void tearDown(void)
 }
 
 /* The supervisor starts sample k: SYNC and (unless sync_only) the measurements at the equilibrium
- * speed 4 rad/s against 90 kN m, into every node's receive queue. */
-static void start_sample(uint16_t k, int sync_only)
+ * speed 4 rad/s against 90 kN m with reference ref_rad_s, into every node's receive queue. */
+static void start_sample_ref(uint16_t k, int sync_only, double ref_rad_s)
 {
     tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
     tbm_meas_t m;
     int i, j, count;
     memset(&m, 0, sizeof(m));
     m.omega_m_rad_s = (tbm_real_t)4.0;
-    m.omega_ref_rad_s = (tbm_real_t)4.2;
+    m.omega_ref_rad_s = (tbm_real_t)ref_rad_s;
     m.load_Nm = (tbm_real_t)90e3;
     for (i = 0; i < N_MOT; ++i) {
         m.omega_p_rad_s[i] = (tbm_real_t)(4.0 * params.r_m / params.motor[i].r_i);
@@ -241,6 +242,11 @@ static void start_sample(uint16_t k, int sync_only)
     }
 }
 
+static void start_sample(uint16_t k, int sync_only)
+{
+    start_sample_ref(k, sync_only, 4.2);
+}
+
 /* Passes on every node in turn until each has ended (or dropped) `samples` samples; returns the
  * first result that is not TBM_NODE_OK (or TBM_NODE_OK). */
 static tbm_node_result_t run_until(unsigned long samples)
@@ -253,6 +259,7 @@ static tbm_node_result_t run_until(unsigned long samples)
             if (r != TBM_NODE_OK) {
                 return r;
             }
+            solving_passes[i] += last[i].solves > 0;
             if (stats[i].samples_done + stats[i].samples_dropped < samples) {
                 done = 0;
             }
@@ -282,6 +289,7 @@ static void test_a_sample_over_the_loop(void)
     tbm_msg_t msg;
     int i, a, setpoints = 0;
     start_sample(0, 0);
+    solving_passes[0] = solving_passes[1] = 0;
     TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, run_until(1));
     tbm_proto_rx_init(&rx);
     for (a = 0; a < N_NODES; ++a) {
@@ -289,8 +297,11 @@ static void test_a_sample_over_the_loop(void)
         TEST_ASSERT_EQUAL_UINT32(0u, stats[a].samples_dropped);
         TEST_ASSERT_EQUAL_UINT32(0u, stats[a].outbox_dropped);
         TEST_ASSERT_EQUAL_UINT32(0u, stats[a].saturated);
-        /* the compute time of the solving calls, as the simulated clock saw it, went to the node */
-        TEST_ASSERT_TRUE(stats[a].last_compute_us >= CLOCK_STEP_US);
+        /* the compute time of the solving calls, as the simulated clock saw it (one step between
+         * the two readings around each call; no timeouts here, so only the frame calls solve and
+         * a pass makes at most one of them), went to the node */
+        TEST_ASSERT_TRUE(solving_passes[a] >= 1);
+        TEST_ASSERT_EQUAL_UINT32(CLOCK_STEP_US * (uint32_t)solving_passes[a], stats[a].last_compute_us);
         TEST_ASSERT_EQUAL_UINT32(stats[a].last_compute_us, nodes[a].compute_us);
         TEST_ASSERT_EQUAL_UINT32(0u, stats[a].compute_us);
         TEST_ASSERT_TRUE(count_sent(tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, a)) > 0);
@@ -372,6 +383,59 @@ static void test_port_failures_end_the_pass(void)
     TEST_ASSERT_EQUAL_INT(TBM_PORT_OP_WRITE, ports[0].failed_op);
 }
 
+static void test_clamped_values_are_counted_and_reported(void)
+{
+    /* Agent 1's limits raised behind the node's back (tbm_bus_init refuses them): a large reference
+     * step drives its torques beyond the SETPOINT range, and every clamped value is counted in the
+     * pass, the totals, the node's events and STATUS page 4. */
+    tbm_proto_rx_t rx;
+    tbm_msg_t msg;
+    int i, k, pass_total = 0, page4 = 0;
+    for (i = 0; i < agents[0].cache.n_own; ++i) {
+        agents[0].cache.T_max_Nm[agents[0].cache.own_motor[i]] = (tbm_real_t)5000.0;
+    }
+    for (k = 0; k < TBM_PROTO_STATUS_PAGES; ++k) {
+        int guard;
+        start_sample_ref((uint16_t)k, 0, 7.0);
+        for (guard = 0; guard < 2000 && (stats[0].samples_done < (unsigned long)k + 1u ||
+                                         stats[1].samples_done < (unsigned long)k + 1u); ++guard) {
+            TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+            TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+            pass_total += last[0].saturated;
+            TEST_ASSERT_EQUAL_INT(0, last[1].saturated);
+        }
+    }
+    TEST_ASSERT_TRUE(nodes[0].tx.saturated >= 1u);   /* at least the first setpoint, at the limit */
+    TEST_ASSERT_EQUAL_UINT32(nodes[0].tx.saturated, stats[0].saturated);
+    TEST_ASSERT_EQUAL_INT((int)nodes[0].tx.saturated, pass_total);
+    TEST_ASSERT_EQUAL_UINT32(0u, stats[1].saturated);
+    /* STATUS page 4 went out in the fifth sample, after that sample's setpoints */
+    tbm_proto_rx_init(&rx);
+    for (i = 0; i < n_sent; ++i) {
+        if (tbm_proto_decode(&rx, &sent[i], 0, &msg) == TBM_RX_OK && msg.type == TBM_MSG_STATUS &&
+            msg.source == 0u && msg.chunk == 4u) {
+            TEST_ASSERT_EQUAL_UINT8(nodes[0].tx.saturated > 255u ? 255u : nodes[0].tx.saturated, msg.status.saturated);
+            page4++;
+        }
+    }
+    TEST_ASSERT_EQUAL_INT(1, page4);
+}
+
+static void test_library_error_ends_the_pass(void)
+{
+    /* an agent that lost its initialisation cannot begin the sample the measurements complete */
+    int i;
+    tbm_node_result_t r = TBM_NODE_OK;
+    agents[0].phase = 0;
+    start_sample(0, 0);
+    for (i = 0; i < 100 && r == TBM_NODE_OK; ++i) {
+        r = tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_LIBRARY, r);
+    TEST_ASSERT_EQUAL_STRING("tbm_bus_on_frame", last[0].failed_call);
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, last[0].err);
+}
+
 static void test_bad_arguments(void)
 {
     tbm_port_t p;
@@ -397,6 +461,8 @@ int main(void)
     RUN_TEST(test_full_transmit_queue_drops_and_the_loop_goes_on);
     RUN_TEST(test_measurement_timeout_drops_the_sample);
     RUN_TEST(test_port_failures_end_the_pass);
+    RUN_TEST(test_clamped_values_are_counted_and_reported);
+    RUN_TEST(test_library_error_ends_the_pass);
     RUN_TEST(test_bad_arguments);
     return UNITY_END();
 }

@@ -13,7 +13,7 @@
  * tell its user about the pass (tbm_node_pass_t). Like tbm_port.h it is linked with a port and
  * is not part of libtbm; it never prints and never allocates.
  *
- *     tbm_node_open(&port, &node, "can0");
+ *     tbm_node_open(&port, &node, "can0", &stats);
  *     for (;;) {
  *         if (tbm_node_pass(&port, &node, &stats, max_wait_us, &pass) != TBM_NODE_OK) break;
  *         ... report pass.samples_done, pass.outbox_dropped, pass.saturated, pass.tx_full ...
@@ -54,6 +54,7 @@ typedef struct {
 typedef struct {
     tbm_port_status_t rx;        /**< what the receive returned (TBM_PORT_FRAME, _TIMEOUT, ...) */
     uint32_t error_class;        /**< rx == TBM_PORT_ERROR_FRAME: the port's last_error_class */
+    int solves;                  /**< QP solves run in this pass (tbm_bus_events_t.solved of its calls) */
     int samples_done;            /**< samples that ended in this pass (setpoints queued) */
     int samples_dropped;         /**< samples dropped in this pass */
     int outbox_dropped;          /**< frames the node's outbox could not hold in this pass */
@@ -77,7 +78,10 @@ tbm_port_status_t tbm_node_open(tbm_port_t *port, const tbm_bus_node_t *node, co
  * One pass of the node loop (see the file comment); waits for a frame at most
  * min(the node's next deadline, max_wait_us) (UINT32_MAX: until the deadline). Fills *pass and
  * updates *stats; returns TBM_NODE_OK or the failure that ended the pass (a NULL argument:
- * TBM_NODE_LIBRARY with TBM_ERR_NULL in pass->err when pass itself is not NULL).
+ * TBM_NODE_LIBRARY with TBM_ERR_NULL in pass->err when pass itself is not NULL). A failure ends
+ * the pass where it happens: what the node queued stays queued and its timeouts are not polled,
+ * so the caller must not just go on (the daemon exits, the bare-metal image stops the node).
+ * One line per pass is enough to report it: a pass ends at most one sample and drops at most one.
  */
 tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_stats_t *stats,
                                 uint32_t max_wait_us, tbm_node_pass_t *pass);

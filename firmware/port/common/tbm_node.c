@@ -15,6 +15,7 @@ static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_p
     }
     if (ev->solved > 0) {
         stats->compute_us += (uint32_t)(t1_us - t0_us); /* wraps correctly */
+        pass->solves += ev->solved;
     }
     stats->outbox_dropped += (unsigned long)ev->tx_dropped;
     pass->outbox_dropped += ev->tx_dropped;
