@@ -48,6 +48,22 @@ def test_every_coordination_tracks_the_step(mode: str) -> None:
     assert np.max(np.abs(motor_side[tail] - trace.omega_m_ref[tail])) < 0.01
 
 
+@pytest.mark.parametrize("motors, agents", [(1, 1), (8, 4), (32, 16)])
+def test_small_and_large_machines_track_the_step(motors: int, agents: int) -> None:
+    # From one motor to a 32-motor machine over 16 agents (loads scale with n/4): the limits hold
+    # and 4 s after the reference's second step (4.2 -> 4.1 rad/s at 60 % of the run) the motor side
+    # is within 0.5 % of it (measured: 1.5e-5, 1.4e-3 and 4.8e-3 rad/s for n = 1, 8, 32; the larger
+    # machine settles more slowly).
+    trace = run_sim(SimConfig(scenario="step", motors=motors, agents=agents, plant="linear", duration_s=10.0))
+    _within_limits(trace)
+    s = summarize(trace)
+    assert s["constraint_violations"] == 0 and s["motors"] == motors and s["agents"] == agents
+    assert trace.torque_set.shape[1] == motors
+    motor_side = (trace.omega_p / trace.i_m).mean(axis=1)
+    assert trace.omega_m_ref[-1] == pytest.approx(4.1)
+    assert abs(motor_side[-1] - trace.omega_m_ref[-1]) < 0.021
+
+
 def test_sequential_equals_centralized_in_closed_loop() -> None:
     # Sequential with many iterations reaches the centralised optimum every sample, so the whole
     # closed loop matches (float build: within a few N m after 3000 samples of feedback).
