@@ -1179,8 +1179,8 @@ static void report_pass(const opts_t *o, const tbm_node_pass_t *pass, const tbm_
             (unsigned)g_node.sample, pass->saturated, st->saturated);
     }
     if (pass->tx_full > 0 && (o->verbose || passed_power_of_two(g_port.tx_dropped, (unsigned long)pass->tx_full))) {
-        msg("agent %ld: CAN transmit queue of %s full: frame 0x%03X dropped (%lu so far)", o->id, o->bus,
-            (unsigned)pass->tx_full_id, (unsigned long)g_port.tx_dropped);
+        msg("agent %ld: CAN transmit queue of %s full: %d frame(s) dropped, the last 0x%03X (%lu so far)", o->id,
+            o->bus, pass->tx_full, (unsigned)pass->tx_full_id, (unsigned long)g_port.tx_dropped);
     }
     if (pass->samples_done > 0 && o->verbose) {
         char line[MAX_STR * 4];
