@@ -82,6 +82,23 @@ def test_lockstep_set3_matches_sim(fd: bool, hil_out: Path, report: dict[str, An
     assert np.all(np.isfinite(t.extra["bus.compute_us.agent1"][5:]))
 
 
+def test_lockstep_eight_motors_four_agents_matches_sim(report: dict[str, Any]) -> None:
+    """More than two agents in sequence on a real bus: n = 8 over M = 4 agent processes (FD)."""
+    cfg = _cfg(motors=8, agents=4, duration_s=1.0)
+    result = run_bus(cfg, BusConfig(fd=True))
+    s = _assert_clean(result)
+    ref = run_sim(_cfg(motors=8, agents=4, duration_s=1.0))
+    t = result.trace
+    d = np.abs(t.torque_set - ref.torque_set)
+    report.update(samples=t.steps, max_torque_diff_Nm=float(d.max()), frames_per_sample=s["frames_per_sample"],
+                  round_trip_us=s["round_trip_us"], mean_iterations_bus=s["mean_iterations_used"],
+                  mean_iterations_sim=float(np.mean(ref.iterations_used)), wall_time_s=s["wall_time_s"])
+    assert t.torque_set.shape[1] == 8 and len(result.agent_exit_codes) == 4
+    assert d.max() <= TORQUE_TOL_NM, f"max |T_bus - T_sim| = {d.max():.4f} N m at sample {int(np.argmax(d.max(1)))}"
+    assert s["faults"] == 0, s["fault_list"]                 # no agent timeout fired
+    assert t.extra["bus.frames.setpoint"].min() == 4          # one per agent (2 motors: 1 chunk)
+
+
 def test_lockstep_is_deterministic(report: dict[str, Any]) -> None:
     cfg = _cfg(duration_s=1.5, seed=7)
     a = run_bus(cfg, BusConfig(fd=True))
