@@ -76,6 +76,8 @@ PORT_SRCS  := $(sort $(wildcard $(PORT_LINUX_DIR)/*.c))
 PORT_COMMON_SRCS := $(sort $(wildcard $(PORT_COMMON_DIR)/*.c))
 UNIT_SRCS  := $(sort $(wildcard $(UNIT_DIR)/test_*.c))
 UNIT_NAMES := $(patsubst $(UNIT_DIR)/%.c,%,$(UNIT_SRCS))
+# Shared test code (tests/unit/*.c that are not test_*.c, e.g. the tests' linear plant), linked into every test.
+UNIT_SUPPORT_NAMES := $(patsubst $(UNIT_DIR)/%.c,%,$(filter-out $(UNIT_SRCS),$(sort $(wildcard $(UNIT_DIR)/*.c))))
 
 HOST_CFLAGS = $(CFLAGS_STRICT) $(CFLAGS_OPT) -fPIC $(CPPFLAGS_INC) $(HOST_DEFS) $(CFLAGS)
 float_DEFS  =
@@ -237,15 +239,16 @@ $(BUILD)/tests/$(1)/%.o: $(UNIT_DIR)/%.c $(UNITY_DIR)/VERSION $$($(1)_DIR)/cflag
 	@mkdir -p $$(@D)
 	$$(CC) $$(TEST_CFLAGS) $$($(1)_DEFS) -MMD -MP -c $$< -o $$@
 
-$$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES)): $(BUILD)/tests/$(1)/%: $(BUILD)/tests/$(1)/%.o $(UNITY_OBJ) \
-        $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A)
-	$$(CC) $$(LDFLAGS) -o $$@ $$< $(UNITY_OBJ) $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A) -lm
+$(1)_UNIT_SUPPORT := $$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_SUPPORT_NAMES:=.o))
+$$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES)): $(BUILD)/tests/$(1)/%: $(BUILD)/tests/$(1)/%.o $$($(1)_UNIT_SUPPORT) \
+        $(UNITY_OBJ) $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A)
+	$$(CC) $$(LDFLAGS) -o $$@ $$< $$($(1)_UNIT_SUPPORT) $(UNITY_OBJ) $$($(1)_DIR)/libtbm_node.a $$($(1)_LIB_A) -lm
 
--include $$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES:=.d))
+-include $$(addprefix $(BUILD)/tests/$(1)/,$$(UNIT_NAMES:=.d) $$(UNIT_SUPPORT_NAMES:=.d))
 endef
 $(eval $(call unit_variant,float))
 $(eval $(call unit_variant,double))
-.SECONDARY: $(foreach p,float double,$(addprefix $(BUILD)/tests/$(p)/,$(UNIT_NAMES:=.o)))
+.SECONDARY: $(foreach p,float double,$(addprefix $(BUILD)/tests/$(p)/,$(UNIT_NAMES:=.o) $(UNIT_SUPPORT_NAMES:=.o)))
 
 # Runs every test binary from the repository root (tests read tests/data/...),
 # sums Unity's "N Tests N Failures N Ignored" lines and fails on any failure,

@@ -11,9 +11,9 @@
 #include <string.h>
 
 #include "unity.h"
+#include "linear_plant.h"
 #include "tbm/tbm.h"
 #include "tbm_test_data.h"
-#include "tbm_test_data.c"
 
 #define N_MOT 4
 #define W0 4.0       /* rad/s */
@@ -54,64 +54,6 @@ static void make_controller(tbm_coord_t *c, tbm_agent_t *agents, const tbm_agent
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_init(c, ptr, s->n_agents));
 }
 
-/* Equilibrium with equal torques at omega_m = w against load (conventions.md), theta_m = 0;
- * returns the torque per motor, N m. */
-static double equilibrium(double *x, double w, double load)
-{
-    const int n = params.n_motors;
-    double num = 0.0, den = params.b_m, u;
-    int i;
-    for (i = 0; i < n; ++i) {
-        const tbm_motor_params_t *m = &params.motor[i];
-        const double im = params.r_m / m->r_i;
-        const double b = m->b_d * m->q * m->q + m->b_c;
-        num += im * m->q;
-        den += im * im * b;
-    }
-    u = (den * w + load) / num;
-    memset(x, 0, TBM_MAX_NX * sizeof(double));
-    for (i = 0; i < n; ++i) {
-        const tbm_motor_params_t *m = &params.motor[i];
-        const double im = params.r_m / m->r_i;
-        const double b = m->b_d * m->q * m->q + m->b_c;
-        x[TBM_X_THETA_P(n, i)] = (m->q * u - b * im * w) / m->k_t;
-        x[TBM_X_OMEGA_P(n, i)] = im * w;
-    }
-    x[TBM_X_OMEGA_M(n)] = w;
-    return u;
-}
-
-static void meas_of(tbm_meas_t *m, const double *x, double load, double ref)
-{
-    const int n = params.n_motors;
-    int i;
-    memset(m, 0, sizeof(*m));
-    for (i = 0; i < n; ++i) {
-        m->omega_p_rad_s[i] = (tbm_real_t)x[TBM_X_OMEGA_P(n, i)];
-    }
-    m->omega_m_rad_s = (tbm_real_t)x[TBM_X_OMEGA_M(n)];
-    m->load_Nm = (tbm_real_t)load;
-    m->omega_ref_rad_s = (tbm_real_t)ref;
-}
-
-static void plant_step(double *x, const tbm_real_t *T, double load)
-{
-    const int n = plant.n_motors, nx = plant.n_x;
-    double xn[TBM_MAX_NX];
-    int r, c;
-    for (r = 0; r < nx; ++r) {
-        double s = plant.E[r] * load;
-        for (c = 0; c < nx; ++c) {
-            s += plant.A[r * nx + c] * x[c];
-        }
-        for (c = 0; c < n; ++c) {
-            s += plant.B[r * n + c] * (double)T[c];
-        }
-        xn[r] = s;
-    }
-    memcpy(x, xn, (size_t)nx * sizeof(double));
-}
-
 static void build_plant(void)
 {
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_model_build(&plant, &params, 0.01, &plant_work));
@@ -124,13 +66,13 @@ static void meas_set(tbm_meas_t *m)
     static const double dp[N_MOT] = {0.02, -0.01, 0.01, 0.03};
     double x[TBM_MAX_NX];
     int i;
-    equilibrium(x, W0, LOAD);
-    meas_of(&m[0], x, LOAD, W0);
+    lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(params.n_motors, x, LOAD, W0, &m[0]);
     for (i = 0; i < N_MOT; ++i) {
         x[TBM_X_OMEGA_P(N_MOT, i)] += 5.0 * dp[i];
     }
     x[TBM_X_OMEGA_M(N_MOT)] += 0.05;
-    meas_of(&m[1], x, LOAD, 4.6);
+    lp_measure(params.n_motors, x, LOAD, 4.6, &m[1]);
 }
 
 /* ---- settings ------------------------------------------------------------------------------- */
@@ -477,7 +419,7 @@ static void test_warm_start_shift(void)
     check_shift(&s, src_short);
 }
 
-/* Bumpless reset: model at the equilibrium of conventions.md, u(k-1) and the warm start at its
+/* Bumpless reset: model at the equilibrium of docs/controller.md, u(k-1) and the warm start at its
  * torque; the first step at that equilibrium (reference = speed) then applies the same torque.
  * Tolerance: float 0.01 N m (the QP floor ~ cond 33 x u 6e-8 x T_max 1500 = 3e-3 N m); double
  * 1e-6 N m (warm start exactly at the unconstrained optimum). */
@@ -491,7 +433,7 @@ static void test_reset_is_bumpless(void)
     double u;
     int i, mode;
     meas_set(m);
-    u = equilibrium(x, W0, LOAD);
+    u = lp_equilibrium(&params, W0, LOAD, x);
     for (mode = 0; mode < (int)TBM_MODE_COUNT_; ++mode) {
         settings(&s, mode == TBM_MODE_CENTRALIZED ? 1 : 2, (tbm_mode_t)mode);
         make_controller(&coord[0], pool, &s);
@@ -574,18 +516,18 @@ static void test_sequential_one_agent_equals_centralized(void)
     settings(&ss, 1, TBM_MODE_SEQUENTIAL);
     make_controller(&coord[0], &pool[0], &sc);
     make_controller(&coord[1], &pool[1], &ss);
-    equilibrium(x, W0, LOAD);
-    meas_of(&m, x, LOAD, W0);
+    lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(params.n_motors, x, LOAD, W0, &m);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[1], &m));
     for (k = 0; k < 40; ++k) {
-        meas_of(&m, x, LOAD, k < 5 ? W0 : 4.6);
+        lp_measure(params.n_motors, x, LOAD, k < 5 ? W0 : 4.6, &m);
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m, Tc, NULL));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[1], &m, Ts, NULL));
         for (i = 0; i < N_MOT; ++i) {
             TEST_ASSERT_TRUE_MESSAGE(Tc[i] == Ts[i], td_msg("k=%d motor %d: %.9g vs %.9g", k, i, (double)Tc[i], (double)Ts[i]));
         }
-        plant_step(x, Tc, LOAD);
+        lp_step(&plant, x, Tc, LOAD);
     }
 }
 
@@ -638,11 +580,11 @@ static void test_limits_met_in_closed_loop_all_modes(void)
         settings(&s, mode == TBM_MODE_CENTRALIZED ? 1 : 2, (tbm_mode_t)mode);
         s.r_du = 1e-3;
         make_controller(&coord[0], pool, &s);
-        equilibrium(x, W0, LOAD);
-        meas_of(&m, x, LOAD, W0);
+        lp_equilibrium(&params, W0, LOAD, x);
+        lp_measure(params.n_motors, x, LOAD, W0, &m);
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m));
         for (k = 0; k < 150; ++k) {
-            meas_of(&m, x, LOAD, k < 5 ? W0 : (k < 70 ? 6.0 : 1.0));
+            lp_measure(params.n_motors, x, LOAD, k < 5 ? W0 : (k < 70 ? 6.0 : 1.0), &m);
             TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m, T, NULL));
             for (i = 0; i < N_MOT; ++i) {
                 TEST_ASSERT_TRUE_MESSAGE(T[i] >= (tbm_real_t)0 && T[i] <= (tbm_real_t)1500,
@@ -651,7 +593,7 @@ static void test_limits_met_in_closed_loop_all_modes(void)
                 at_max += T[i] == (tbm_real_t)1500;
                 at_min += T[i] == (tbm_real_t)0;
             }
-            plant_step(x, T, LOAD);
+            lp_step(&plant, x, T, LOAD);
         }
         TEST_ASSERT_TRUE_MESSAGE(at_max > 0 && at_min > 0,
                                  td_msg("%s: limits never reached (%d at max, %d at min)", tbm_mode_str((tbm_mode_t)mode),
@@ -677,11 +619,11 @@ static void test_per_motor_limits_met(void)
     settings(&s, 2, TBM_MODE_SEQUENTIAL);
     s.r_du = 1e-3;
     make_controller(&coord[0], pool, &s);
-    equilibrium(x, W0, LOAD);
-    meas_of(&m, x, LOAD, W0);
+    lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(params.n_motors, x, LOAD, W0, &m);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m));
     for (k = 0; k < 150; ++k) {
-        meas_of(&m, x, LOAD, k < 5 ? W0 : (k < 70 ? 6.0 : 1.0));
+        lp_measure(params.n_motors, x, LOAD, k < 5 ? W0 : (k < 70 ? 6.0 : 1.0), &m);
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m, T, NULL));
         for (i = 0; i < N_MOT; ++i) {
             /* T = T_max z with z in [T_min/T_max, 1]: at most one rounding outside, hence 1e-4 N m */
@@ -690,7 +632,7 @@ static void test_per_motor_limits_met(void)
             at_max[i] += fabs((double)T[i] - tmax[i]) <= 1e-4;
             at_min += fabs((double)T[i] - 100.0) <= 1e-4;
         }
-        plant_step(x, T, LOAD);
+        lp_step(&plant, x, T, LOAD);
     }
     for (i = 0; i < N_MOT; ++i) {
         TEST_ASSERT_TRUE_MESSAGE(at_max[i] > 0, td_msg("motor %d never at its T_max", i));
@@ -907,7 +849,7 @@ static double objective(const tbm_agent_t *a, const double *U, const pred_t *pr)
 }
 
 /* Terminal target of (37): the model's equilibrium at w* = ref - d_m with equal torques on the
- * visible motors (conventions.md), theta_m = 0 (P does not see the common rotation). */
+ * visible motors (docs/controller.md), theta_m = 0 (P does not see the common rotation). */
 static void terminal_target(const tbm_agent_t *a, pred_t *pr)
 {
     const tbm_agent_cache_t *c = &a->cache;

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "linear_plant.h"
 #include "tbm/tbm.h"
 
 #define N_MOT 4
@@ -204,51 +205,6 @@ static tbm_meas_t bus_sample(uint16_t k, const tbm_meas_t *m, const faults_t *fl
     return a.meas;
 }
 
-static void plant_equilibrium(double *x, double w)
-{
-    const int n = N_MOT;
-    const double b_i = params.motor[0].b_d * params.motor[0].q * params.motor[0].q + params.motor[0].b_c;
-    const double im = params.r_m / params.motor[0].r_i;
-    const double den = params.b_m + n * im * im * b_i;
-    const double u = (den * w + LOAD) / (n * im * params.motor[0].q);
-    int i;
-    memset(x, 0, sizeof(double) * (size_t)(2 * n + 2));
-    for (i = 0; i < n; ++i) {
-        x[TBM_X_THETA_P(n, i)] = (params.motor[0].q * u - b_i * im * w) / params.motor[0].k_t;
-        x[TBM_X_OMEGA_P(n, i)] = im * w;
-    }
-    x[TBM_X_OMEGA_M(n)] = w;
-}
-
-static void measure(const double *x, double ref, tbm_meas_t *m)
-{
-    int i;
-    for (i = 0; i < N_MOT; ++i) {
-        m->omega_p_rad_s[i] = (tbm_real_t)x[TBM_X_OMEGA_P(N_MOT, i)];
-    }
-    m->omega_m_rad_s = (tbm_real_t)x[TBM_X_OMEGA_M(N_MOT)];
-    m->load_Nm = (tbm_real_t)LOAD;
-    m->omega_ref_rad_s = (tbm_real_t)ref;
-}
-
-static void plant_step(double *x, const tbm_real_t *u)
-{
-    const int nx = plant.n_x;
-    double xn[TBM_MAX_NX];
-    int r, c;
-    for (r = 0; r < nx; ++r) {
-        double s = plant.E[r] * LOAD;
-        for (c = 0; c < nx; ++c) {
-            s += plant.A[r * nx + c] * x[c];
-        }
-        for (c = 0; c < N_MOT; ++c) {
-            s += plant.B[r * N_MOT + c] * (double)u[c];
-        }
-        xn[r] = s;
-    }
-    memcpy(x, xn, sizeof(double) * (size_t)nx);
-}
-
 /* Closed loop over the bus with a reference step; returns the largest |bus - in-process| torque. */
 static double closed_loop(int samples, double *max_frames)
 {
@@ -258,10 +214,10 @@ static double closed_loop(int samples, double *max_frames)
     tbm_meas_t m, q;
     tbm_real_t ref_torque[N_MOT];
     int k, i;
-    plant_equilibrium(x, W0);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
     *max_frames = 0.0;
     for (k = 0; k < samples; ++k) {
-        measure(x, k < 20 ? W0 : W0 + 0.2, &m);
+        lp_measure(N_MOT, x, LOAD, k < 20 ? W0 : W0 + 0.2, &m);
         q = bus_sample((uint16_t)k, &m, &NO_FAULTS, &out);
         if (k == 0) {
             TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord, &q));
@@ -278,7 +234,7 @@ static double closed_loop(int samples, double *max_frames)
         if ((double)out.frames > *max_frames) {
             *max_frames = (double)out.frames;
         }
-        plant_step(x, out.torque);
+        lp_step(&plant, x, out.torque, LOAD);
     }
     printf("closed loop over the bus (M = %d, %s): max |bus - in-process| = %.4g N m, max %d frames/sample\n",
            M, nodes[0].set.kind == TBM_BUS_FD ? "FD" : "classic", worst, (int)*max_frames);
@@ -344,14 +300,14 @@ static void test_upstream_timeout_substitutes_and_reports(void)
     faults_t fl = NO_FAULTS;
     int k;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
-    plant_equilibrium(x, W0);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
     for (k = 0; k < 5; ++k) {
-        measure(x, W0, &m);
+        lp_measure(N_MOT, x, LOAD, W0, &m);
         (void)bus_sample((uint16_t)k, &m, &NO_FAULTS, &out);
-        plant_step(x, out.torque);
+        lp_step(&plant, x, out.torque, LOAD);
     }
     fl.drop_seq_of = 0; /* agent 1's sequences never reach agent 2 */
-    measure(x, W0 + 0.2, &m);
+    lp_measure(N_MOT, x, LOAD, W0 + 0.2, &m);
     (void)bus_sample(5, &m, &fl, &out);
     TEST_ASSERT_TRUE(out.faults[TBM_FAULT_UPSTREAM_TIMEOUT] >= 1);
     TEST_ASSERT_TRUE(nodes[1].status.timeouts >= 1);
@@ -360,12 +316,12 @@ static void test_upstream_timeout_substitutes_and_reports(void)
     /* Agent 1's alive counter ran on by the lost frames, so agent 2 rejects its next SEQ frame
      * as stale and resynchronises (tbm_proto.h, check 6): one more sample with a timeout, then
      * the bus is clean again. */
-    plant_step(x, out.torque);
-    measure(x, W0 + 0.2, &m);
+    lp_step(&plant, x, out.torque, LOAD);
+    lp_measure(N_MOT, x, LOAD, W0 + 0.2, &m);
     (void)bus_sample(6, &m, &NO_FAULTS, &out);
     TEST_ASSERT_EQUAL_UINT32(1u, nodes[1].rx.rejects[TBM_RX_STALE_COUNTER]);
     TEST_ASSERT_TRUE(out.have[0] && out.have[3]);
-    plant_step(x, out.torque);
+    lp_step(&plant, x, out.torque, LOAD);
     (void)bus_sample(7, &m, &NO_FAULTS, &out);
     TEST_ASSERT_EQUAL_INT(0, out.faults[TBM_FAULT_UPSTREAM_TIMEOUT]);
     TEST_ASSERT_EQUAL_UINT32(1u, nodes[1].rx.rejects[TBM_RX_STALE_COUNTER]);
@@ -379,8 +335,8 @@ static void test_measurement_timeout_drops_the_sample(void)
     tbm_meas_t m;
     faults_t fl = NO_FAULTS;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
-    plant_equilibrium(x, W0);
-    measure(x, W0, &m);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(N_MOT, x, LOAD, W0, &m);
     (void)bus_sample(0, &m, &NO_FAULTS, &out);
     fl.meas_chunks = 1; /* only the first MEAS chunk arrives */
     (void)bus_sample(1, &m, &fl, &out);
@@ -402,8 +358,8 @@ static void test_rejected_frame_is_counted_and_recovered(void)
     tbm_meas_t m;
     faults_t fl = NO_FAULTS;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
-    plant_equilibrium(x, W0);
-    measure(x, W0, &m);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(N_MOT, x, LOAD, W0, &m);
     (void)bus_sample(0, &m, &NO_FAULTS, &out);
     fl.corrupt_first_to = 1;
     (void)bus_sample(1, &m, &fl, &out);
@@ -420,8 +376,8 @@ static void test_frames_from_a_past_sample_are_ignored(void)
     tbm_proto_tx_t other;
     int count;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
-    plant_equilibrium(x, W0);
-    measure(x, W0, &m);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
+    lp_measure(N_MOT, x, LOAD, W0, &m);
     (void)bus_sample(0, &m, &NO_FAULTS, &out);
     (void)bus_sample(1, &m, &NO_FAULTS, &out);
     (void)bus_sample(2, &m, &NO_FAULTS, &out);
@@ -446,10 +402,10 @@ static void test_sequences_before_measurements_are_kept(void)
     faults_t fl = NO_FAULTS;
     int k, i;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
-    plant_equilibrium(x, W0);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
     fl.meas_late_to = 1;
     for (k = 0; k < 30; ++k) {
-        measure(x, k < 5 ? W0 : W0 + 0.2, &m);
+        lp_measure(N_MOT, x, LOAD, k < 5 ? W0 : W0 + 0.2, &m);
         q = bus_sample((uint16_t)k, &m, &fl, &out);
         if (k == 0) {
             TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord, &q));
@@ -460,7 +416,7 @@ static void test_sequences_before_measurements_are_kept(void)
             TEST_ASSERT_TRUE(out.have[i]);
             TEST_ASSERT_TRUE(fabs((double)out.torque[i] - (double)ref_torque[i]) < QUANT_TOL_NM);
         }
-        plant_step(x, out.torque);
+        lp_step(&plant, x, out.torque, LOAD);
     }
 }
 

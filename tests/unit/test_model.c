@@ -14,7 +14,6 @@
 #include "unity.h"
 #include "tbm/tbm.h"
 #include "tbm_test_data.h"
-#include "tbm_test_data.c"
 
 static tbm_model_t model;
 static tbm_model_work_t work;

@@ -24,9 +24,9 @@
 #include <string.h>
 
 #include "unity.h"
+#include "linear_plant.h"
 #include "tbm/tbm.h"
 #include "tbm_test_data.h"
-#include "tbm_test_data.c"
 
 #define DATA "precision_loop.txt"
 #define K_MAX 2000
@@ -45,13 +45,13 @@ void tearDown(void) {}
 static void test_trace_matches_double_reference(void)
 {
     double loop[7];
-    double x[TBM_MAX_NX], xn[TBM_MAX_NX];
+    double x[TBM_MAX_NX];
     tbm_agent_settings_t s;
     tbm_agent_t *ptr[TBM_MAX_AGENTS];
     tbm_meas_t m;
     tbm_real_t T[TBM_MAX_MOTORS];
-    int n, M, K, k_step, nx, rows = 0, cols = 0, i, k, r, c, kmax = 0;
-    double w0, w1, load, num = 0.0, den, u, dmax = 0.0, sq = 0.0, tmax = 0.0;
+    int n, M, K, k_step, rows = 0, cols = 0, i, k, kmax = 0;
+    double w0, w1, load, dmax = 0.0, sq = 0.0, tmax = 0.0;
     const double tol = TBM_USE_DOUBLE ? 1e-6 : 0.1;
 
     TEST_ASSERT_EQUAL_INT(7, td_read(DATA, "loop", loop, 7, NULL, NULL));
@@ -75,50 +75,18 @@ static void test_trace_matches_double_reference(void)
     }
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_init(&coord, ptr, M));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_model_build(&plant, &params, s.Ts_s, &plant_work));
-    nx = plant.n_x;
 
     /* x(0): equilibrium with equal torques at w0 against the load, theta_m = 0 */
-    den = params.b_m;
-    for (i = 0; i < n; ++i) {
-        const tbm_motor_params_t *p = &params.motor[i];
-        const double im = params.r_m / p->r_i;
-        num += im * p->q;
-        den += im * im * (p->b_d * p->q * p->q + p->b_c);
-    }
-    u = (den * w0 + load) / num;
-    memset(x, 0, sizeof(x));
-    for (i = 0; i < n; ++i) {
-        const tbm_motor_params_t *p = &params.motor[i];
-        const double im = params.r_m / p->r_i;
-        x[TBM_X_THETA_P(n, i)] = (p->q * u - (p->b_d * p->q * p->q + p->b_c) * im * w0) / p->k_t;
-        x[TBM_X_OMEGA_P(n, i)] = im * w0;
-    }
-    x[TBM_X_OMEGA_M(n)] = w0;
+    (void)lp_equilibrium(&params, w0, load, x);
 
-    memset(&m, 0, sizeof(m));
     for (k = -1; k < K; ++k) {
-        for (i = 0; i < n; ++i) {
-            m.omega_p_rad_s[i] = (tbm_real_t)x[TBM_X_OMEGA_P(n, i)];
-        }
-        m.omega_m_rad_s = (tbm_real_t)x[TBM_X_OMEGA_M(n)];
-        m.load_Nm = (tbm_real_t)load;
-        m.omega_ref_rad_s = (tbm_real_t)(k < k_step ? w0 : w1);
+        lp_measure(n, x, load, k < k_step ? w0 : w1, &m);
         if (k < 0) {
             TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord, &m));
             continue;
         }
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord, &m, T, NULL));
-        for (r = 0; r < nx; ++r) {
-            double acc = plant.E[r] * load;
-            for (c = 0; c < nx; ++c) {
-                acc += plant.A[r * nx + c] * x[c];
-            }
-            for (c = 0; c < n; ++c) {
-                acc += plant.B[r * n + c] * (double)T[c];
-            }
-            xn[r] = acc;
-        }
-        memcpy(x, xn, sizeof(double) * (size_t)nx);
+        lp_step(&plant, x, T, load);
         for (i = 0; i < n; ++i) {
             const double d = fabs((double)T[i] - ref_trace[k * n + i]);
             sq += d * d;

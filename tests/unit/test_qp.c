@@ -24,7 +24,6 @@
 #include "unity.h"
 #include "tbm/tbm.h"
 #include "tbm_test_data.h"
-#include "tbm_test_data.c"
 
 #if TBM_USE_DOUBLE
 #define UNIT_ROUNDOFF (DBL_EPSILON / 2.0)
