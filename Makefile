@@ -400,6 +400,10 @@ cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf)
 	@echo "(stack: reserved at the top of RAM, not included in RAM; heap: none)"
 
 # ---------------------------------------------------------------------------
+# Sanitizers, fuzzing, static analysis, mutants (docs/quality.md).
+include quality.mk
+
+# ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
 
