@@ -122,3 +122,35 @@ fuzz: $(FUZZ_BINS)
 
 fuzz-short: $(FUZZ_BINS)
 	$(call fuzz_run,$(FUZZ_TEST_S),$(FUZZ_TEST_N))
+
+# ---------------------------------------------------------------------------
+# Static analysis.
+# cppcheck with the MISRA C:2012 addon (Debian's cppcheck ships it): every finding must be covered
+# by a justified deviation in tools/misra_deviations.txt, and every deviation must still cover a
+# finding (tools/check_misra.py). cppcheck caches its results in $(BUILD)/misra.
+MISRA_SRCS = $(SRC_DIR) $(PORT_COMMON_DIR)
+misra:
+	@tools/ensure_apt.sh cppcheck python3
+	$(PYTHON) tools/check_misra.py --build-dir $(BUILD)/misra -I $(INC_DIR) -I $(SRC_DIR) $(MISRA_SRCS)
+
+# gcc's static analyzer over the library and the node loop, float and double, at the build's own
+# flags (-Werror: any diagnostic fails). One stamp per file, so only changed files are analysed again.
+ANALYZER_CC ?= gcc
+define analyzer_variant
+AN_$(1)_OK := $$(patsubst $(SRC_DIR)/%.c,$(BUILD)/analyzer/$(1)/%.ok,$$(SRCS)) \
+              $$(patsubst $(PORT_COMMON_DIR)/%.c,$(BUILD)/analyzer/$(1)/node/%.ok,$$(PORT_COMMON_SRCS))
+$(BUILD)/analyzer/$(1)/%.ok: $(SRC_DIR)/%.c $$($(1)_DIR)/cflags
+	@mkdir -p $$(@D)
+	$$(ANALYZER_CC) $$(HOST_CFLAGS) $$($(1)_DEFS) -fanalyzer -MMD -MP -MT $$@ -MF $$(@:.ok=.d) -c $$< -o $$(@:.ok=.o)
+	@touch $$@
+$(BUILD)/analyzer/$(1)/node/%.ok: $(PORT_COMMON_DIR)/%.c $$($(1)_DIR)/cflags
+	@mkdir -p $$(@D)
+	$$(ANALYZER_CC) $$(HOST_CFLAGS) $$($(1)_DEFS) -fanalyzer -MMD -MP -MT $$@ -MF $$(@:.ok=.d) -c $$< -o $$(@:.ok=.o)
+	@touch $$@
+-include $$(AN_$(1)_OK:.ok=.d)
+endef
+$(eval $(call analyzer_variant,float))
+$(eval $(call analyzer_variant,double))
+
+analyzer: $(AN_float_OK) $(AN_double_OK)
+	@echo "analyzer: $(ANALYZER_CC) -fanalyzer: no diagnostics in $(words $(AN_float_OK)) files, float and double"
