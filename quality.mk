@@ -154,3 +154,17 @@ $(eval $(call analyzer_variant,double))
 
 analyzer: $(AN_float_OK) $(AN_double_OK)
 	@echo "analyzer: $(ANALYZER_CC) -fanalyzer: no diagnostics in $(words $(AN_float_OK)) files, float and double"
+
+# ---------------------------------------------------------------------------
+# Mutation check (tools/mutants.py, list tools/mutants.toml): each mutant alone in a scratch copy
+# of the tree ($(BUILD)/mutants/tree; the working tree is never touched), the float Unity tests
+# run against it; every mutant must be killed. check-mutants only checks that every snippet still
+# occurs exactly once (fast, in make check), so that a change of the code cannot retire a mutant
+# silently.
+mutants: unity
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(PYTHON) tools/mutants.py --tree $(BUILD)/mutants/tree
+
+check-mutants:
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(PYTHON) tools/mutants.py --check

@@ -1,0 +1,251 @@
+/*
+ * Unit tests of the limits the controller keeps whatever it is fed: the QP's box and its handling
+ * of infinite data (tbm_qp.h), and the agent's torque bounds and clamps (tbm_agent.h).
+ *
+ * Each test pins one property down exactly (no tolerance where the library promises an exact
+ * bound). They were written for the mutants of tools/mutants.toml that the closed-loop tests let
+ * survive: a closed loop mostly stays inside the box, and where a clamp and the QP's box both
+ * guard a limit, removing either one alone changes nothing there.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "unity.h"
+#include "linear_plant.h"
+#include "tbm/tbm.h"
+
+#define N_MOT 4
+
+static tbm_params_t params;
+static tbm_agent_build_t build;
+static tbm_agent_t agent;
+static tbm_agent_cache_mem_t cache;
+static tbm_qp_cache_t qp;
+static tbm_qp_setup_work_t qp_setup;
+static tbm_qp_work_t qp_work;
+static tbm_qp_solution_t qp_sol;
+
+void setUp(void)
+{
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
+}
+void tearDown(void) {}
+
+/* Agent `id` of the default 2-agent sequential controller over `params`. */
+static void make_agent(int id)
+{
+    tbm_agent_settings_t s;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, 2, TBM_MODE_SEQUENTIAL));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, id, &params, &s, &build));
+}
+
+/* Measurements of the machine at speed w against load (all pinions at w i_m), reference ref. */
+static void meas(double w, double load, double ref, tbm_meas_t *m)
+{
+    double x[TBM_MAX_NX];
+    (void)lp_equilibrium(&params, w, 0.0, x);
+    lp_measure(N_MOT, x, load, ref, m);
+}
+
+/* ---- QP ------------------------------------------------------------------------------------- */
+
+static void setup_box_qp(void)
+{
+    const double H[4] = {2.0, 0.5, 0.5, 1.0};
+    const double lb[2] = {-1.0, -1.0};
+    const double ub[2] = {1.0, 1.0};
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_setup(&qp, 2, H, lb, ub, 1e-4, &qp_setup));
+}
+
+/* An infinite linear term would drive the iterates to a bound and look like a solution (the
+ * projection keeps them finite): it must be reported as non-finite, with the clamped warm start. */
+static void test_qp_infinite_linear_term_is_reported(void)
+{
+    const tbm_real_t z0[2] = {(tbm_real_t)0.25, (tbm_real_t)7.0};
+    tbm_real_t f[2];
+    int sign;
+    setup_box_qp();
+    for (sign = -1; sign <= 1; sign += 2) {
+        f[0] = (tbm_real_t)1.0;
+        f[1] = (tbm_real_t)sign * (tbm_real_t)INFINITY;
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve(&qp, f, z0, 20, &qp_work, &qp_sol));
+        TEST_ASSERT_EQUAL_INT(TBM_QP_NONFINITE, qp_sol.status);
+        TEST_ASSERT_TRUE(qp_sol.z[0] == (tbm_real_t)0.25 && qp_sol.z[1] == (tbm_real_t)1.0);
+    }
+}
+
+static void test_qp_infinite_bound_is_rejected(void)
+{
+    const double H[4] = {2.0, 0.5, 0.5, 1.0};
+    const double fin[2] = {-1.0, 1.0};
+    const double inf_ub[2] = {1.0, INFINITY};
+    const double inf_lb[2] = {-INFINITY, -1.0};
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_qp_setup(&qp, 2, H, fin, inf_ub, 1e-4, &qp_setup));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_qp_setup(&qp, 2, H, inf_lb, fin, 1e-4, &qp_setup));
+}
+
+/* ---- agent: the QP's box -------------------------------------------------------------------- */
+
+/* Every decision variable gets the box [T_min / T_max, 1] of its own motor, and the solution
+ * stays in it when the optimum lies below (speed far above the reference, no load). */
+static void test_agent_qp_box_is_each_motors_own(void)
+{
+    static const double tmin[N_MOT] = {0.0, 200.0, 50.0, 0.0};
+    static const double tmax[N_MOT] = {1500.0, 1400.0, 1200.0, 1000.0};
+    tbm_real_t lb[TBM_MAX_NZ], ub[TBM_MAX_NZ], U[TBM_MAX_NU], T[TBM_MAX_MOTORS];
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    int id, i, r;
+    for (i = 0; i < N_MOT; ++i) {
+        params.motor[i].T_min_Nm = tmin[i];
+        params.motor[i].T_max_Nm = tmax[i];
+    }
+    for (id = 0; id < 2; ++id) {
+        make_agent(id);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_qp(&agent, NULL, NULL, lb, ub));
+        for (r = 0; r < info.n_z; ++r) {
+            const int mot = info.own_motor[r % info.n_own]; /* block-major, own motors ascending */
+            TEST_ASSERT_TRUE(lb[r] == (tbm_real_t)(tmin[mot] / tmax[mot]));
+            TEST_ASSERT_TRUE(ub[r] == (tbm_real_t)1.0);
+        }
+        meas(6.0, 0.0, 1.0, &m);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_rest_sequences(&agent, U));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(&agent, U, U + info.offset));
+        for (r = 0; r < info.n_z; ++r) {
+            TEST_ASSERT_TRUE(agent.sol.z[r] >= lb[r] && agent.sol.z[r] <= ub[r]);
+        }
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_first_torques(&agent, T));
+        for (i = 0; i < info.n_own; ++i) {
+            const int mot = info.own_motor[i];
+            TEST_ASSERT_TRUE(T[i] >= (tbm_real_t)tmin[mot] && T[i] <= (tbm_real_t)tmax[mot]);
+        }
+    }
+}
+
+/* ---- agent: torques out of the scaled sequence ---------------------------------------------- */
+
+/* A T_min whose scaled value (T_min / T_max in tbm_real_t) times T_max rounds to just below T_min
+ * in this precision: there, only the clamp keeps the setpoint at T_min. */
+static double t_min_that_rounds_down(double tmax)
+{
+    int t;
+    for (t = 1; t < (int)tmax; ++t) {
+        const tbm_real_t z = (tbm_real_t)((double)t / tmax);
+        if (z * (tbm_real_t)tmax < (tbm_real_t)t) {
+            return (double)t;
+        }
+    }
+    TEST_FAIL_MESSAGE("no T_min rounds down in this precision");
+    return 0.0;
+}
+
+static void test_first_torques_never_below_t_min_after_rounding(void)
+{
+    const double tmax = 1500.0;
+    const double tmin = t_min_that_rounds_down(tmax);
+    tbm_real_t T[TBM_MAX_MOTORS], U[TBM_MAX_NU];
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    int i;
+    for (i = 0; i < N_MOT; ++i) {
+        params.motor[i].T_min_Nm = tmin;
+        params.motor[i].T_max_Nm = tmax;
+    }
+    make_agent(0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    /* at rest without load the bumpless start sits at T_min: z = T_min / T_max exactly as the box */
+    meas(0.0, 0.0, 0.0, &m);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_reset(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_first_torques(&agent, T));
+    for (i = 0; i < info.n_own; ++i) {
+        TEST_ASSERT_TRUE(T[i] == (tbm_real_t)tmin);
+    }
+    /* and after a solve that ends at the lower bound */
+    meas(6.0, 0.0, 1.0, &m);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_rest_sequences(&agent, U));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(&agent, U, U + info.offset));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_first_torques(&agent, T));
+    for (i = 0; i < info.n_own; ++i) {
+        TEST_ASSERT_TRUE(T[i] >= (tbm_real_t)tmin && T[i] <= (tbm_real_t)tmax);
+    }
+}
+
+/* The other agents' sequences come from the bus: whatever they hold, every motor's applied torque
+ * stays within its limits, and the own motors get the agent's own first torques. */
+static void test_applied_torques_clamp_the_others_and_keep_the_own(void)
+{
+    tbm_real_t U[TBM_MAX_NU], T[TBM_MAX_MOTORS], own[TBM_MAX_MOTORS];
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    int i;
+    params.motor[3].T_min_Nm = 100.0;
+    params.motor[2].T_max_Nm = 1200.0;
+    make_agent(0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    meas(4.0, 90e3, 4.0, &m);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_reset(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_first_torques(&agent, own));
+    for (i = 0; i < info.n_u; ++i) {
+        U[i] = (tbm_real_t)0.123; /* the own slice too: it must not be used */
+    }
+    /* agent 1 owns motors 2 and 3; the first block of its slice holds their first torques */
+    U[info.agent_offset[1] + 0] = (tbm_real_t)1.7;
+    U[info.agent_offset[1] + 1] = (tbm_real_t)-0.4;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_applied_torques(&agent, U, T));
+    TEST_ASSERT_TRUE(T[2] == (tbm_real_t)1200.0);
+    TEST_ASSERT_TRUE(T[3] == (tbm_real_t)100.0);
+    for (i = 0; i < info.n_own; ++i) {
+        TEST_ASSERT_TRUE(T[info.own_motor[i]] == own[i]);
+    }
+    /* in range, the others' torques are their scaled values times T_max */
+    U[info.agent_offset[1] + 0] = (tbm_real_t)0.5;
+    U[info.agent_offset[1] + 1] = (tbm_real_t)0.5;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_applied_torques(&agent, U, T));
+    TEST_ASSERT_TRUE(T[2] == (tbm_real_t)0.5 * (tbm_real_t)1200.0);
+    TEST_ASSERT_TRUE(T[3] == (tbm_real_t)0.5 * (tbm_real_t)1500.0);
+}
+
+/* The bumpless start holds the measured speed against the measured load with equal torques,
+ * within every motor's limits: at most the smallest T_max, at least the largest T_min. */
+static void test_reset_torque_within_every_motors_limits(void)
+{
+    tbm_real_t T[TBM_MAX_MOTORS];
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    int i;
+    params.motor[1].T_min_Nm = 200.0;
+    params.motor[2].T_max_Nm = 1200.0;
+    make_agent(1);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    meas(4.0, 1e7, 4.0, &m); /* 100 times the load the drives can hold */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_reset(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agent, T));
+    for (i = 0; i < N_MOT; ++i) {
+        TEST_ASSERT_TRUE(T[i] == (tbm_real_t)1200.0);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_first_torques(&agent, T));
+    for (i = 0; i < info.n_own; ++i) {
+        TEST_ASSERT_TRUE(T[i] <= (tbm_real_t)params.motor[info.own_motor[i]].T_max_Nm);
+    }
+    meas(0.0, 0.0, 0.0, &m); /* at rest: no torque needed */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_reset(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agent, T));
+    for (i = 0; i < N_MOT; ++i) {
+        TEST_ASSERT_TRUE(T[i] == (tbm_real_t)200.0);
+    }
+}
+
+int main(void)
+{
+    UNITY_BEGIN();
+    RUN_TEST(test_qp_infinite_linear_term_is_reported);
+    RUN_TEST(test_qp_infinite_bound_is_rejected);
+    RUN_TEST(test_agent_qp_box_is_each_motors_own);
+    RUN_TEST(test_first_torques_never_below_t_min_after_rounding);
+    RUN_TEST(test_applied_torques_clamp_the_others_and_keep_the_own);
+    RUN_TEST(test_reset_torque_within_every_motors_limits);
+    return UNITY_END();
+}
