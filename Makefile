@@ -186,7 +186,7 @@ $(eval $(call callgraph_variant,double,double,))
 $(eval $(call callgraph_variant,src-float,float,-O0 -fno-inline))
 $(eval $(call callgraph_variant,src-double,double,-O0 -fno-inline))
 
-check: check-symbols check-callgraph check-encapsulation
+check: check-symbols check-callgraph check-encapsulation check-mutants misra analyzer
 
 # The agent's cache and workspace are private to tbm_agent.c (tools/check_encapsulation.py).
 check-encapsulation:
@@ -321,7 +321,8 @@ hil: all setup vm-setup
 	if [ "$$rc" -eq 5 ]; then echo "hil: no HIL tests were collected; failing" >&2; exit 1; fi; \
 	exit $$rc
 
-test: check unit pytest hil
+# sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
+test: check unit sanitize fuzz-short mutants pytest hil
 
 demo: all setup vm-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
@@ -406,6 +407,7 @@ include quality.mk
 # ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
+	rm -rf $(BUILD)/asan $(BUILD)/asan-clang $(BUILD)/fuzz $(BUILD)/misra $(BUILD)/analyzer $(BUILD)/mutants
 
 # also removes the fetched third-party code, the stamps and the Python env
 distclean: clean
@@ -416,9 +418,16 @@ help:
 	@echo "make setup    .venv (hil/requirements.txt, hil editable) and Unity in build/third_party/unity"
 	@echo "make check    symbol check of the libraries, call-graph check (no recursion, no forbidden calls, stack),"
 	@echo "              the agent's private state private (tools/check_encapsulation.py)"
+	@echo "              the mutant list applies (check-mutants), MISRA C:2012 (misra), gcc -fanalyzer (analyzer)"
 	@echo "make unit     Unity tests tests/unit/test_*.c, float and double"
 	@echo "make pytest   pytest tests/ against the built libraries"
-	@echo "make test     check + unit + pytest"
+	@echo "make test     check + unit + sanitize + fuzz-short + mutants + pytest + hil (what CI runs)"
+	@echo "make sanitize the Unity tests under ASan+UBSan, gcc (unit-asan) and clang (unit-asan-clang); valgrind (3 programs)"
+	@echo "make fuzz     the bus node's receive path fuzzed: random driver (gcc) and libFuzzer (clang), ASan+UBSan, float"
+	@echo "              and double; FUZZ_S=600 seconds of libFuzzer in total, FUZZ_N=5000 random inputs (fuzz-short: 30 s)"
+	@echo "make misra    cppcheck's MISRA C:2012 addon against tools/misra_deviations.txt (0 unexplained)"
+	@echo "make analyzer gcc -fanalyzer over the library, float and double"
+	@echo "make mutants  every mutant of tools/mutants.toml must be killed by the unit tests (check-mutants: the list applies)"
 	@echo "make cross    Cortex-M4F (float) and Cortex-M7 (double) images in build/cross/"
 	@echo "make demo     set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run)"
 	@echo "make clean    remove build products (keeps build/third_party and .venv); distclean removes those too"

@@ -121,8 +121,10 @@ def sync_tree(tree: Path) -> None:
 
 
 def build(tree: Path, prec: str, test: str) -> tuple[bool, str]:
+    # a make of its own (one job at a time), not a part of the caller's make and its jobserver
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
     proc = subprocess.run(["make", "-C", str(tree), "--no-print-directory", "-s", f"build/tests/{prec}/{test}"],
-                          capture_output=True, text=True, check=False)
+                          capture_output=True, text=True, check=False, env=env)
     return proc.returncode == 0, proc.stdout + proc.stderr
 
 
@@ -175,7 +177,7 @@ def main() -> int:
             return 1
         mutants = [m for m in mutants if m.name in args.only]
 
-    tree: Path = args.tree
+    tree: Path = args.tree.resolve()
     prec: str = args.precision
     tree.mkdir(parents=True, exist_ok=True)
     sync_tree(tree)
