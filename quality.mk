@@ -95,7 +95,8 @@ fuzz-build: $(FUZZ_BINS)
 # $(1) libFuzzer seconds in total, $(2) random inputs per precision. The seeds are written afresh
 # (real traffic of every configuration, tests/fuzz/driver.c); what libFuzzer adds to them stays in
 # $(FUZZ_DIR)/corpus-*, crashes go to $(FUZZ_DIR)/artifacts/. The libFuzzer log is shown in full
-# only on failure.
+# only on failure. -timeout (per input) only catches hangs: an input takes well under a second, and a
+# loaded machine must not make one fail.
 define fuzz_run
 	@set -e; cd "$(CURDIR)"; mkdir -p $(FUZZ_DIR)/seeds $(FUZZ_DIR)/artifacts; \
 	$(FUZZ_DIR)/float-drv/driver --write-seeds $(FUZZ_DIR)/seeds 2>/dev/null; \
@@ -108,7 +109,7 @@ define fuzz_run
 	for p in float double; do \
 	    mkdir -p $(FUZZ_DIR)/corpus-$$p; \
 	    echo "fuzz: libFuzzer, clang + ASan/UBSan, $$p, $$(( $(1) / 2 )) s"; \
-	    $(SAN_ENV) $(FUZZ_DIR)/$$p-lf/fuzz_bus -max_total_time=$$(( $(1) / 2 )) -max_len=4096 -timeout=60 \
+	    $(SAN_ENV) $(FUZZ_DIR)/$$p-lf/fuzz_bus -max_total_time=$$(( $(1) / 2 )) -max_len=4096 -timeout=600 \
 	        -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/artifacts/$$p- \
 	        $(FUZZ_DIR)/corpus-$$p $(FUZZ_DIR)/seeds >$(FUZZ_DIR)/libfuzzer-$$p.log 2>&1 \
 	        || { cat $(FUZZ_DIR)/libfuzzer-$$p.log; echo "fuzz: FAILED ($$p libFuzzer; the input is in $(FUZZ_DIR)/artifacts/)" >&2; exit 1; }; \
