@@ -632,10 +632,11 @@ static void test_every_rejection_class_counted_separately(void)
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_sync(&tx, 0, TBM_SYNC_FLAG_RESET, &frames[0]));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 500));      /* reset: any sample */
     want[TBM_RX_OK] += 2;
-    /* TRIP and FAULT are never rejected for their sample */
-    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&tx, 0xFF, 3, 1, TBM_FAULT_SUPERVISOR, 0, &frames[0]));
+    /* TRIP and FAULT are never rejected for their sample: sample 100 at 200 is in the past (8-bit
+     * distance 156), where a SEQ would be rejected */
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&tx, 0xFF, 100, 1, TBM_FAULT_SUPERVISOR, 0, &frames[0]));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 200));
-    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&tx, 4, 3, 0, TBM_FAULT_REJECTS, 0, &frames[0]));
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&tx, 4, 100, 0, TBM_FAULT_REJECTS, 0, &frames[0]));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 200));
     want[TBM_RX_OK] += 2;
     expect_counts(want);
