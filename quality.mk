@@ -92,9 +92,11 @@ $(foreach p,float double,$(eval $(call fuzz_variant,$(p),drv,$(CC),FZ_DRV_CFLAGS
 
 fuzz-build: $(FUZZ_BINS)
 
-# $(1) libFuzzer seconds in total, $(2) random inputs per precision. The seeds are written afresh
-# (real traffic of every configuration, tests/fuzz/driver.c); what libFuzzer adds to them stays in
-# $(FUZZ_DIR)/corpus-*, crashes go to $(FUZZ_DIR)/artifacts/. The libFuzzer log is shown in full
+# $(1) libFuzzer seconds in total, $(2) random inputs per precision, $(3) corpus name, $(4) 1 to
+# start that corpus empty. The seeds are written afresh (real traffic of every configuration,
+# tests/fuzz/driver.c); what libFuzzer adds to them stays in $(FUZZ_DIR)/$(3)-* (make fuzz keeps
+# its corpus across runs; fuzz-short starts afresh, so that its run time does not grow with the
+# corpus: libFuzzer first runs every input it has), crashes go to $(FUZZ_DIR)/artifacts/. The libFuzzer log is shown in full
 # only on failure. -timeout (per input) only catches hangs: an input takes well under a second, and a
 # loaded machine must not make one fail.
 define fuzz_run
@@ -107,11 +109,12 @@ define fuzz_run
 	    grep '^fuzz_bus' $(FUZZ_DIR)/random-$$p.log; \
 	done; \
 	for p in float double; do \
-	    mkdir -p $(FUZZ_DIR)/corpus-$$p; \
+	    if [ "$(4)" = 1 ]; then rm -rf $(FUZZ_DIR)/$(3)-$$p; fi; \
+	    mkdir -p $(FUZZ_DIR)/$(3)-$$p; \
 	    echo "fuzz: libFuzzer, clang + ASan/UBSan, $$p, $$(( $(1) / 2 )) s"; \
 	    $(SAN_ENV) $(FUZZ_DIR)/$$p-lf/fuzz_bus -max_total_time=$$(( $(1) / 2 )) -max_len=4096 -timeout=600 \
 	        -rss_limit_mb=2048 -print_final_stats=1 -artifact_prefix=$(FUZZ_DIR)/artifacts/$$p- \
-	        $(FUZZ_DIR)/corpus-$$p $(FUZZ_DIR)/seeds >$(FUZZ_DIR)/libfuzzer-$$p.log 2>&1 \
+	        $(FUZZ_DIR)/$(3)-$$p $(FUZZ_DIR)/seeds >$(FUZZ_DIR)/libfuzzer-$$p.log 2>&1 \
 	        || { cat $(FUZZ_DIR)/libfuzzer-$$p.log; echo "fuzz: FAILED ($$p libFuzzer; the input is in $(FUZZ_DIR)/artifacts/)" >&2; exit 1; }; \
 	    grep -E '^fuzz_bus|^Done|stat::number_of_executed_units|stat::peak_rss_mb' $(FUZZ_DIR)/libfuzzer-$$p.log; \
 	    grep -E 'cov: [0-9]+' $(FUZZ_DIR)/libfuzzer-$$p.log | tail -n 1; \
@@ -119,10 +122,10 @@ define fuzz_run
 endef
 
 fuzz: $(FUZZ_BINS)
-	$(call fuzz_run,$(FUZZ_S),$(FUZZ_N))
+	$(call fuzz_run,$(FUZZ_S),$(FUZZ_N),corpus,0)
 
 fuzz-short: $(FUZZ_BINS)
-	$(call fuzz_run,$(FUZZ_TEST_S),$(FUZZ_TEST_N))
+	$(call fuzz_run,$(FUZZ_TEST_S),$(FUZZ_TEST_N),short,1)
 
 # ---------------------------------------------------------------------------
 # Static analysis.
