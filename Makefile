@@ -199,7 +199,7 @@ $(eval $(call callgraph_variant,double,double,))
 $(eval $(call callgraph_variant,src-float,float,-O0 -fno-inline))
 $(eval $(call callgraph_variant,src-double,double,-O0 -fno-inline))
 
-check: check-symbols check-callgraph check-encapsulation check-schema
+check: check-symbols check-callgraph check-encapsulation check-schema check-mutants misra analyzer
 
 # The files generated from the schema (firmware/schema/tbm.toml) and the DBC are up to date
 # (tools/gen_schema.py, tools/gen_dbc.py; the codec's staleness needs cantools: make pytest).
@@ -360,7 +360,8 @@ hil: all setup hil-setup vm-setup
 	if [ "$$rc" -eq 5 ]; then echo "hil: no HIL tests were collected; failing" >&2; exit 1; fi; \
 	exit $$rc
 
-test: check unit lint pytest hil
+# sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
+test: check unit lint sanitize fuzz-short mutants pytest hil
 
 demo: all setup hil-setup vm-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
@@ -458,8 +459,13 @@ cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf)
 	@echo "(stack: reserved at the top of RAM, not included in RAM; heap: none)"
 
 # ---------------------------------------------------------------------------
+# Sanitizers, fuzzing, static analysis, mutants (docs/quality.md).
+include quality.mk
+
+# ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
+	rm -rf $(BUILD)/asan $(BUILD)/asan-clang $(BUILD)/fuzz $(BUILD)/misra $(BUILD)/analyzer $(BUILD)/mutants
 
 # also removes the fetched third-party code, the stamps and the Python env
 distclean: clean
@@ -475,7 +481,7 @@ help:
 	@echo "make unity             Unity into build/third_party/unity (tools/fetch_unity.sh: upstream git, else Debian's ntpsec source)"
 	@echo "make hil-setup         Debian packages of the HIL rig and its tests: iproute2 kmod (tools/vcan_up.sh) can-utils (candump)"
 	@echo "make vm-setup          Debian packages of the virtme-ng VM fallback: qemu-system-x86 linux-image-amd64 busybox-static kmod file iproute2"
-	@echo "make check             = check-symbols + check-callgraph + check-encapsulation + check-schema"
+	@echo "make check             = check-symbols + check-callgraph + check-encapsulation + check-schema + check-mutants + misra + analyzer"
 	@echo "make check-symbols     no heap, stdio, exit/abort or OS calls in the host libraries and libtbm_node.a (tools/check_symbols.sh)"
 	@echo "make check-callgraph   host call graphs at -O0 -fno-inline and -O2: no recursion, no forbidden calls, worst-case stack (tools/check_callgraph.py)"
 	@echo "make check-encapsulation  the agent's cache and workspace private to tbm_agent.c (tools/check_encapsulation.py)"
@@ -484,7 +490,19 @@ help:
 	@echo "make lint              first setup; ruff and mypy on hil/src (strict) and tests/"
 	@echo "make pytest            pytest tests/ without the HIL tests (-m 'not hil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup"
 	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup"
-	@echo "make test              = check + unit + lint + pytest + hil (CI: .ci/run runs make test and make cross)"
+	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + pytest + hil (CI: .ci/run runs make test and make cross)"
+	@echo "make unit-asan         the Unity tests under ASan+UBSan with gcc (quality.mk)"
+	@echo "make unit-asan-clang   the Unity tests under ASan+UBSan with clang (installs clang-deps)"
+	@echo "make unit-valgrind     valgrind memcheck on three unit programs (test_proto test_bus test_qp; installs valgrind)"
+	@echo "make sanitize          = unit-asan + unit-asan-clang + unit-valgrind"
+	@echo "make clang-deps        Debian packages clang libclang-rt-14-dev (the sanitizer and libFuzzer builds)"
+	@echo "make fuzz-build        the fuzz harnesses of the bus node (tests/fuzz): libFuzzer (clang) and random driver (gcc), float and double, ASan+UBSan"
+	@echo "make fuzz              the bus node's receive path fuzzed: FUZZ_S=600 s of libFuzzer in total, FUZZ_N=5000 random inputs per precision; keeps build/fuzz/corpus-*"
+	@echo "make fuzz-short        the fuzz run of make test: about 30 s of libFuzzer from the seeds, 300 random inputs per precision"
+	@echo "make misra             cppcheck's MISRA C:2012 addon against tools/misra_deviations.txt, 0 unexplained (installs cppcheck python3)"
+	@echo "make analyzer          gcc -fanalyzer over the library and the node loop, float and double: no diagnostics"
+	@echo "make mutants           every mutant of tools/mutants.toml must be killed by the float unit tests (tools/mutants.py; first unity)"
+	@echo "make check-mutants     every mutant's snippet of tools/mutants.toml still occurs exactly once"
 	@echo "make cross-toolchain   Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi"
 	@echo "make cross             Cortex-M4F (float) and Cortex-M7 (double) images build/cross/*/tbm.elf (installs cross-toolchain); call graph and stack from Reset_Handler; flash/RAM/stack table"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"

@@ -56,8 +56,8 @@ RULES: tuple[Rule, ...] = (
     Rule(("*.png", "*.json", "*.csv"), "exempt", "figures and data"),
     Rule(("*/py.typed",), "exempt", "the empty PEP 561 marker"),
     Rule(("*.c", "*.h", "*.ld"), "c"),
-    Rule(("*.py", "*.sh", "*.toml", "Makefile", ".gitignore", "*requirements*.txt", "*constraints*.txt",
-          "CMakeLists.txt", "*/CMakeLists.txt", "tests/data/*.txt"), "hash"),
+    Rule(("*.py", "*.sh", "*.toml", "Makefile", "*.mk", ".gitignore", "*requirements*.txt", "*constraints*.txt",
+          "CMakeLists.txt", "*/CMakeLists.txt", "tests/data/*.txt", "tools/misra_deviations.txt"), "hash"),
     Rule(("*.dbc",), "dbc"),
 )
 
