@@ -95,7 +95,7 @@ PORT_LIB      = $(if $(PORT_SRCS),$(BUILD)/host/libtbm_port_linux.a)
 APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols unit pytest hil vm-setup test \
-        cross cross-toolchain demo clean distclean help FORCE
+        cross cross-toolchain count bench-tools demo clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -393,6 +393,37 @@ cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf)
 	                 t, f, 100 * f / fc, fc / 1024, r, 100 * r / rc, rc / 1024, s }'; \
 	done
 	@echo "(stack: reserved at the top of RAM, not included in RAM; heap: none)"
+
+# ---------------------------------------------------------------------------
+# Instruction counts on an emulated Cortex-M4F (firmware/bench/bench.c; docs/controller.md): the
+# bench program, compiled with the cortex-m4f flags of `make cross` and linked with its libtbm.a,
+# runs in QEMU's mps2-an386 under -icount shift=0 (one instruction = 1 ns of virtual time) and
+# prints the counts over semihosting.
+BENCH_DIR   ?= firmware/bench
+BENCH_BUILD  = $(BUILD)/bench/cortex-m4f
+BENCH_OBJS  := $(patsubst $(BENCH_DIR)/%.c,$(BENCH_BUILD)/%.o,$(sort $(wildcard $(BENCH_DIR)/*.c))) \
+               $(BENCH_BUILD)/startup.o
+QEMU_COUNT   = qemu-system-arm -M mps2-an386 -icount shift=0 -nographic -monitor none -serial none \
+               -semihosting-config enable=on,target=native
+
+bench-tools: cross-toolchain
+	@tools/ensure_apt.sh qemu-system-arm
+
+$(BENCH_BUILD)/%.o: $(BENCH_DIR)/%.c $(cortex-m4f_DIR)/cflags | cross-toolchain
+	@mkdir -p $(@D)
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) -MMD -MP -c $< -o $@
+
+$(BENCH_BUILD)/startup.o: $(CROSS_DIR)/startup.c $(cortex-m4f_DIR)/cflags | cross-toolchain
+	@mkdir -p $(@D)
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) -MMD -MP -c $< -o $@
+
+$(BENCH_BUILD)/bench.elf: $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a $(BENCH_DIR)/mps2-an386.ld $(CROSS_DIR)/sections.ld
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_LDFLAGS) -T $(BENCH_DIR)/mps2-an386.ld -Wl,-Map=$(BENCH_BUILD)/bench.map \
+	    -o $@ $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a -lm
+-include $(BENCH_OBJS:.o=.d)
+
+count: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(QEMU_COUNT) -kernel $<
 
 # ---------------------------------------------------------------------------
 clean:
