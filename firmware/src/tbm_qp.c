@@ -110,7 +110,7 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     double gersh = 0.0;
     double frob2 = 0.0;
     double round2 = 0.0;
-    double lmin, lmax, L, mu, sl, sm, off;
+    double lmin, lmax, L, mu, sl, sm, off, norm;
     long bound;
 
     if (c == NULL || H == NULL || lb == NULL || ub == NULL || work == NULL) {
@@ -167,16 +167,22 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
         }
     }
     off = jacobi_extremes(work->a, n, &lmin, &lmax);
-    /* Upper bound of lambda_max of the stored H: Gershgorin and Frobenius both bound it; the
-     * small relative margin covers the rounding of these sums. */
-    L = sqrt(frob2);
-    if (gersh < L) {
-        L = gersh;
+    /* Upper bound of lambda_max of the stored H: Gershgorin and Frobenius both bound it (the
+     * small relative margin covers the rounding of these sums), and so does Jacobi's value for
+     * the double matrix plus the rounding perturbation and the Jacobi error (Weyl), which is the
+     * tight one: the iteration count depends on mu/L. */
+    norm = sqrt(frob2);
+    if (gersh < norm) {
+        norm = gersh;
     }
-    L *= 1.0 + 1e-12 * (double)n;
+    norm *= 1.0 + 1e-12 * (double)n;
+    L = lmax + sqrt(round2) + off + 1e-13 * (double)n * norm;
+    if (norm < L) {
+        L = norm;
+    }
     /* Lower bound of lambda_min of the stored H (Weyl): Jacobi's value for the double matrix
      * minus the rounding perturbation and the Jacobi error. */
-    mu = lmin - sqrt(round2) - off - 1e-13 * (double)n * L;
+    mu = lmin - sqrt(round2) - off - 1e-13 * (double)n * norm;
     if (!(mu > 0.0) || !(L > 0.0) || !isfinite(L)) {
         return TBM_ERR_NOT_CONVEX;
     }

@@ -453,8 +453,9 @@ static void test_iteration_bound_saturates_for_tiny_mu_over_L(void)
  * The cache follows the documented construction, for every stored QP:
  *  - lambda_min, lambda_max (Jacobi on the double H) equal numpy's eigenvalues to 1e-10 relative
  *    (Jacobi is accurate to a few ulps of ||H||; 1e-10 allows for cond 1e4);
- *  - L = min(Gershgorin, Frobenius) of the stored H (times 1 + 1e-12 n), so L >= lambda_max;
- *  - mu = lambda_min - ||fl(H) - H||_F - 1e-13 n L (Weyl), so 0 < mu <= lambda_min;
+ *  - L = min(lambda_max + ||fl(H) - H||_F + 1e-13 n B, B) with B = min(Gershgorin, Frobenius) of
+ *    the stored H (times 1 + 1e-12 n), so L >= lambda_max (Weyl);
+ *  - mu = lambda_min - ||fl(H) - H||_F - 1e-13 n B (Weyl), so 0 < mu <= lambda_min;
  *  - step = 1/L and beta = (sqrt L - sqrt mu) / (sqrt L + sqrt mu) rounded to tbm_real_t;
  *  - bound_iterations = tbm_qp_iteration_bound(L, mu, eps) and the status follows it.
  */
@@ -464,7 +465,7 @@ static void test_cache_follows_documented_construction(void)
     for (fi = 0; fi < 2; ++fi) {
         const int count = qp_count(qp_files[fi]);
         for (k = 0; k < count; ++k) {
-            double gersh = 0.0, frob2 = 0.0, round2 = 0.0, L, mu, sl, sm;
+            double gersh = 0.0, frob2 = 0.0, round2 = 0.0, B, L, mu, sl, sm;
             load_qp(qp_files[fi], k);
             setup_qp(1e-5);
             TEST_ASSERT_DOUBLE_WITHIN(1e-10 * qp.lmax, qp.lmin, cache.lambda_min);
@@ -479,9 +480,11 @@ static void test_cache_follows_documented_construction(void)
                 }
                 gersh = row > gersh ? row : gersh;
             }
-            L = sqrt(frob2) < gersh ? sqrt(frob2) : gersh;
-            L *= 1.0 + 1e-12 * (double)qp.n;
-            mu = cache.lambda_min - sqrt(round2) - 1e-13 * (double)qp.n * L;
+            B = sqrt(frob2) < gersh ? sqrt(frob2) : gersh;
+            B *= 1.0 + 1e-12 * (double)qp.n;
+            L = cache.lambda_max + sqrt(round2) + 1e-13 * (double)qp.n * B;
+            L = L < B ? L : B;
+            mu = cache.lambda_min - sqrt(round2) - 1e-13 * (double)qp.n * B;
             mu = mu > L ? L : mu;
             TEST_ASSERT_DOUBLE_WITHIN(1e-12 * L, L, cache.L);
             TEST_ASSERT_DOUBLE_WITHIN(1e-12 * L, mu, cache.mu);

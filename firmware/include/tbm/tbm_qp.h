@@ -6,10 +6,10 @@
  *
  * Method: the fast gradient method for strongly convex functions (Nesterov's constant-momentum
  * scheme), projected onto the box. Step 1/L with L a guaranteed upper bound of lambda_max(H)
- * (the smaller of the Gershgorin and Frobenius bounds), momentum beta = (sqrt(L) - sqrt(mu)) /
- * (sqrt(L) + sqrt(mu)) with mu a guaranteed lower bound of lambda_min(H) of the H actually stored
- * (Jacobi eigenvalues of the double matrix minus the Frobenius norm of its rounding to
- * tbm_real_t, Weyl's inequality). Both are computed once by tbm_qp_setup(); the iteration loop
+ * and momentum beta = (sqrt(L) - sqrt(mu)) / (sqrt(L) + sqrt(mu)) with mu a guaranteed lower
+ * bound of lambda_min(H), both of the H actually stored: the Jacobi eigenvalues of the double
+ * matrix, widened by the Frobenius norm of its rounding to tbm_real_t and the Jacobi residual
+ * (Weyl's inequality); L is also capped by the Gershgorin and Frobenius bounds. Both are computed once by tbm_qp_setup(); the iteration loop
  * has no division and no square root, and its run time depends only on n and the iteration count.
  *
  * The solve starts with one projected gradient step from the (clamped) warm start z0, then runs
