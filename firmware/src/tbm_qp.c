@@ -102,15 +102,62 @@ long tbm_qp_iteration_bound(double L, double mu, double eps)
     return k < 0.0 ? 0L : (long)k;
 }
 
+/* Certificate of the stored matrix in the variables z = S zs, S = diag(s) (s NULL: identity),
+ * i.e. of S fl(H) S with fl(H) the symmetric part of H rounded to tbm_real_t. */
+typedef struct {
+    double L;      /* upper bound of lambda_max(S fl(H) S) */
+    double mu;     /* lower bound of lambda_min(S fl(H) S); <= 0: not certified */
+    double lmin;   /* Jacobi eigenvalues of S H S in double */
+    double lmax;
+} cert_t;
+
+static void certify(const double *H, int n, const double *s, tbm_qp_setup_work_t *work, cert_t *out)
+{
+    double gersh = 0.0, frob2 = 0.0, round2 = 0.0, off, norm, L;
+    int i, j;
+    for (i = 0; i < n; ++i) {
+        double row = 0.0;
+        for (j = 0; j < n; ++j) {
+            const double sij = s == NULL ? 1.0 : s[i] * s[j];
+            const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
+            const double hr = (double)(tbm_real_t)hij;
+            row += fabs(sij * hr);
+            frob2 += (sij * hr) * (sij * hr);
+            round2 += (sij * (hr - hij)) * (sij * (hr - hij));
+            work->a[i * n + j] = sij * hij;
+        }
+        if (row > gersh) {
+            gersh = row;
+        }
+    }
+    off = jacobi_extremes(work->a, n, &out->lmin, &out->lmax);
+    /* Upper bound of lambda_max: Gershgorin and Frobenius both bound it (the small relative
+     * margin covers the rounding of these sums), and so does Jacobi's value for the double
+     * matrix plus the rounding perturbation and the Jacobi error (Weyl), which is the tight one:
+     * the iteration count depends on mu/L. */
+    norm = sqrt(frob2);
+    if (gersh < norm) {
+        norm = gersh;
+    }
+    norm *= 1.0 + 1e-12 * (double)n;
+    L = out->lmax + sqrt(round2) + off + 1e-13 * (double)n * norm;
+    out->L = norm < L ? norm : L;
+    /* Lower bound of lambda_min (Weyl): Jacobi's value minus the same perturbations. */
+    out->mu = out->lmin - sqrt(round2) - off - 1e-13 * (double)n * norm;
+    if (!(out->L > 0.0) || !isfinite(out->L)) {
+        out->mu = 0.0;
+    }
+}
+
 tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *lb, const double *ub,
                        double accuracy, tbm_qp_setup_work_t *work)
 {
     int i, j;
     double hmax = 0.0;
-    double gersh = 0.0;
-    double frob2 = 0.0;
-    double round2 = 0.0;
-    double lmin, lmax, L, mu, sl, sm, off, norm;
+    double s[TBM_MAX_NZ];
+    cert_t plain, jac, *use;
+    double sl, sm;
+    int jac_ok = 1;
     long bound;
 
     if (c == NULL || H == NULL || lb == NULL || ub == NULL || work == NULL) {
@@ -143,62 +190,56 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
             }
         }
     }
-    memset(c, 0, sizeof(*c));
-    c->n = n;
-    c->diam2 = 0.0;
-    for (i = 0; i < n; ++i) {
-        double row = 0.0;
-        c->lb[i] = (tbm_real_t)lb[i];
-        c->ub[i] = (tbm_real_t)ub[i];
-        c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]);
-        for (j = 0; j < n; ++j) {
-            /* Store the symmetric part; bounds refer to the stored (rounded) matrix. */
-            const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
-            const tbm_real_t hr = (tbm_real_t)hij;
-            const double d = (double)hr - hij;
-            c->H[i * n + j] = hr;
-            row += fabs((double)hr);
-            frob2 += (double)hr * (double)hr;
-            round2 += d * d;
-            work->a[i * n + j] = hij;
-        }
-        if (row > gersh) {
-            gersh = row;
-        }
-    }
-    off = jacobi_extremes(work->a, n, &lmin, &lmax);
-    /* Upper bound of lambda_max of the stored H: Gershgorin and Frobenius both bound it (the
-     * small relative margin covers the rounding of these sums), and so does Jacobi's value for
-     * the double matrix plus the rounding perturbation and the Jacobi error (Weyl), which is the
-     * tight one: the iteration count depends on mu/L. */
-    norm = sqrt(frob2);
-    if (gersh < norm) {
-        norm = gersh;
-    }
-    norm *= 1.0 + 1e-12 * (double)n;
-    L = lmax + sqrt(round2) + off + 1e-13 * (double)n * norm;
-    if (norm < L) {
-        L = norm;
-    }
-    /* Lower bound of lambda_min of the stored H (Weyl): Jacobi's value for the double matrix
-     * minus the rounding perturbation and the Jacobi error. */
-    mu = lmin - sqrt(round2) - off - 1e-13 * (double)n * norm;
-    if (!(mu > 0.0) || !(L > 0.0) || !isfinite(L)) {
+    certify(H, n, NULL, work, &plain);
+    if (!(plain.mu > 0.0)) {
         return TBM_ERR_NOT_CONVEX;
     }
-    if (mu > L) {
-        mu = L;
+    /* Jacobi scaling s_i = 1 / sqrt(H_ii): the box stays a box, lb_i / s_i <= zs_i <= ub_i / s_i. */
+    for (i = 0; i < n; ++i) {
+        const double d = H[i * n + i];
+        jac_ok = jac_ok && d > 0.0;
+        s[i] = d > 0.0 ? 1.0 / sqrt(d) : 1.0;
     }
-    sl = sqrt(L);
-    sm = sqrt(mu);
-    c->L = L;
-    c->mu = mu;
-    c->lambda_min = lmin;
-    c->lambda_max = lmax;
-    c->step = (tbm_real_t)(1.0 / L);
+    if (jac_ok) {
+        certify(H, n, s, work, &jac);
+        /* kept only where it lowers the count: mu/L is what the count depends on */
+        jac_ok = jac.mu > 0.0 && jac.mu * plain.L > plain.mu * jac.L;
+    }
+    if (!jac_ok) {
+        for (i = 0; i < n; ++i) {
+            s[i] = 1.0;
+        }
+    }
+    use = jac_ok ? &jac : &plain;
+    if (use->mu > use->L) {
+        use->mu = use->L;
+    }
+    memset(c, 0, sizeof(*c));
+    c->n = n;
+    c->scaled = jac_ok;
+    c->diam2 = 0.0;
+    c->L = use->L;
+    c->mu = use->mu;
+    for (i = 0; i < n; ++i) {
+        c->lb[i] = (tbm_real_t)lb[i];
+        c->ub[i] = (tbm_real_t)ub[i];
+        /* D^2 of the scaled box */
+        c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]) / (s[i] * s[i]);
+        /* Projected step of the scaled problem, written in z: z = P(y - s_i^2 / L g_i). */
+        c->step[i] = (tbm_real_t)(s[i] * s[i] / c->L);
+        c->metric[i] = (tbm_real_t)(1.0 / (s[i] * s[i]));
+        for (j = 0; j < n; ++j) {
+            /* Store the symmetric part; bounds refer to the stored (rounded) matrix. */
+            c->H[i * n + j] = (tbm_real_t)(0.5 * (H[i * n + j] + H[j * n + i]));
+        }
+    }
+    sl = sqrt(c->L);
+    sm = sqrt(c->mu);
+    c->lambda_min = plain.lmin;
+    c->lambda_max = plain.lmax;
     c->beta = (tbm_real_t)((sl - sm) / (sl + sm));
     c->accuracy = accuracy;
-    bound = tbm_qp_iteration_bound(L, mu, accuracy);
+    bound = tbm_qp_iteration_bound(c->L, c->mu, accuracy);
     c->bound_iterations = bound > 2147483647L ? 2147483647 : (int)bound;
     return TBM_OK;
 }
@@ -227,7 +268,7 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
                        tbm_qp_work_t *work, tbm_qp_solution_t *sol)
 {
     int i, k, n;
-    tbm_real_t step, beta, res;
+    tbm_real_t beta, res;
     int finite = 1;
 
     if (c == NULL || f == NULL || work == NULL || sol == NULL) {
@@ -240,7 +281,6 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         return TBM_ERR_SETTING;
     }
     n = c->n;
-    step = c->step;
     beta = c->beta;
     for (i = 0; i < n; ++i) {
         if (!isfinite(f[i])) {
@@ -254,17 +294,17 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         const tbm_real_t v = (z0 != NULL && isfinite(z0[i])) ? z0[i] : mid;
         sol->z[i] = clamp(v, c->lb[i], c->ub[i]);
     }
-    /* Initial projected gradient step: z_0 = P(y0 - g/L). */
+    /* Initial projected gradient step: z_0 = P(y0 - S^2 g / L). */
     gradient(c, sol->z, f, work->g);
     for (i = 0; i < n; ++i) {
-        work->z_prev[i] = clamp(sol->z[i] - step * work->g[i], c->lb[i], c->ub[i]);
+        work->z_prev[i] = clamp(sol->z[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
         work->y[i] = work->z_prev[i];
     }
-    /* Accelerated iterations: z = P(y - g(y)/L), y = z + beta (z - z_prev). */
+    /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
     for (k = 0; k < iterations; ++k) {
         gradient(c, work->y, f, work->g);
         for (i = 0; i < n; ++i) {
-            const tbm_real_t z = clamp(work->y[i] - step * work->g[i], c->lb[i], c->ub[i]);
+            const tbm_real_t z = clamp(work->y[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
             work->y[i] = z + beta * (z - work->z_prev[i]);
             work->z_prev[i] = z;
         }

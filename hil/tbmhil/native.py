@@ -108,7 +108,8 @@ class Lib:
                                               ("m", (dbl * (AUG * AUG)) * 3)])
         self.QPCache = struct("QPCache", [
             ("n", i32), ("H", real * (NZ * NZ)), ("lb", real * NZ), ("ub", real * NZ),
-            ("step", real), ("beta", real), ("L", dbl), ("mu", dbl), ("lambda_min", dbl),
+            ("step", real * NZ), ("metric", real * NZ), ("beta", real), ("scaled", i32), ("L", dbl),
+            ("mu", dbl), ("lambda_min", dbl),
             ("lambda_max", dbl), ("diam2", dbl), ("accuracy", dbl), ("bound_iterations", i32)])
         self.QPWork = struct("QPWork", [("y", real * NZ), ("z_prev", real * NZ), ("g", real * NZ)])
         self.QPSetupWork = struct("QPSetupWork", [("a", dbl * (NZ * NZ))])

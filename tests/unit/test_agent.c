@@ -732,11 +732,14 @@ static void test_agent_info(void)
             TEST_ASSERT_EQUAL_INT(info.n_z, pool[a].cache.n_z);
             TEST_ASSERT_EQUAL_INT(N_MOT * 10, pool[a].cache.n_u);
             TEST_ASSERT_EQUAL_INT(a * info.n_z, pool[a].cache.offset);
-            /* L and mu bracket the spectrum; the diagonal lies within it */
-            TEST_ASSERT_TRUE(info.mu > 0.0 && info.mu <= q->lambda_min && q->lambda_max <= info.L);
+            /* L and mu bracket the spectrum of the scaled Hessian S H S (tbm_qp.h), lambda_min and
+             * lambda_max that of H; the diagonals lie within them */
+            TEST_ASSERT_TRUE(info.mu > 0.0 && info.mu <= info.L);
             for (i = 0; i < info.n_z; ++i) {
                 const double h = (double)q->H[i * info.n_z + i];
+                const double hs = h / (double)q->metric[i];
                 TEST_ASSERT_TRUE(h <= q->lambda_max * (1.0 + 1e-6) && h >= q->lambda_min * (1.0 - 1e-6));
+                TEST_ASSERT_TRUE(hs <= info.L * (1.0 + 1e-6) && hs >= info.mu * (1.0 - 1e-6));
             }
             TEST_ASSERT_DOUBLE_WITHIN(1e-12 * info.condition, q->lambda_max / q->lambda_min, info.condition);
             TEST_ASSERT_TRUE(info.condition >= 1.0);

@@ -7,14 +7,16 @@
  * to 1e-10). All stored H, f, lb, ub values are float32 numbers, so the float build solves exactly
  * the stored QP and only its arithmetic differs.
  *
- * Tolerances. The certificate of tbm_qp.h is, for exact arithmetic,
- *     f(z_k) - f* <= eps L/2 D^2,  and strong convexity gives ||z - z*||^2 <= 2 (f - f*) / mu,
- * so ||z_k - z*||_2 <= sqrt(eps L D^2 / mu). The accuracy test picks eps per QP so that this is
- * TOL_CERT (1e-4 float, 1e-8 double) and runs the bound's iteration count. On top of that comes
- * the rounding of the iteration itself: the gradient H z + f is computed with an error of about
- * u L ||z|| (u = unit roundoff of tbm_real_t), which moves the fixed point by up to u (L/mu) ||z||;
- * the rounding allowance is 4 u (L/mu) max(1, ||z*||_2). Measured (float): 1.5e-7 .. 7.7e-5
- * (the latter for cond(H) = 9.3e3, n = 64); double: <= 1e-13.
+ * Tolerances. The certificate of tbm_qp.h is, for exact arithmetic and the scaled variables
+ * zs = z / s (s = 1 when cache.scaled is 0),
+ *     f(z_k) - f* <= eps L/2 D^2,  and strong convexity gives ||zs - zs*||^2 <= 2 (f - f*) / mu,
+ * so ||z_k - z*||_2 <= s_max sqrt(eps L D^2 / mu). The accuracy test picks eps per QP so that
+ * this is TOL_CERT (1e-4 float, 1e-8 double) and runs the bound's iteration count. On top of that
+ * comes the rounding of the iteration itself: the gradient H z + f is computed with an error of
+ * about u lambda_max(H) ||z|| (u = unit roundoff of tbm_real_t), which moves the fixed point by up
+ * to u kappa_z ||z||, kappa_z = max(L, lambda_max(H)) s_max^2 / mu (= L/mu unscaled); the rounding
+ * allowance is 4 u kappa_z max(1, ||z*||_2). Measured (float): 1.5e-7 .. 7.7e-5 (the latter for
+ * cond(H) = 9.3e3, n = 64); double: <= 1e-13.
  */
 #include <float.h>
 #include <math.h>
@@ -181,6 +183,39 @@ static double gradient_rounding(void)
            (rows * (1.0 + td_max_abs(qp.z, qp.n)) + td_max_abs(qp.f, qp.n));
 }
 
+/* Scale s_i of the cache's variables: 1/sqrt(H_ii) (Jacobi) when cache.scaled, else 1. */
+static double scale_of(int i)
+{
+    return cache.scaled ? 1.0 / sqrt(qp.H[i * qp.n + i]) : 1.0;
+}
+
+static double scale_max2(void)
+{
+    double m = 0.0;
+    int i;
+    for (i = 0; i < qp.n; ++i) {
+        const double s = scale_of(i);
+        m = s * s > m ? s * s : m;
+    }
+    return m;
+}
+
+/* kappa_z of the file comment: how far the iteration's rounding moves its fixed point in z. */
+static double kappa_z(void)
+{
+    return (cache.L > cache.lambda_max ? cache.L : cache.lambda_max) * scale_max2() / cache.mu;
+}
+
+static double step_max(void)
+{
+    double m = 0.0;
+    int i;
+    for (i = 0; i < qp.n; ++i) {
+        m = (double)cache.step[i] > m ? (double)cache.step[i] : m;
+    }
+    return m;
+}
+
 /* ---- accuracy against the exact solutions ---------------------------------------------------- */
 
 static void check_accuracy(const char *file)
@@ -193,8 +228,8 @@ static void check_accuracy(const char *file)
         load_qp(file, k);
         setup_qp(1e-4);
         D2 = cache.diam2;
-        /* eps with sqrt(eps L D^2 / mu) = TOL_CERT */
-        eps = TOL_CERT * TOL_CERT * cache.mu / (cache.L * D2);
+        /* eps with s_max sqrt(eps L D^2 / mu) = TOL_CERT */
+        eps = TOL_CERT * TOL_CERT * cache.mu / (cache.L * D2 * scale_max2());
         if (eps >= 0.5) {
             eps = 0.5;
         }
@@ -207,7 +242,7 @@ static void check_accuracy(const char *file)
         TEST_ASSERT_EQUAL_INT(cache.bound_iterations, sol.iterations);
         e = err2();
         zn = norm2(qp.z, qp.n);
-        tol = TOL_CERT + 4.0 * UNIT_ROUNDOFF * (cache.L / cache.mu) * (zn > 1.0 ? zn : 1.0);
+        tol = TOL_CERT + 4.0 * UNIT_ROUNDOFF * kappa_z() * (zn > 1.0 ? zn : 1.0);
         printf("%s qp%d: n=%2d active=%2d L/mu=%9.3g iterations=%5ld ||z-z*||_2=%.2e (tol %.1e) residual=%.2e\n",
                file, k, qp.n, qp.n_active, cache.L / cache.mu, bound, e, tol, (double)sol.residual);
         TEST_ASSERT_TRUE_MESSAGE(e <= tol, td_msg("%s qp%d: ||z - z*|| = %.3g > %.3g", file, k, e, tol));
@@ -269,8 +304,9 @@ static void test_certificate_holds(void)
                 int start, i;
                 setup_qp(eps);
                 bound = eps * cache.L / 2.0 * cache.diam2;
-                dz = 4.0 * UNIT_ROUNDOFF * (cache.L / cache.mu) * (1.0 + norm2(qp.z, qp.n));
-                slack = 0.5 * cache.L * dz * dz + 1e-15 * (fabs(qp.fstar) + 1.0);
+                dz = 4.0 * UNIT_ROUNDOFF * kappa_z() * (1.0 + norm2(qp.z, qp.n));
+                slack = 0.5 * (cache.L > cache.lambda_max ? cache.L : cache.lambda_max) * scale_max2() * dz * dz +
+                        1e-15 * (fabs(qp.fstar) + 1.0);
                 for (start = 0; start < 2; ++start) {
                     for (i = 0; i < qp.n; ++i) {
                         z0_r[i] = (tbm_real_t)qp.lb[i];
@@ -290,7 +326,8 @@ static void test_certificate_holds(void)
 /* ---- warm start and residual ----------------------------------------------------------------- */
 
 /* Starting at the exact solution: it stays there (one gradient step of ~0 length, 0 iterations;
- * and the full bound). Tolerance: one gradient rounding / L plus the rounding of z* itself. */
+ * and the full bound). Tolerance: one gradient rounding times the largest step plus the rounding
+ * of z* itself. */
 static void test_warm_start_at_solution_stays(void)
 {
     int fi, k, i;
@@ -303,10 +340,10 @@ static void test_warm_start_at_solution_stays(void)
             for (i = 0; i < qp.n; ++i) {
                 z0_r[i] = (tbm_real_t)qp.z[i];
             }
-            tol0 = 2.0 * gradient_rounding() / cache.L + 2.0 * UNIT_ROUNDOFF * (1.0 + td_max_abs(qp.z, qp.n));
+            tol0 = 2.0 * gradient_rounding() * step_max() + 2.0 * UNIT_ROUNDOFF * (1.0 + td_max_abs(qp.z, qp.n));
             solve(z0_r, 0);
             for (i = 0; i < qp.n; ++i) {
-                TEST_ASSERT_DOUBLE_WITHIN_MESSAGE(tol0 + 2.0 * UNIT_ROUNDOFF * (cache.L / cache.mu), qp.z[i],
+                TEST_ASSERT_DOUBLE_WITHIN_MESSAGE(tol0 + 2.0 * UNIT_ROUNDOFF * kappa_z(), qp.z[i],
                                                   (double)sol.z[i], td_msg("%s qp%d z[%d], 0 iterations", qp_files[fi], k, i));
             }
             /* residual ~0 at the solution */
@@ -314,7 +351,7 @@ static void test_warm_start_at_solution_stays(void)
                                      td_msg("%s qp%d: residual %.3g at z*", qp_files[fi], k, (double)sol.residual));
             solve(z0_r, cache.bound_iterations);
             e = err2();
-            TEST_ASSERT_TRUE_MESSAGE(e <= 4.0 * UNIT_ROUNDOFF * (cache.L / cache.mu) * (1.0 + norm2(qp.z, qp.n)),
+            TEST_ASSERT_TRUE_MESSAGE(e <= 4.0 * UNIT_ROUNDOFF * kappa_z() * (1.0 + norm2(qp.z, qp.n)),
                                      td_msg("%s qp%d: drifted %.3g from z*", qp_files[fi], k, e));
         }
     }
@@ -355,8 +392,11 @@ static void test_residual_zero_at_solution_large_away(void)
 
 /*
  * Warm start from a point 1e-3 away from z* (every coordinate, clamped) against the cold start
- * (box centre) at a fixed small count of 10 iterations: smaller residual and error; and the cold
- * start has not reached the warm start's residual in any of its first 10 iterations.
+ * (box centre) at a fixed small count of 10 iterations: smaller residual and smaller f - f* (the
+ * certified quantity; the Euclidean error of the non-monotone accelerated iterates is not ordered
+ * at a fixed count: with the Jacobi-scaled iteration one stored QP ends 1.37e-3 from z* cold and
+ * 1.56e-3 warm, at f - f* of 1e-5 and 3e-6); and the cold start has not reached the warm start's
+ * residual in any of its first 10 iterations.
  */
 static void test_warm_start_beats_cold_start(void)
 {
@@ -379,13 +419,13 @@ static void test_warm_start_beats_cold_start(void)
             }
             solve(z0_r, k_fixed);
             r_warm = (double)sol.residual;
-            e_warm = err2();
+            e_warm = gap(sol.z);
             solve(NULL, k_fixed);
             r_cold = (double)sol.residual;
-            e_cold = err2();
+            e_cold = gap(sol.z);
             TEST_ASSERT_TRUE_MESSAGE(r_warm < r_cold, td_msg("%s qp%d: residual warm %.3g >= cold %.3g", qp_files[fi], k,
                                                              r_warm, r_cold));
-            TEST_ASSERT_TRUE_MESSAGE(e_warm < e_cold, td_msg("%s qp%d: error warm %.3g >= cold %.3g", qp_files[fi], k,
+            TEST_ASSERT_TRUE_MESSAGE(e_warm < e_cold, td_msg("%s qp%d: f - f* warm %.3g >= cold %.3g", qp_files[fi], k,
                                                              e_warm, e_cold));
             for (j = 0; j <= k_fixed; ++j) {
                 solve(NULL, j);
@@ -449,55 +489,165 @@ static void test_iteration_bound_saturates_for_tiny_mu_over_L(void)
                                   "bound for mu/L = 1e-40 must saturate, not be 0");
 }
 
+/* 1 if a (n x n, symmetric, destroyed) minus t I is positive definite (Cholesky succeeds). */
+static int shifted_pd(double *a, int n, double t)
+{
+    int i, j, k;
+    for (i = 0; i < n; ++i) {
+        a[i * n + i] -= t;
+    }
+    for (j = 0; j < n; ++j) {
+        double d = a[j * n + j];
+        for (k = 0; k < j; ++k) {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if (!(d > 0.0)) {
+            return 0;
+        }
+        d = sqrt(d);
+        a[j * n + j] = d;
+        for (i = j + 1; i < n; ++i) {
+            double v = a[i * n + j];
+            for (k = 0; k < j; ++k) {
+                v -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = v / d;
+        }
+    }
+    return 1;
+}
+
+/* Extreme eigenvalues of the symmetric m (n x n) by bisection on the definiteness of m - t I
+ * and t I - m: an eigenvalue method independent of the solver's Jacobi sweeps. */
+static double sh_scratch[QP_MAX * QP_MAX];
+static void eig_bisect(const double *m, int n, double *lmin, double *lmax)
+{
+    double g = 0.0, lo, hi;
+    int i, j, it, side;
+    *lmin = 0.0;
+    *lmax = 0.0;
+    for (i = 0; i < n; ++i) {
+        double r = 0.0;
+        for (j = 0; j < n; ++j) {
+            r += fabs(m[i * n + j]);
+        }
+        g = r > g ? r : g;
+    }
+    for (side = 0; side < 2; ++side) {
+        lo = -g;
+        hi = g;
+        for (it = 0; it < 200; ++it) {
+            const double t = 0.5 * (lo + hi);
+            int pd;
+            for (i = 0; i < n * n; ++i) {
+                sh_scratch[i] = side == 0 ? m[i] : -m[i];
+            }
+            /* side 0: m - t I > 0 <=> t < lambda_min; side 1: -m - t I > 0 <=> -t > lambda_max */
+            pd = shifted_pd(sh_scratch, n, t);
+            if (pd) {
+                lo = t;
+            } else {
+                hi = t;
+            }
+        }
+        if (side == 0) {
+            *lmin = lo;
+        } else {
+            *lmax = -lo;
+        }
+    }
+}
+
+/* The documented certificate of the stored matrix scaled by s (NULL: identity). */
+static double scaled_m[QP_MAX * QP_MAX];
+static void documented_certificate(const double *s, double *L, double *mu)
+{
+    const int n = qp.n;
+    double gersh = 0.0, frob2 = 0.0, round2 = 0.0, B, lmin, lmax;
+    int i, j;
+    for (i = 0; i < n; ++i) {
+        double row = 0.0;
+        for (j = 0; j < n; ++j) {
+            const double sij = s == NULL ? 1.0 : s[i] * s[j];
+            const double h = (double)(tbm_real_t)qp.H[i * n + j];
+            row += fabs(sij * h);
+            frob2 += sij * h * sij * h;
+            round2 += sij * (h - qp.H[i * n + j]) * sij * (h - qp.H[i * n + j]);
+            scaled_m[i * n + j] = sij * qp.H[i * n + j];
+        }
+        gersh = row > gersh ? row : gersh;
+    }
+    eig_bisect(scaled_m, n, &lmin, &lmax);
+    B = sqrt(frob2) < gersh ? sqrt(frob2) : gersh;
+    B *= 1.0 + 1e-12 * (double)n;
+    *L = lmax + sqrt(round2) + 1e-13 * (double)n * B;
+    *L = *L < B ? *L : B;
+    *mu = lmin - sqrt(round2) - 1e-13 * (double)n * B;
+}
+
 /*
  * The cache follows the documented construction, for every stored QP:
  *  - lambda_min, lambda_max (Jacobi on the double H) equal numpy's eigenvalues to 1e-10 relative
  *    (Jacobi is accurate to a few ulps of ||H||; 1e-10 allows for cond 1e4);
- *  - L = min(lambda_max + ||fl(H) - H||_F + 1e-13 n B, B) with B = min(Gershgorin, Frobenius) of
- *    the stored H (times 1 + 1e-12 n), so L >= lambda_max (Weyl);
- *  - mu = lambda_min - ||fl(H) - H||_F - 1e-13 n B (Weyl), so 0 < mu <= lambda_min;
- *  - step = 1/L and beta = (sqrt L - sqrt mu) / (sqrt L + sqrt mu) rounded to tbm_real_t;
+ *  - for both scalings, s = 1 and s_i = 1/sqrt(H_ii), with M = S H S, S fl(H) S its stored form
+ *    and B = min(Gershgorin, Frobenius) of S fl(H) S (times 1 + 1e-12 n):
+ *      L = min(lambda_max(M) + ||S (fl(H) - H) S||_F + 1e-13 n B, B) >= lambda_max (Weyl),
+ *      mu = lambda_min(M) - ||S (fl(H) - H) S||_F - 1e-13 n B <= lambda_min (Weyl),
+ *    with the eigenvalues of M from bisection on Cholesky here (1e-9 relative agreement);
+ *  - the cache holds the scaling with the larger mu/L (cache.scaled), the identity on a tie;
+ *  - step_i = s_i^2 / L, metric_i = 1 / s_i^2 and beta = (sqrt L - sqrt mu) / (sqrt L + sqrt mu)
+ *    rounded to tbm_real_t, D^2 = sum (ub - lb)^2 / s_i^2;
  *  - bound_iterations = tbm_qp_iteration_bound(L, mu, eps) and the status follows it.
  */
 static void test_cache_follows_documented_construction(void)
 {
-    int fi, k, i, j;
+    static double s[QP_MAX];
+    int fi, k, i, n_scaled = 0, n_total = 0;
     for (fi = 0; fi < 2; ++fi) {
         const int count = qp_count(qp_files[fi]);
         for (k = 0; k < count; ++k) {
-            double gersh = 0.0, frob2 = 0.0, round2 = 0.0, B, L, mu, sl, sm;
+            double L1, mu1, Ls, mus, L, mu, sl, sm, tol;
+            int pick_scaled, tie;
             load_qp(qp_files[fi], k);
             setup_qp(1e-5);
             TEST_ASSERT_DOUBLE_WITHIN(1e-10 * qp.lmax, qp.lmin, cache.lambda_min);
             TEST_ASSERT_DOUBLE_WITHIN(1e-10 * qp.lmax, qp.lmax, cache.lambda_max);
             for (i = 0; i < qp.n; ++i) {
-                double row = 0.0;
-                for (j = 0; j < qp.n; ++j) {
-                    const double h = (double)(tbm_real_t)qp.H[i * qp.n + j];
-                    row += fabs(h);
-                    frob2 += h * h;
-                    round2 += (h - qp.H[i * qp.n + j]) * (h - qp.H[i * qp.n + j]);
-                }
-                gersh = row > gersh ? row : gersh;
+                s[i] = 1.0 / sqrt(qp.H[i * qp.n + i]);
             }
-            B = sqrt(frob2) < gersh ? sqrt(frob2) : gersh;
-            B *= 1.0 + 1e-12 * (double)qp.n;
-            L = cache.lambda_max + sqrt(round2) + 1e-13 * (double)qp.n * B;
-            L = L < B ? L : B;
-            mu = cache.lambda_min - sqrt(round2) - 1e-13 * (double)qp.n * B;
+            documented_certificate(NULL, &L1, &mu1);
+            documented_certificate(s, &Ls, &mus);
+            pick_scaled = mus * L1 > mu1 * Ls;
+            tie = fabs(mus * L1 - mu1 * Ls) <= 1e-8 * mu1 * Ls;
+            if (!tie) {
+                TEST_ASSERT_EQUAL_INT_MESSAGE(pick_scaled, cache.scaled, td_msg("%s qp%d: scaling choice", qp_files[fi], k));
+            }
+            L = cache.scaled ? Ls : L1;
+            mu = cache.scaled ? mus : mu1;
             mu = mu > L ? L : mu;
-            TEST_ASSERT_DOUBLE_WITHIN(1e-12 * L, L, cache.L);
-            TEST_ASSERT_DOUBLE_WITHIN(1e-12 * L, mu, cache.mu);
-            TEST_ASSERT_TRUE(cache.L >= cache.lambda_max && cache.mu <= cache.lambda_min && cache.mu > 0.0);
+            tol = 1e-9 * L;
+            TEST_ASSERT_DOUBLE_WITHIN_MESSAGE(tol, L, cache.L, td_msg("%s qp%d: L", qp_files[fi], k));
+            TEST_ASSERT_DOUBLE_WITHIN_MESSAGE(tol, mu, cache.mu, td_msg("%s qp%d: mu", qp_files[fi], k));
+            TEST_ASSERT_TRUE(cache.mu > 0.0 && cache.mu <= cache.L);
+            if (!cache.scaled) {
+                TEST_ASSERT_TRUE(cache.L >= cache.lambda_max && cache.mu <= cache.lambda_min);
+            }
+            n_scaled += cache.scaled;
+            ++n_total;
             sl = sqrt(cache.L);
             sm = sqrt(cache.mu);
-            TEST_ASSERT_TRUE(cache.step == (tbm_real_t)(1.0 / cache.L));
+            for (i = 0; i < qp.n; ++i) {
+                const double si = scale_of(i);
+                TEST_ASSERT_TRUE(cache.step[i] == (tbm_real_t)(si * si / cache.L));
+                TEST_ASSERT_TRUE(cache.metric[i] == (tbm_real_t)(1.0 / (si * si)));
+            }
             TEST_ASSERT_TRUE(cache.beta == (tbm_real_t)((sl - sm) / (sl + sm)));
             TEST_ASSERT_TRUE(cache.accuracy == 1e-5);
             {
                 double d2 = 0.0;
                 for (i = 0; i < qp.n; ++i) {
-                    d2 += (qp.ub[i] - qp.lb[i]) * (qp.ub[i] - qp.lb[i]);
+                    const double si = scale_of(i);
+                    d2 += (qp.ub[i] - qp.lb[i]) * (qp.ub[i] - qp.lb[i]) / (si * si);
                 }
                 TEST_ASSERT_DOUBLE_WITHIN(1e-14 * d2, d2, cache.diam2);
             }
@@ -510,13 +660,14 @@ static void test_cache_follows_documented_construction(void)
             TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, sol.status);
         }
     }
+    printf("Jacobi scaling kept for %d of %d stored QPs\n", n_scaled, n_total);
     TEST_ASSERT_NOT_NULL(tbm_qp_status_str(TBM_QP_CERTIFIED));
     TEST_ASSERT_EQUAL_STRING("unknown status", tbm_qp_status_str(TBM_QP_STATUS_COUNT_));
 }
 
 /*
- * The iterates are those of the documented scheme: z_0 = P(y_0 - g(y_0)/L) from the clamped warm
- * start y_0, then z_{j+1} = P(y_j - g(y_j)/L), y_{j+1} = z_{j+1} + beta (z_{j+1} - z_j), here
+ * The iterates are those of the documented scheme: z_0 = P(y_0 - S^2 g(y_0)/L) from the clamped
+ * warm start y_0, then z_{j+1} = P(y_j - S^2 g(y_j)/L), y_{j+1} = z_{j+1} + beta (z_{j+1} - z_j), here
  * recomputed in double with the cache's step and beta. After 3 and 25 iterations from the box
  * centre the solver's z equals this reference up to rounding: double 1e-12, float 1e-4 (a few
  * hundred roundings of O(1) values in a contracting iteration).
@@ -533,7 +684,7 @@ static void test_iterates_follow_the_scheme(void)
             load_qp(qp_files[fi], k);
             setup_qp(1e-6);
             for (c = 0; c < 2; ++c) {
-                const double step = (double)cache.step, beta = (double)cache.beta;
+                const double beta = (double)cache.beta;
                 double e;
                 for (i = 0; i < qp.n; ++i) {
                     y[i] = 0.5 * (qp.lb[i] + qp.ub[i]);
@@ -547,7 +698,7 @@ static void test_iterates_follow_the_scheme(void)
                         g[i] = s;
                     }
                     for (i = 0; i < qp.n; ++i) {
-                        double z = y[i] - step * g[i];
+                        double z = y[i] - (double)cache.step[i] * g[i];
                         z = z < qp.lb[i] ? qp.lb[i] : (z > qp.ub[i] ? qp.ub[i] : z);
                         y[i] = it == 0 ? z : z + beta * (z - zp[i]);
                         zp[i] = z;

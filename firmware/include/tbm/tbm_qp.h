@@ -5,21 +5,30 @@
  *     minimise 1/2 z' H z + f' z   subject to   lb <= z <= ub,   z in R^n, n <= TBM_MAX_NZ
  *
  * Method: the fast gradient method for strongly convex functions (Nesterov's constant-momentum
- * scheme), projected onto the box. Step 1/L with L a guaranteed upper bound of lambda_max(H)
- * and momentum beta = (sqrt(L) - sqrt(mu)) / (sqrt(L) + sqrt(mu)) with mu a guaranteed lower
- * bound of lambda_min(H), both of the H actually stored: the Jacobi eigenvalues of the double
- * matrix, widened by the Frobenius norm of its rounding to tbm_real_t and the Jacobi residual
- * (Weyl's inequality); L is also capped by the Gershgorin and Frobenius bounds. Both are computed once by tbm_qp_setup(); the iteration loop
- * has no division and no square root, and its run time depends only on n and the iteration count.
+ * scheme), projected onto the box, run on the diagonally scaled variables zs = S^-1 z,
+ * S = diag(s): minimise 1/2 zs' (S H S) zs + (S f)' zs on the box [lb/s, ub/s], still a box. The
+ * scaling is Jacobi's, s_i = 1/sqrt(H_ii), where it lowers the iteration count (a larger mu/L
+ * below), else the identity (cache.scaled says which). Written in z, one iteration is
+ *
+ *     z = P(y - S^2 (H y + f) / L),   y = z + beta (z - z_prev),   P = clamp to [lb, ub],
+ *
+ * so the cache keeps H, lb and ub as given and the per-variable step s_i^2 / L. L is a guaranteed
+ * upper bound of lambda_max and mu a guaranteed lower bound of lambda_min of S H S as stored,
+ * beta = (sqrt(L) - sqrt(mu)) / (sqrt(L) + sqrt(mu)): the Jacobi eigenvalues of the double matrix,
+ * widened by the Frobenius norm of its rounding to tbm_real_t and the Jacobi residual (Weyl's
+ * inequality); L is also capped by the Gershgorin and Frobenius bounds. All of it is computed
+ * once by tbm_qp_setup(); the iteration loop has no division and no square root, and its run
+ * time depends only on n and the iteration count.
  *
  * The solve starts with one projected gradient step from the (clamped) warm start z0, then runs
- * k accelerated iterations. For that scheme
+ * k accelerated iterations. For that scheme, with D^2 = sum_i (ub_i - lb_i)^2 / s_i^2 the
+ * squared diameter of the scaled box,
  *
- *     f(z_k) - f* <= (1 - sqrt(mu/L))^k * L/2 * D^2,   D^2 = sum_i (ub_i - lb_i)^2,
+ *     f(z_k) - f* <= (1 - sqrt(mu/L))^k * L/2 * D^2,
  *
  * independent of z0 and f (Nesterov 2004, Thm 2.2.3, with the initial gradient step of Richter,
- * Jones and Morari 2012). tbm_qp_iteration_bound() inverts it for a relative accuracy eps
- * (f(z_k) - f* <= eps * L/2 * D^2).
+ * Jones and Morari 2012; f is the same function in z and zs). tbm_qp_iteration_bound() inverts
+ * it for a relative accuracy eps (f(z_k) - f* <= eps * L/2 * D^2).
  */
 #ifndef TBM_QP_H
 #define TBM_QP_H
@@ -44,13 +53,15 @@ typedef struct {
     tbm_real_t H[TBM_MAX_NZ * TBM_MAX_NZ];  /**< Hessian, row-major */
     tbm_real_t lb[TBM_MAX_NZ];              /**< lower bounds */
     tbm_real_t ub[TBM_MAX_NZ];              /**< upper bounds */
-    tbm_real_t step;                        /**< 1/L */
+    tbm_real_t step[TBM_MAX_NZ];            /**< per-variable step s_i^2 / L */
+    tbm_real_t metric[TBM_MAX_NZ];          /**< 1 / s_i^2: ||zs||^2 = sum metric_i z_i^2 */
     tbm_real_t beta;                        /**< momentum */
-    double L;                               /**< upper bound of lambda_max(H) */
-    double mu;                              /**< lower bound of lambda_min(H), > 0 */
-    double lambda_min;                      /**< lambda_min of the double H (Jacobi) */
-    double lambda_max;                      /**< lambda_max of the double H (Jacobi) */
-    double diam2;                           /**< D^2 = sum (ub - lb)^2 */
+    int scaled;                             /**< 1: Jacobi scaling s_i = 1/sqrt(H_ii); 0: s = 1 */
+    double L;                               /**< upper bound of lambda_max(S H S) */
+    double mu;                              /**< lower bound of lambda_min(S H S), > 0 */
+    double lambda_min;                      /**< lambda_min of the double H, unscaled (Jacobi) */
+    double lambda_max;                      /**< lambda_max of the double H, unscaled (Jacobi) */
+    double diam2;                           /**< D^2 = sum (ub - lb)^2 / s^2 */
     double accuracy;                        /**< eps the certificate refers to */
     int bound_iterations;                   /**< a-priori iterations for accuracy (tbm_qp_iteration_bound) */
 } tbm_qp_cache_t;
