@@ -882,7 +882,11 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
         }
         w->f[r] = s;
     }
-    err = tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
+    /* qp_iterations = 0: stop at the count the warm start certifies (at most c->qp_iterations);
+     * else exactly the configured count. */
+    err = a->settings.qp_iterations == 0
+              ? tbm_qp_solve_certified(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol)
+              : tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
     if (err != TBM_OK) {
         return err;
     }

@@ -1,7 +1,16 @@
 /* Fixed-iteration fast gradient method for dense box-constrained QPs. */
+#include <float.h>
 #include <math.h>
 #include <string.h>
 #include "tbm/tbm_qp.h"
+
+#if TBM_USE_DOUBLE
+#define TBM_QP_UNIT_ROUNDOFF (DBL_EPSILON / 2.0)
+#define TBM_QP_REAL_MAX (DBL_MAX / 4.0)
+#else
+#define TBM_QP_UNIT_ROUNDOFF ((double)FLT_EPSILON / 2.0)
+#define TBM_QP_REAL_MAX ((double)FLT_MAX / 4.0)
+#endif
 
 /* Cyclic Jacobi sweeps; a symmetric matrix of order <= a few hundred converges in < 20. */
 #define JACOBI_MAX_SWEEPS 60
@@ -241,6 +250,25 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     c->accuracy = accuracy;
     bound = tbm_qp_iteration_bound(c->L, c->mu, accuracy);
     c->bound_iterations = bound > 2147483647L ? 2147483647 : (int)bound;
+    /* Online count (tbm_qp.h): k accelerated iterations certify eps when
+     * d2 <= T_k = eps mu D^2 / (2 (L - mu)) / (1 - sqrt(mu/L))^k. Stored rounded down, so that
+     * the comparison in tbm_real_t never certifies more than the exact one: t0 and the growth
+     * factor shrunk by 4 (n + 4) u, which exceeds the rounding of d2's n + 1 terms and of the
+     * products t0 growth^k (one rounding each, covered by the shrunk growth). */
+    if (c->mu < c->L) {
+        const double shrink = 1.0 - 4.0 * (double)(n + 4) * TBM_QP_UNIT_ROUNDOFF;
+        double t0 = accuracy * c->mu * c->diam2 / (2.0 * (c->L - c->mu)) * shrink;
+        const double rate = 1.0 - sqrt(c->mu / c->L);
+        double growth = rate > 0.0 ? shrink / rate : 1.0;
+        t0 = t0 < TBM_QP_REAL_MAX ? t0 : TBM_QP_REAL_MAX;
+        growth = growth < TBM_QP_REAL_MAX ? growth : TBM_QP_REAL_MAX;
+        c->online_t0 = (tbm_real_t)t0;
+        c->online_growth = (tbm_real_t)growth;
+    } else {
+        /* mu = L: the a-priori count (one iteration) is as good */
+        c->online_t0 = (tbm_real_t)0;
+        c->online_growth = (tbm_real_t)1;
+    }
     return TBM_OK;
 }
 
@@ -283,11 +311,26 @@ static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_rea
     }
 }
 
-tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
+/* Smallest k <= bound_iterations with d2 <= online_t0 online_growth^k (the table of
+ * tbm_qp_solve_certified, one multiplication per entry); a NaN d2 gives the a-priori count. */
+static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
+{
+    tbm_real_t t = c->online_t0;
+    int k = 0;
+    while (k < c->bound_iterations && !(d2 <= t)) {
+        t *= c->online_growth;
+        ++k;
+    }
+    return k;
+}
+
+/* The solve; online: iterations is a cap and the warm start's certified count is run. */
+static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations, int online,
                        tbm_qp_work_t *work, tbm_qp_solution_t *sol)
 {
-    int i, k, n;
+    int i, k, n, need = 0;
     tbm_real_t beta, res;
+    tbm_real_t d2 = (tbm_real_t)0;
     int finite = 1;
 
     if (c == NULL || f == NULL || work == NULL || sol == NULL) {
@@ -316,8 +359,16 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
     /* Initial projected gradient step: z_0 = P(y0 - S^2 g / L). */
     gradient(c, sol->z, f, work->g);
     for (i = 0; i < n; ++i) {
-        work->z_prev[i] = clamp(sol->z[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
-        work->y[i] = work->z_prev[i];
+        const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
+        const tbm_real_t d = sol->z[i] - z;
+        d2 += c->metric[i] * d * d;
+        work->z_prev[i] = z;
+        work->y[i] = z;
+    }
+    if (online) {
+        /* ||G||^2 = L^2 d2 is the squared gradient mapping of the scaled problem at y0 (tbm_qp.h) */
+        need = online_count(c, d2);
+        iterations = need < iterations ? need : iterations;
     }
     /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
     for (k = 0; k < iterations; ++k) {
@@ -357,8 +408,20 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         sol->status = TBM_QP_NONFINITE;
         res = (tbm_real_t)0;
     } else {
-        sol->status = iterations >= c->bound_iterations ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
+        sol->status = iterations >= (online ? need : c->bound_iterations) ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
     }
     sol->residual = res;
     return TBM_OK;
+}
+
+tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
+                       tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+{
+    return solve(c, f, z0, iterations, 0, work, sol);
+}
+
+tbm_err_t tbm_qp_solve_certified(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0,
+                                 int max_iterations, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+{
+    return solve(c, f, z0, max_iterations, 1, work, sol);
 }

@@ -110,7 +110,8 @@ class Lib:
             ("n", i32), ("H", real * (NZ * NZ)), ("lb", real * NZ), ("ub", real * NZ),
             ("step", real * NZ), ("metric", real * NZ), ("beta", real), ("scaled", i32), ("L", dbl),
             ("mu", dbl), ("lambda_min", dbl),
-            ("lambda_max", dbl), ("diam2", dbl), ("accuracy", dbl), ("bound_iterations", i32)])
+            ("lambda_max", dbl), ("diam2", dbl), ("accuracy", dbl), ("bound_iterations", i32),
+            ("online_t0", real), ("online_growth", real)])
         self.QPWork = struct("QPWork", [("y", real * NZ), ("z_prev", real * NZ), ("g", real * NZ)])
         self.QPSetupWork = struct("QPSetupWork", [("a", dbl * (NZ * NZ))])
         self.QPSolution = struct("QPSolution", [("z", real * NZ), ("residual", real), ("iterations", i32),

@@ -718,6 +718,222 @@ static void test_iterates_follow_the_scheme(void)
     }
 }
 
+/* ---- online count from the warm start (tbm_qp_solve_certified) -------------------------------- */
+
+/* Deterministic pseudo-random numbers in [-1, 1) (LCG; the tests need no statistics, only spread). */
+static unsigned long lcg_state = 12345UL;
+static double lcg_uniform(void)
+{
+    lcg_state = (lcg_state * 1103515245UL + 12345UL) & 0x7fffffffUL;
+    return 2.0 * (double)lcg_state / 2147483648.0 - 1.0;
+}
+
+/* Warm start kind w for the current QP into z0_r: 0 box centre, 1 corner lb, 2 random in the box,
+ * 3.. z* plus a random offset of size 10^-(w-2) per coordinate (clamped). */
+#define WARM_KINDS 9
+static void warm_start(int w)
+{
+    int i;
+    for (i = 0; i < qp.n; ++i) {
+        double v;
+        if (w == 0) {
+            v = 0.5 * (qp.lb[i] + qp.ub[i]);
+        } else if (w == 1) {
+            v = qp.lb[i];
+        } else if (w == 2) {
+            v = qp.lb[i] + 0.5 * (lcg_uniform() + 1.0) * (qp.ub[i] - qp.lb[i]);
+        } else {
+            v = qp.z[i] + pow(10.0, -(double)(w - 2)) * lcg_uniform();
+        }
+        v = v < qp.lb[i] ? qp.lb[i] : (v > qp.ub[i] ? qp.ub[i] : v);
+        z0_r[i] = (tbm_real_t)v;
+    }
+}
+
+/* The documented online count, in double from the stored QP: y0 = z0 (feasible), z_0 = P(y0 - S^2
+ * (H y0 + f) / L), d2 = sum (y0 - z_0)^2 / s^2, the smallest k <= bound with
+ * d2 <= eps mu D^2 / (2 (L - mu)) (1 - sqrt(mu/L))^-k. Also returns the pieces of (3)-(4) of
+ * tbm_qp.h: ||G||^2 = L^2 d2, f(z_0) - f* and ||y0 - z*|| (scaled). */
+static double online_z0[QP_MAX];
+static double online_d2;
+static int documented_online_count(double eps, double *G2, double *gap0, double *dist0)
+{
+    const int n = qp.n;
+    const double rate = 1.0 - sqrt(cache.mu / cache.L);
+    double d2 = 0.0, t, r2 = 0.0;
+    int i, j, k = 0;
+    for (i = 0; i < n; ++i) {
+        const double si = scale_of(i);
+        double g = qp.f[i], z;
+        for (j = 0; j < n; ++j) {
+            g += qp.H[i * n + j] * (double)z0_r[j];
+        }
+        z = (double)z0_r[i] - si * si / cache.L * g;
+        z = z < qp.lb[i] ? qp.lb[i] : (z > qp.ub[i] ? qp.ub[i] : z);
+        online_z0[i] = z;
+        d2 += ((double)z0_r[i] - z) * ((double)z0_r[i] - z) / (si * si);
+        r2 += ((double)z0_r[i] - qp.z[i]) * ((double)z0_r[i] - qp.z[i]) / (si * si);
+    }
+    *G2 = cache.L * cache.L * d2;
+    *dist0 = sqrt(r2);
+    {
+        /* gap() of the double z_0 */
+        double quad = 0.0, lin = 0.0;
+        for (i = 0; i < n; ++i) {
+            const double di = online_z0[i] - qp.z[i];
+            double gi = qp.f[i], hd = 0.0;
+            for (j = 0; j < n; ++j) {
+                gi += qp.H[i * n + j] * qp.z[j];
+                hd += qp.H[i * n + j] * (online_z0[j] - qp.z[j]);
+            }
+            quad += di * hd;
+            lin += gi * di;
+        }
+        *gap0 = 0.5 * quad + lin;
+    }
+    online_d2 = d2;
+    t = eps * cache.mu * cache.diam2 / (2.0 * (cache.L - cache.mu));
+    while (k < cache.bound_iterations && d2 > t) {
+        t /= rate;
+        ++k;
+    }
+    return k;
+}
+
+/* The count for d2 moved by the rounding of the solver's gradient at y0 (gradient_rounding() per
+ * entry, times the step, in the scaled norm): dir < 0 the smallest, dir > 0 the largest. */
+static int online_count_for(double eps, double d2_exact, int dir)
+{
+    const double rate = 1.0 - sqrt(cache.mu / cache.L);
+    double es2 = 0.0, r, d2, t;
+    int i, k = 0;
+    for (i = 0; i < qp.n; ++i) {
+        const double si = scale_of(i);
+        const double e = (double)cache.step[i] * gradient_rounding();
+        es2 += e * e / (si * si);
+    }
+    r = sqrt(d2_exact) + (dir < 0 ? -1.0 : 1.0) * sqrt(es2);
+    d2 = r < 0.0 ? 0.0 : r * r;
+    t = eps * cache.mu * cache.diam2 / (2.0 * (cache.L - cache.mu));
+    while (k < cache.bound_iterations && d2 > t) {
+        t /= rate;
+        ++k;
+    }
+    return k;
+}
+
+/*
+ * The online count certifies the same target as the a-priori count: from every warm start of
+ * warm_start() (centre, corner, random, z* + 1e-1 .. 1e-6 noise) and eps in {1e-2, 1e-4, 1e-6},
+ * on every stored QP: (a) the pieces of the derivation in tbm_qp.h hold in double:
+ * (3) f(z_0) - f* <= ||G||^2 (1/(2 mu) - 1/(2 L)) and ||y0 - z*|| <= 2 ||G|| / mu;
+ * (b) the solver runs the documented count (recomputed here in double; the solver's table is
+ * rounded down, so it may ask for one more; and its d2 comes from its own rounded gradient, so
+ * the count is checked within the range that rounding allows), at most the a-priori count, and says
+ * CERTIFIED; (c) the result meets f - f* <= eps L/2 D^2 (slack of test_certificate_holds).
+ * The warm starts near z* must exercise counts below the a-priori one.
+ */
+static void test_online_count_certifies(void)
+{
+    static const double eps_list[] = {1e-2, 1e-4, 1e-6};
+    int fi, k, w, below = 0, zero = 0, cases = 0, exact = 0;
+    size_t e;
+    double worst_ratio = 0.0;
+    for (fi = 0; fi < 2; ++fi) {
+        const int count = qp_count(qp_files[fi]);
+        for (k = 0; k < count; ++k) {
+            load_qp(qp_files[fi], k);
+            for (e = 0; e < sizeof(eps_list) / sizeof(eps_list[0]); ++e) {
+                const double eps = eps_list[e];
+                double target, slack, dz;
+                setup_qp(eps);
+                target = eps * cache.L / 2.0 * cache.diam2;
+                dz = 4.0 * UNIT_ROUNDOFF * kappa_z() * (1.0 + norm2(qp.z, qp.n));
+                slack = 0.5 * (cache.L > cache.lambda_max ? cache.L : cache.lambda_max) * scale_max2() * dz * dz +
+                        1e-15 * (fabs(qp.fstar) + 1.0);
+                for (w = 0; w < WARM_KINDS; ++w) {
+                    double G2, gap0, dist0, g;
+                    int want;
+                    warm_start(w);
+                    want = documented_online_count(eps, &G2, &gap0, &dist0);
+                    TEST_ASSERT_TRUE_MESSAGE(gap0 <= G2 * (0.5 / cache.mu - 0.5 / cache.L) * (1.0 + 1e-9) + 1e-13 * (fabs(qp.fstar) + 1.0),
+                                             td_msg("%s qp%d warm %d: (3) f(z_0) - f* = %.3g > %.3g", qp_files[fi], k, w,
+                                                    gap0, G2 * (0.5 / cache.mu - 0.5 / cache.L)));
+                    TEST_ASSERT_TRUE_MESSAGE(dist0 <= 2.0 * sqrt(G2) / cache.mu * (1.0 + 1e-9) + 1e-12,
+                                             td_msg("%s qp%d warm %d: ||y0 - z*|| = %.3g > 2 ||G|| / mu = %.3g",
+                                                    qp_files[fi], k, w, dist0, 2.0 * sqrt(G2) / cache.mu));
+                    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_certified(&cache, f_r, z0_r, 1000000, &qp_work, &sol));
+                    TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, sol.status);
+                    TEST_ASSERT_TRUE(sol.iterations <= cache.bound_iterations);
+                    {
+                        const int lo = online_count_for(eps, online_d2, -1);
+                        const int hi = online_count_for(eps, online_d2, 1) + 1;
+                        TEST_ASSERT_TRUE_MESSAGE(sol.iterations >= lo && sol.iterations <= hi,
+                                                 td_msg("%s qp%d eps %g warm %d: %d iterations, documented count %d "
+                                                        "(%d..%d with the gradient's rounding)",
+                                                        qp_files[fi], k, eps, w, sol.iterations, want, lo, hi));
+                        exact += sol.iterations == want || sol.iterations == want + 1;
+                    }
+                    g = gap(sol.z);
+                    TEST_ASSERT_TRUE_MESSAGE(g <= target + slack,
+                                             td_msg("%s qp%d eps %g warm %d (%d iterations): f - f* = %.3g > eps L/2 D^2 = %.3g",
+                                                    qp_files[fi], k, eps, w, sol.iterations, g, target));
+                    if (sol.iterations < cache.bound_iterations) {
+                        ++below;
+                        worst_ratio = g / target > worst_ratio ? g / target : worst_ratio;
+                    }
+                    zero += sol.iterations == 0;
+                    ++cases;
+                }
+            }
+        }
+    }
+    printf("online count: %d of %d solves below the a-priori count (%d with 0 iterations); "
+           "largest (f - f*) / (eps L/2 D^2) among them %.3g; %d of them ran the double-precision count "
+           "(or one more)\n", below, cases, zero, worst_ratio, exact);
+    TEST_ASSERT_TRUE(below >= cases / 4);
+    TEST_ASSERT_TRUE(zero > 0);
+}
+
+/* A cap below the certified count: exactly the cap is run, UNCERTIFIED; a cap at or above it runs
+ * the certified count; 0 from far away is uncertified; a non-finite f is reported as before. */
+static void test_online_count_cap(void)
+{
+    double G2, gap0, dist0;
+    int want;
+    load_qp(qp_files[1], 4); /* a loop QP with active bounds */
+    TEST_ASSERT_TRUE(qp.n_active > 0);
+    setup_qp(1e-4);
+    warm_start(0);
+    want = documented_online_count(1e-4, &G2, &gap0, &dist0);
+    TEST_ASSERT_TRUE(want >= 3);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_certified(&cache, f_r, z0_r, 2, &qp_work, &sol));
+    TEST_ASSERT_EQUAL_INT(2, sol.iterations);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_UNCERTIFIED, sol.status);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_certified(&cache, f_r, z0_r, 0, &qp_work, &sol));
+    TEST_ASSERT_EQUAL_INT(0, sol.iterations);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_UNCERTIFIED, sol.status);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_certified(&cache, f_r, z0_r, want + 1, &qp_work, &sol));
+    TEST_ASSERT_TRUE(sol.iterations >= want && sol.iterations <= want + 1);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, sol.status);
+    /* the same iterates as the fixed-count solve with that count */
+    {
+        static tbm_real_t z_online[QP_MAX];
+        const int it = sol.iterations;
+        int i;
+        memcpy(z_online, sol.z, (size_t)qp.n * sizeof(tbm_real_t));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve(&cache, f_r, z0_r, it, &qp_work, &sol));
+        for (i = 0; i < qp.n; ++i) {
+            TEST_ASSERT_TRUE(sol.z[i] == z_online[i]);
+        }
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_qp_solve_certified(&cache, f_r, z0_r, -1, &qp_work, &sol));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_qp_solve_certified(&cache, NULL, z0_r, 5, &qp_work, &sol));
+    f_r[0] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_certified(&cache, f_r, z0_r, 100, &qp_work, &sol));
+    TEST_ASSERT_EQUAL_INT(TBM_QP_NONFINITE, sol.status);
+}
+
 /* ---- invalid inputs --------------------------------------------------------------------------- */
 
 static void test_invalid_inputs(void)
@@ -813,6 +1029,8 @@ int main(void)
     RUN_TEST(test_iteration_bound_saturates_for_tiny_mu_over_L);
     RUN_TEST(test_cache_follows_documented_construction);
     RUN_TEST(test_iterates_follow_the_scheme);
+    RUN_TEST(test_online_count_certifies);
+    RUN_TEST(test_online_count_cap);
     RUN_TEST(test_invalid_inputs);
     RUN_TEST(test_warm_start_is_clamped);
     return UNITY_END();

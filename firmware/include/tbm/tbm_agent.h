@@ -71,7 +71,8 @@ typedef struct {
     double correction_gain;                /**< scales L_y: 1 = the output error persists, 0 = none */
     double correction_motor_side;          /**< a in [0, 1], see the file comment */
     double qp_accuracy;                    /**< eps of the QP certificate (relative, see tbm_qp.h) */
-    int qp_iterations;                     /**< fixed QP iterations; 0 = the a-priori bound for qp_accuracy */
+    int qp_iterations;                     /**< fixed QP iterations; 0 = certified for qp_accuracy: the count the
+                                                warm start certifies, at most the a-priori bound (tbm_qp.h) */
     int qp_max_iterations;                 /**< cap applied when qp_iterations = 0 */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
@@ -116,7 +117,7 @@ typedef struct {
     double ss_twist_u[TBM_MAX_MOTORS];        /**< equilibrium twist per N m of torque: q / k_t */
     double ss_twist_w[TBM_MAX_MOTORS];        /**< equilibrium twist per rad/s of omega_m: b_i i_m / k_t */
     tbm_qp_cache_t qp;                        /**< own Hessian, box, step, momentum, bound */
-    int qp_iterations;                        /**< iterations every solve runs */
+    int qp_iterations;                        /**< iterations of a solve (settings.qp_iterations = 0: the most) */
 } tbm_agent_cache_t;
 
 /** Workspace of the online loop. */
@@ -178,7 +179,7 @@ typedef struct {
     double mu;                  /**< QP strong-convexity bound */
     double condition;           /**< lambda_max / lambda_min of the own Hessian */
     long bound_iterations;      /**< a-priori iterations for qp_accuracy */
-    int qp_iterations;          /**< iterations actually run per solve */
+    int qp_iterations;          /**< iterations per solve: the fixed count, or the most a certified solve runs */
     int certified;              /**< 1 if qp_iterations >= bound_iterations */
 } tbm_agent_info_t;
 

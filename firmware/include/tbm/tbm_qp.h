@@ -1,6 +1,6 @@
 /**
  * @file tbm_qp.h
- * @brief Dense box-constrained QP solver with a fixed iteration count.
+ * @brief Dense box-constrained QP solver with a certified iteration count (fixed, or from the warm start).
  *
  *     minimise 1/2 z' H z + f' z   subject to   lb <= z <= ub,   z in R^n, n <= TBM_MAX_NZ
  *
@@ -29,6 +29,39 @@
  * independent of z0 and f (Nesterov 2004, Thm 2.2.3, with the initial gradient step of Richter,
  * Jones and Morari 2012; f is the same function in z and zs). tbm_qp_iteration_bound() inverts
  * it for a relative accuracy eps (f(z_k) - f* <= eps * L/2 * D^2).
+ *
+ * Online count (tbm_qp_solve_certified). The theorem above is, precisely, for the iterates from
+ * x_0 = z_0 (the point after the initial step from the clamped warm start y0):
+ *
+ *     f(z_k) - f* <= (1 - sqrt(mu/L))^k * Phi0,   Phi0 = f(z_0) - f* + mu/2 ||z_0 - z*||^2,   (1)
+ *
+ * and the a-priori count uses Phi0 <= L/2 D^2. The warm start gives a tighter Phi0. In the scaled
+ * variables let G = L (y0 - z_0) be the gradient mapping at y0 (z_0 = P(y0 - grad f(y0)/L)). For
+ * f mu-strongly convex with L-Lipschitz gradient on the box Q (Nesterov 2004, 2.2.4: from the
+ * descent lemma at z_0, strong convexity at y0 and the optimality of the projection),
+ *
+ *     f(x) >= f(z_0) + <G, x - y0> + ||G||^2 / (2L) + mu/2 ||x - y0||^2   for all x in Q.      (2)
+ *
+ * With x = z*, minimising the right side over x - y0 (its least value is -||G||^2 / (2 mu)):
+ *
+ *     f(z_0) - f* <= ||G||^2 (1/(2 mu) - 1/(2L)),                                              (3)
+ *
+ * and f(z_0) - f* >= mu/2 ||z_0 - z*||^2 (strong convexity at the minimiser z* over Q), so
+ *
+ *     Phi0 <= 2 (f(z_0) - f*) <= ||G||^2 (L - mu) / (L mu) = L (L - mu) / mu * d2,             (4)
+ *
+ * with d2 = ||y0 - z_0||^2 of the scaled variables = sum_i (y0_i - z_0,i)^2 / s_i^2. (Also from
+ * (2): ||y0 - z*|| <= 2 ||G|| / mu.) By (1) and (4), k iterations reach the same target
+ * f(z_k) - f* <= eps L/2 D^2 as the a-priori count when
+ *
+ *     d2 <= T_k = eps mu D^2 / (2 (L - mu)) * (1 - sqrt(mu/L))^-k.
+ *
+ * tbm_qp_setup() stores T_0 and the growth factor 1/(1 - sqrt(mu/L)), both rounded down; the
+ * solve computes d2 during the initial step (n multiply-adds) and takes the smallest k with
+ * d2 <= T_k, at most the a-priori count (Phi0 <= L/2 D^2 always holds): no logarithm online.
+ * The worst case therefore stays the a-priori count; a warm start close to the new optimum needs
+ * fewer. As for the a-priori count, the certificate is for exact arithmetic (the float iteration
+ * stalls at its rounding floor, see tests/unit/test_qp.c).
  */
 #ifndef TBM_QP_H
 #define TBM_QP_H
@@ -41,8 +74,8 @@ extern "C" {
 
 /** Solver status of one solve (separate from tbm_err_t, which reports misuse). */
 typedef enum {
-    TBM_QP_CERTIFIED = 0,   /**< ran at least the a-priori iteration count for the cache's accuracy */
-    TBM_QP_UNCERTIFIED,     /**< ran fewer iterations than the bound asks for: accuracy not guaranteed */
+    TBM_QP_CERTIFIED = 0,   /**< ran at least the certified iteration count for the cache's accuracy */
+    TBM_QP_UNCERTIFIED,     /**< ran fewer iterations than the certificate asks for: accuracy not guaranteed */
     TBM_QP_NONFINITE,       /**< a non-finite value appeared; the solution is the clamped warm start */
     TBM_QP_STATUS_COUNT_    /**< number of statuses (not a status) */
 } tbm_qp_status_t;
@@ -64,6 +97,8 @@ typedef struct {
     double diam2;                           /**< D^2 = sum (ub - lb)^2 / s^2 */
     double accuracy;                        /**< eps the certificate refers to */
     int bound_iterations;                   /**< a-priori iterations for accuracy (tbm_qp_iteration_bound) */
+    tbm_real_t online_t0;                   /**< T_0 of the online count, rounded down */
+    tbm_real_t online_growth;               /**< T_{k+1} / T_k = 1 / (1 - sqrt(mu/L)), rounded down */
 } tbm_qp_cache_t;
 
 /** Workspace of one solve (caller-owned, reused). */
@@ -108,6 +143,16 @@ long tbm_qp_iteration_bound(double L, double mu, double eps);
  */
 tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
                        tbm_qp_work_t *work, tbm_qp_solution_t *sol);
+
+/**
+ * Solve with the iteration count the warm start certifies for the cache's accuracy (the online
+ * count above: the smallest k with d2 <= T_k, at most the a-priori count), but at most
+ * max_iterations (>= 0). sol->iterations is the count run; sol->status is TBM_QP_CERTIFIED when
+ * it is the certified count, TBM_QP_UNCERTIFIED when max_iterations cut it. Otherwise as
+ * tbm_qp_solve().
+ */
+tbm_err_t tbm_qp_solve_certified(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0,
+                                 int max_iterations, tbm_qp_work_t *work, tbm_qp_solution_t *sol);
 
 /** Message for a solver status; never NULL. */
 const char *tbm_qp_status_str(tbm_qp_status_t status);
