@@ -1,6 +1,50 @@
-/* Double-precision helpers for the initialisation code. */
+/* Linear-algebra helpers: double precision for the initialisation, one tbm_real_t kernel online. */
 #include <math.h>
 #include "tbm_linalg.h"
+
+/* Four rows per pass: each x_j is loaded once for four multiply-adds, which is what bounds the
+ * count on the Cortex-M4F's FPU (one load or one multiply-add per instruction). Written so that
+ * arm-none-eabi-gcc -Os keeps the pass in registers: 11 instructions per four multiply-adds
+ * (5 loads, 4 vmla, compare, branch) instead of 20 for one row at a time. Each row is summed in
+ * the order j = 0, 1, ... */
+void tbm_la_gemv(const tbm_real_t *a, int lda, int rows, int cols, const tbm_real_t *x, const tbm_real_t *b,
+                 tbm_real_t *y)
+{
+    const long d = lda;
+    int i = 0, j;
+    if (cols < 1) {
+        for (i = 0; i < rows; ++i) {
+            y[i] = b[i];
+        }
+        return;
+    }
+    for (; i + 4 <= rows; i += 4) {
+        const tbm_real_t *ar = a + (long)i * d;
+        const tbm_real_t *const end = ar + cols;
+        const tbm_real_t *xp = x;
+        tbm_real_t s0 = b[i], s1 = b[i + 1], s2 = b[i + 2], s3 = b[i + 3];
+        do {
+            const tbm_real_t xj = *xp++;
+            s0 += ar[0] * xj;
+            s1 += ar[d] * xj;
+            s2 += ar[2 * d] * xj;
+            s3 += ar[3 * d] * xj;
+            ++ar;
+        } while (ar != end);
+        y[i] = s0;
+        y[i + 1] = s1;
+        y[i + 2] = s2;
+        y[i + 3] = s3;
+    }
+    for (; i < rows; ++i) {
+        const tbm_real_t *ar = a + (long)i * d;
+        tbm_real_t s = b[i];
+        for (j = 0; j < cols; ++j) {
+            s += ar[j] * x[j];
+        }
+        y[i] = s;
+    }
+}
 
 void tbm_la_matmul(double *out, const double *a, const double *b, int r, int k, int c)
 {

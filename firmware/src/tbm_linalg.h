@@ -1,9 +1,18 @@
 /*
- * Private double-precision helpers of the initialisation code (not part of the API).
- * Row-major matrices; no aliasing between outputs and inputs unless stated.
+ * Private linear-algebra helpers (not part of the API): double precision for the initialisation
+ * code, and the one matrix-vector kernel of the online loop in tbm_real_t. Row-major matrices; no
+ * aliasing between outputs and inputs unless stated.
  */
 #ifndef TBM_LINALG_H
 #define TBM_LINALG_H
+
+#include "tbm/tbm_types.h"
+
+/* y = A x + b: A has `rows` rows of `cols` entries, row r starting at a + r * lda; x has cols
+ * entries, b and y have rows (y may be b). The online kernel of the QP gradient and
+ * of the agent's gradient maps. */
+void tbm_la_gemv(const tbm_real_t *a, int lda, int rows, int cols, const tbm_real_t *x, const tbm_real_t *b,
+                 tbm_real_t *y);
 
 /* out (r x c) = a (r x k) * b (k x c) */
 void tbm_la_matmul(double *out, const double *a, const double *b, int r, int k, int c);

@@ -3,6 +3,7 @@
 #include <math.h>
 #include <string.h>
 #include "tbm/tbm_qp.h"
+#include "tbm_linalg.h"
 
 #if TBM_USE_DOUBLE
 #define TBM_QP_UNIT_ROUNDOFF (DBL_EPSILON / 2.0)
@@ -277,38 +278,10 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
-/* g = H y + f. Four rows per pass: each y_j is loaded once for four multiply-adds, which is
- * what bounds the count on the Cortex-M4F's FPU (one load or one multiply-add per instruction). */
+/* g = H y + f */
 static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f, tbm_real_t *g)
 {
-    const int n = c->n;
-    int i = 0, j;
-    for (; i + 4 <= n; i += 4) {
-        const tbm_real_t *h0 = c->H + i * n;
-        const tbm_real_t *h1 = h0 + n;
-        const tbm_real_t *h2 = h1 + n;
-        const tbm_real_t *h3 = h2 + n;
-        tbm_real_t s0 = f[i], s1 = f[i + 1], s2 = f[i + 2], s3 = f[i + 3];
-        for (j = 0; j < n; ++j) {
-            const tbm_real_t yj = y[j];
-            s0 += h0[j] * yj;
-            s1 += h1[j] * yj;
-            s2 += h2[j] * yj;
-            s3 += h3[j] * yj;
-        }
-        g[i] = s0;
-        g[i + 1] = s1;
-        g[i + 2] = s2;
-        g[i + 3] = s3;
-    }
-    for (; i < n; ++i) {
-        const tbm_real_t *h = c->H + i * n;
-        tbm_real_t s = f[i];
-        for (j = 0; j < n; ++j) {
-            s += h[j] * y[j];
-        }
-        g[i] = s;
-    }
+    tbm_la_gemv(c->H, c->n, c->n, c->n, y, f, g);
 }
 
 /* Smallest k <= bound_iterations with d2 <= online_t0 online_growth^k (the table of
