@@ -28,6 +28,9 @@ const char *tbm_mode_str(tbm_mode_t mode)
 
 static const int default_blocks[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
 
+/* The start of f0 = F p (tbm_la_gemv adds to a vector). */
+static const tbm_real_t zero_nz[TBM_MAX_NZ];
+
 tbm_err_t tbm_agent_settings_default(tbm_agent_settings_t *s, int n_motors, int n_agents, tbm_mode_t mode)
 {
     int i;
@@ -775,7 +778,7 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
     tbm_agent_work_t *w;
     tbm_real_t *e;
     tbm_real_t th;
-    int n, nx, ny, i, j, r, blk, no;
+    int n, nx, ny, i, j, blk, no;
     tbm_err_t err;
 
     if (a == NULL || m == NULL) {
@@ -828,14 +831,7 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
     }
     w->p[nx + n + 1 + n] -= m->omega_ref_rad_s;
     w->load_Nm = m->load_Nm;
-    for (r = 0; r < c->n_z; ++r) {
-        const tbm_real_t *fr = c->F + r * c->n_p;
-        tbm_real_t s = (tbm_real_t)0;
-        for (j = 0; j < c->n_p; ++j) {
-            s += fr[j] * w->p[j];
-        }
-        w->f0[r] = s;
-    }
+    tbm_la_gemv(c->F, c->n_p, c->n_z, c->n_p, w->p, zero_nz, w->f0);
     /* Warm start: the previous sequence shifted by one sample (shift_src[b] >= b, so in place). */
     no = c->n_own;
     for (blk = 0; blk < a->settings.n_blocks; ++blk) {
@@ -853,7 +849,7 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     tbm_agent_cache_t *c;
     tbm_agent_work_t *w;
     tbm_real_t dmax = (tbm_real_t)0;
-    int r, j, nz, nu, lo, hi;
+    int r, nz, nu, lo, hi;
     tbm_err_t err;
 
     if (a == NULL || U_out == NULL || (U == NULL && a->settings.mode != TBM_MODE_DECENTRALIZED)) {
@@ -868,19 +864,13 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     nu = c->n_u;
     lo = c->offset;
     hi = c->offset + nz;
-    /* f = f0 + Hc U: the other agents' latest sequences as known inputs. */
-    for (r = 0; r < nz; ++r) {
-        tbm_real_t s = w->f0[r];
-        if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
-            const tbm_real_t *h = c->Hc + r * nu;
-            for (j = 0; j < lo; ++j) {
-                s += h[j] * U[j];
-            }
-            for (j = hi; j < nu; ++j) {
-                s += h[j] * U[j];
-            }
-        }
-        w->f[r] = s;
+    /* f = f0 + Hc U: the other agents' latest sequences as known inputs (the columns before and
+     * after the own block). */
+    if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
+        tbm_la_gemv(c->Hc, nu, nz, lo, U, w->f0, w->f);
+        tbm_la_gemv(c->Hc + hi, nu, nz, nu - hi, U + hi, w->f, w->f);
+    } else {
+        memcpy(w->f, w->f0, (size_t)nz * sizeof(tbm_real_t));
     }
     /* qp_iterations = 0: stop at the count the warm start certifies (at most c->qp_iterations);
      * else exactly the configured count. */
