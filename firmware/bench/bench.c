@@ -67,6 +67,30 @@ static tbm_qp_solution_t qp_sol;
 static uint32_t crit_ticks[STEPS];
 static uint32_t iter_hist[ITER_HIST];
 
+/* The calls of one sample, in order: begins, iterates (p-major), commits; and each iterate's QP
+ * iterations. */
+#define MAX_CALLS (N_AGENTS * (2 + 8))
+typedef struct {
+    int n;
+    uint32_t ticks[MAX_CALLS];
+    int qp_iterations[MAX_CALLS];   /* -1: not a solve */
+    char kind[MAX_CALLS];           /* 'b' begin, 'i' iterate, 'c' commit */
+    int agent[MAX_CALLS];
+} sample_calls_t;
+
+static sample_calls_t cur_calls, worst_calls;
+
+static void note_call(char kind, int agent_id, uint32_t ticks, int qp_iterations)
+{
+    if (cur_calls.n < MAX_CALLS) {
+        cur_calls.kind[cur_calls.n] = kind;
+        cur_calls.agent[cur_calls.n] = agent_id;
+        cur_calls.ticks[cur_calls.n] = ticks;
+        cur_calls.qp_iterations[cur_calls.n] = qp_iterations;
+        cur_calls.n++;
+    }
+}
+
 /* ---- agent accessors ---------------------------------------------------------------------- */
 
 static int agent_offset(const tbm_agent_t *a) { return a->cache.offset; }
@@ -295,6 +319,7 @@ int main(void)
     for (k = 0; k < STEPS; ++k) {
         uint32_t t0, d, begin_max = 0, commit_max = 0, iter_sum = 0, total = 0;
         int active = 0;
+        cur_calls.n = 0;
         measure(x, (double)k * TS_S, &meas);
         for (i = 0; i < N_AGENTS; ++i) {
             t0 = bench_counter_read();
@@ -305,6 +330,7 @@ int main(void)
             }
             begin_max = d > begin_max ? d : begin_max;
             total += d;
+            note_call('b', i, d, -1);
             memcpy(U + agent_offset(&agent[i]), agent_z(&agent[i]), (size_t)agent_nz(&agent[i]) * sizeof(tbm_real_t));
         }
         for (p = 0; p < settings.max_iterations; ++p) {
@@ -319,6 +345,7 @@ int main(void)
                 max_iterate = d > max_iterate ? d : max_iterate;
                 iter_sum += d;
                 it = agent_last_qp_iterations(&agent[i]);
+                note_call('i', i, d, it);
                 iter_hist[it < 0 ? 0 : (it >= ITER_HIST ? ITER_HIST - 1 : it)]++;
                 max_iters = it > max_iters ? it : max_iters;
                 ++iters_count;
@@ -337,6 +364,7 @@ int main(void)
             }
             commit_max = d > commit_max ? d : commit_max;
             total += d;
+            note_call('c', i, d, -1);
         }
         total += iter_sum;
         crit_ticks[k] = begin_max + iter_sum + commit_max;
@@ -349,6 +377,7 @@ int main(void)
             max_crit = crit_ticks[k];
             worst_k = k;
             worst_active = active;
+            worst_calls = cur_calls;
         }
         if (!solve_done && agent_active_bounds(&agent[0]) > 0) {
             /* (a): agent 0's QP of its last iterate, from the box centre, at its iteration count */
@@ -392,6 +421,17 @@ int main(void)
         }
         bench_puts(", median ");
         bench_put_i32(med);
+        acc = 0;
+        for (h = 0; h < ITER_HIST; ++h) {
+            acc += (int)iter_hist[h];
+            if (100 * acc >= 99 * iters_count) {
+                break;
+            }
+        }
+        bench_puts(", p99 ");
+        bench_put_i32(h);
+        bench_puts(", at the a-priori count ");
+        bench_put_i32(info.bound_iterations < ITER_HIST ? (int32_t)iter_hist[info.bound_iterations] : -1);
     }
     bench_puts(" over ");
     bench_put_i32(iters_count);
@@ -409,7 +449,19 @@ int main(void)
     bench_put_i32(worst_k);
     bench_puts(", torques on a limit: ");
     bench_put_i32(worst_active);
-    bench_puts("\n");
+    bench_puts("; its calls (agent: instructions [QP iterations]):");
+    for (i = 0; i < worst_calls.n; ++i) {
+        bench_puts(worst_calls.kind[i] == 'b' ? " begin " : (worst_calls.kind[i] == 'i' ? " iterate " : " commit "));
+        bench_put_i32(worst_calls.agent[i] + 1);
+        bench_puts(": ");
+        bench_put_u32(worst_calls.ticks[i] * ipt);
+        if (worst_calls.qp_iterations[i] >= 0) {
+            bench_puts(" [");
+            bench_put_i32(worst_calls.qp_iterations[i]);
+            bench_puts("]");
+        }
+        bench_puts(i + 1 < worst_calls.n ? "," : "\n");
+    }
     put_count("(c) sample critical path, median, instructions: ", crit_ticks[STEPS / 2]);
     put_count("(c) sample critical path, p99, instructions: ", crit_ticks[(STEPS * 99) / 100]);
     put_count("(c) sample critical path, mean, instructions: ", (uint32_t)(sum_crit / STEPS));
