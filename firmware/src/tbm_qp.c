@@ -284,6 +284,23 @@ static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_rea
     tbm_la_gemv(c->H, c->n, c->n, c->n, y, f, g);
 }
 
+/* One projected step and the momentum, element by element: z = P(y - step g),
+ * y = z + beta (z - z_prev), z_prev = z. Pointer walk with a do-while, so that -Os keeps the loop
+ * in registers (n >= 1). */
+static void fgm_update(const tbm_qp_cache_t *c, tbm_real_t beta, const tbm_real_t *g, tbm_real_t *y,
+                       tbm_real_t *z_prev)
+{
+    const tbm_real_t *st = c->step;
+    const tbm_real_t *lo = c->lb;
+    const tbm_real_t *hi = c->ub;
+    tbm_real_t *const end = y + c->n;
+    do {
+        const tbm_real_t z = clamp(*y - *st++ * *g++, *lo++, *hi++);
+        *y = z + beta * (z - *z_prev);
+        *z_prev++ = z;
+    } while (++y != end);
+}
+
 /* Smallest k <= bound_iterations with d2 <= online_t0 online_growth^k (the table of
  * tbm_qp_solve_certified, one multiplication per entry); a NaN d2 gives the a-priori count. */
 static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
@@ -346,11 +363,7 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
     /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
     for (k = 0; k < iterations; ++k) {
         gradient(c, work->y, f, work->g);
-        for (i = 0; i < n; ++i) {
-            const tbm_real_t z = clamp(work->y[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
-            work->y[i] = z + beta * (z - work->z_prev[i]);
-            work->z_prev[i] = z;
-        }
+        fgm_update(c, beta, work->g, work->y, work->z_prev);
     }
     for (i = 0; i < n; ++i) {
         if (!isfinite(work->z_prev[i])) {
