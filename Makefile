@@ -409,9 +409,12 @@ QEMU_COUNT   = qemu-system-arm -M mps2-an386 -icount shift=0 -nographic -monitor
 bench-tools: cross-toolchain
 	@tools/ensure_apt.sh qemu-system-arm
 
-$(BENCH_BUILD)/%.o: $(BENCH_DIR)/%.c $(cortex-m4f_DIR)/cflags | cross-toolchain
+# BENCH_DEFS: what-if settings of the bench (firmware/bench/bench.c), e.g. -DBENCH_QP_ACCURACY=1e-6.
+BENCH_DEFS ?=
+$(eval $(call flags_rule,$(BENCH_BUILD)/defs,$(BENCH_DEFS)))
+$(BENCH_BUILD)/%.o: $(BENCH_DIR)/%.c $(cortex-m4f_DIR)/cflags $(BENCH_BUILD)/defs | cross-toolchain
 	@mkdir -p $(@D)
-	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) -MMD -MP -c $< -o $@
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) $(BENCH_DEFS) -MMD -MP -c $< -o $@
 
 $(BENCH_BUILD)/startup.o: $(CROSS_DIR)/startup.c $(cortex-m4f_DIR)/cflags | cross-toolchain
 	@mkdir -p $(@D)
@@ -441,6 +444,7 @@ help:
 	@echo "make pytest   pytest tests/ against the built libraries"
 	@echo "make test     check + unit + pytest"
 	@echo "make cross    Cortex-M4F (float) and Cortex-M7 (double) images in build/cross/"
+	@echo "make count    instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0)"
 	@echo "make demo     set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run)"
 	@echo "make clean    remove build products (keeps build/third_party and .venv); distclean removes those too"
 

@@ -39,6 +39,15 @@
 #define W0_RAD_S 4.0
 #define ITER_HIST 1001   /* QP iteration counts 0..1000 */
 
+/* Settings other than the defaults, for what-if counts: make count BENCH_DEFS='-DBENCH_QP_ACCURACY=1e-6'
+ * (the certificate's eps), -DBENCH_QP_ITERATIONS=47 (a fixed count instead of the certified one). */
+#ifndef BENCH_QP_ACCURACY
+#define BENCH_QP_ACCURACY 0.0 /* 0: the default */
+#endif
+#ifndef BENCH_QP_ITERATIONS
+#define BENCH_QP_ITERATIONS -1 /* -1: the default */
+#endif
+
 /* set2 of hil/tbmhil/scenarios.py: from t = frac * duration, move toward target at slope
  * (rad/s^2; 0 = step). */
 typedef struct {
@@ -290,6 +299,12 @@ int main(void)
     if (err == TBM_OK) {
         err = tbm_agent_settings_default(&settings, N_MOTORS, N_AGENTS, TBM_MODE_SEQUENTIAL);
     }
+    if (BENCH_QP_ACCURACY > 0.0) {
+        settings.qp_accuracy = BENCH_QP_ACCURACY;
+    }
+    if (BENCH_QP_ITERATIONS >= 0) {
+        settings.qp_iterations = BENCH_QP_ITERATIONS;
+    }
     for (i = 0; i < N_AGENTS && err == TBM_OK; ++i) {
         err = tbm_agent_init(&agent[i], i, &params, &settings, &scratch.agent_build);
     }
@@ -401,8 +416,18 @@ int main(void)
     bench_put_i32(settings.horizon);
     bench_puts(", QP iterations: a-priori bound ");
     bench_put_i32((int32_t)info.bound_iterations);
-    bench_puts(", configured ");
+    bench_puts(settings.qp_iterations == 0 ? ", certified online, at most " : ", fixed ");
     bench_put_i32(info.qp_iterations);
+    bench_puts(", accuracy 1e");
+    {
+        int e10 = 0;
+        double a = settings.qp_accuracy;
+        while (a < 0.99 && e10 > -30) {
+            a *= 10.0;
+            --e10;
+        }
+        bench_put_i32(e10);
+    }
     bench_puts("\n");
     bench_puts("scenario: set2 reference, 60 s, ");
     bench_put_i32(STEPS);
