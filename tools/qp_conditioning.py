@@ -3,8 +3,9 @@
 
 For each weight set, builds agent 0 of the default n = 4, M = 2 sequential controller through the
 binding and prints: condition number lambda_max/lambda_min of its Hessian (torques scaled to
-[0, 1]), the a-priori iteration count for the configured accuracy, and the count the agent runs
-(capped by qp_max_iterations). Usage: python3 tools/qp_conditioning.py [--accuracy 1e-4]
+[0, 1]), the a-priori iteration count for the configured accuracy, and the most iterations a solve
+runs (capped by qp_max_iterations; a certified solve stops earlier when its warm start allows, see
+tbm_qp.h). Usage: python3 tools/qp_conditioning.py [--accuracy 1e-4]
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agents", type=int, default=2)
     args = ap.parse_args(argv)
     params = native.default_params(args.motors)
-    print("| r_du | w_share | Hp | terminal | n_z | condition | a-priori iterations | iterations run |")
+    print("| r_du | w_share | Hp | terminal | n_z | condition | a-priori iterations | most iterations per solve |")
     print("|---|---|---|---|---|---|---|---|")
     for r_du, w_share, hp, term in CASES:
         s = native.default_settings(args.motors, args.agents, "sequential", r_du=r_du, w_share=w_share,

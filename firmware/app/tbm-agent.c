@@ -80,6 +80,8 @@ static const setting_def_t SETTINGS[] = {
     {"qp_accuracy", T_DOUBLE, SOFF(qp_accuracy), 0.0, 0.0, "QP accuracy eps (relative), 0 < eps < 1"},
     {"qp_iterations", T_INT, SOFF(qp_iterations), 0, 1000000, "fixed QP iterations (0: the bound of qp_accuracy)"},
     {"qp_max_iterations", T_INT, SOFF(qp_max_iterations), 1, 1000000, "cap of the bound when qp_iterations = 0"},
+    {"qp_online", T_BOOL, SOFF(qp_online), 0, 1,
+     "stop each solve at the count its warm start certifies, at most the bound (0/1)"},
     {"max_iterations", T_INT, SOFF(max_iterations), 1, 15, "p_max, coordination iterations (same as --iterations)"},
     {"conv_tol_Nm", T_DOUBLE, SOFF(conv_tol_Nm), 0.0, DBL_MAX, "convergence tolerance eps, N m"},
 };

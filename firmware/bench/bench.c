@@ -10,6 +10,8 @@
  * (no early stop), so every sample is a worst case for the coordination: agent 1 iter 1, agent 2
  * iter 1, ..., agent 2 iter 3.
  *
+ * It runs the loop twice: with the default settings (every solve runs the a-priori count) and
+ * with qp_online = 1 (each solve stops at the count its warm start certifies, tbm_qp.h).
  * Counted, in instructions (SysTick ticks times the calibrated instructions per tick):
  *   (a) one tbm_qp_solve of agent 0's QP from the box centre at the agent's iteration count;
  *   (b) tbm_agent_begin, tbm_agent_iterate and tbm_agent_commit of each call, max over the run;
@@ -65,6 +67,8 @@ static const ref_event_t set2_events[] = {
 static const double kt_factor[N_MOTORS] = {1.0072, 0.9913, 1.0035, 0.9951};
 static const double ct_factor[N_MOTORS] = {0.9938, 1.0089, 0.9967, 1.0054};
 
+static tbm_params_t params;        /* the controller's model: Table 1 */
+static tbm_params_t plant_params;  /* the plant: k_t, c_t perturbed */
 static tbm_agent_t agent[N_AGENTS];
 static union {
     tbm_agent_build_t agent_build;
@@ -272,10 +276,10 @@ static void calibrate(void)
     bench_puts(" instructions per tick\n");
 }
 
-int main(void)
+/* One closed loop with the settings s (agents rebuilt), and its counts. */
+static void run_config(const char *label, const tbm_agent_settings_t *s)
 {
-    tbm_params_t params, plant_params;
-    tbm_agent_settings_t settings;
+    const tbm_agent_settings_t settings = *s;
     tbm_agent_info_t info;
     tbm_meas_t meas;
     tbm_real_t U[TBM_MAX_NU];
@@ -288,37 +292,17 @@ int main(void)
     int k, i, p;
     tbm_err_t err;
 
-    bench_counter_start();
-    calibrate();
     {
         const uint32_t t0 = bench_counter_read();
         empty = bench_counter_since(t0);
     }
-
-    err = tbm_params_default(&params, N_MOTORS);
-    if (err == TBM_OK) {
-        err = tbm_agent_settings_default(&settings, N_MOTORS, N_AGENTS, TBM_MODE_SEQUENTIAL);
-    }
-    if (BENCH_QP_ACCURACY > 0.0) {
-        settings.qp_accuracy = BENCH_QP_ACCURACY;
-    }
-    if (BENCH_QP_ITERATIONS >= 0) {
-        settings.qp_iterations = BENCH_QP_ITERATIONS;
-    }
+    memset(iter_hist, 0, sizeof(iter_hist));
+    err = TBM_OK;
     for (i = 0; i < N_AGENTS && err == TBM_OK; ++i) {
         err = tbm_agent_init(&agent[i], i, &params, &settings, &scratch.agent_build);
     }
     if (err != TBM_OK) {
         fail("agent init", (int)err);
-    }
-    plant_params = params;
-    for (i = 0; i < N_MOTORS; ++i) {
-        plant_params.motor[i].k_t *= kt_factor[i];
-        plant_params.motor[i].c_t *= ct_factor[i];
-    }
-    err = tbm_model_build(&plant, &plant_params, TS_S, &scratch.model_work);
-    if (err != TBM_OK) {
-        fail("plant model", (int)err);
     }
     (void)tbm_agent_info(&agent[0], &info);
 
@@ -408,7 +392,9 @@ int main(void)
         plant_step(x, torque);
     }
 
-    bench_puts("controller: n = 4 motors, M = 2 agents, sequential, p_max = ");
+    bench_puts("== ");
+    bench_puts(label);
+    bench_puts("\ncontroller: n = 4 motors, M = 2 agents, sequential, p_max = ");
     bench_put_i32(settings.max_iterations);
     bench_puts(" (always all), n_z = ");
     bench_put_i32(info.n_z);
@@ -416,7 +402,7 @@ int main(void)
     bench_put_i32(settings.horizon);
     bench_puts(", QP iterations: a-priori bound ");
     bench_put_i32((int32_t)info.bound_iterations);
-    bench_puts(settings.qp_iterations == 0 ? ", certified online, at most " : ", fixed ");
+    bench_puts(settings.qp_iterations == 0 && settings.qp_online ? ", certified online, at most " : ", fixed ");
     bench_put_i32(info.qp_iterations);
     bench_puts(", accuracy 1e");
     {
@@ -491,6 +477,43 @@ int main(void)
     put_count("(c) sample critical path, p99, instructions: ", crit_ticks[(STEPS * 99) / 100]);
     put_count("(c) sample critical path, mean, instructions: ", (uint32_t)(sum_crit / STEPS));
     put_count("(c) sample on one core (all calls), max, instructions: ", max_total);
+}
+
+int main(void)
+{
+    tbm_agent_settings_t settings;
+    tbm_err_t err;
+    int i;
+
+    bench_counter_start();
+    calibrate();
+    err = tbm_params_default(&params, N_MOTORS);
+    if (err == TBM_OK) {
+        err = tbm_agent_settings_default(&settings, N_MOTORS, N_AGENTS, TBM_MODE_SEQUENTIAL);
+    }
+    if (err != TBM_OK) {
+        fail("defaults", (int)err);
+    }
+    plant_params = params;
+    for (i = 0; i < N_MOTORS; ++i) {
+        plant_params.motor[i].k_t *= kt_factor[i];
+        plant_params.motor[i].c_t *= ct_factor[i];
+    }
+    err = tbm_model_build(&plant, &plant_params, TS_S, &scratch.model_work);
+    if (err != TBM_OK) {
+        fail("plant model", (int)err);
+    }
+    if (BENCH_QP_ACCURACY > 0.0) {
+        settings.qp_accuracy = BENCH_QP_ACCURACY;
+    }
+    if (BENCH_QP_ITERATIONS >= 0) {
+        settings.qp_iterations = BENCH_QP_ITERATIONS;
+    }
+    run_config("default settings (the a-priori count every solve)", &settings);
+    if (settings.qp_iterations == 0) {
+        settings.qp_online = 1;
+        run_config("qp_online = 1 (each solve stops at the count its warm start certifies)", &settings);
+    }
     bench_exit(0);
     return 0;
 }

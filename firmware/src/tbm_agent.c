@@ -71,6 +71,7 @@ tbm_err_t tbm_agent_settings_default(tbm_agent_settings_t *s, int n_motors, int 
     s->qp_accuracy = 1e-4;
     s->qp_iterations = 0;
     s->qp_max_iterations = 1000;
+    s->qp_online = 0;
     s->max_iterations = 3;
     s->conv_tol_Nm = 0.1;
     return TBM_OK;
@@ -144,7 +145,7 @@ tbm_err_t tbm_agent_settings_check(const tbm_agent_settings_t *s, int n_motors)
         return TBM_ERR_SETTING;
     }
     if (!(s->qp_accuracy > 0.0 && s->qp_accuracy < 1.0) || s->qp_iterations < 0 ||
-        (s->qp_iterations == 0 && s->qp_max_iterations < 1)) {
+        (s->qp_iterations == 0 && s->qp_max_iterations < 1) || (s->qp_online != 0 && s->qp_online != 1)) {
         return TBM_ERR_SETTING;
     }
     if (s->max_iterations < 1 || !(isfinite(s->conv_tol_Nm) && s->conv_tol_Nm >= 0.0)) {
@@ -872,9 +873,9 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     } else {
         memcpy(w->f, w->f0, (size_t)nz * sizeof(tbm_real_t));
     }
-    /* qp_iterations = 0: stop at the count the warm start certifies (at most c->qp_iterations);
-     * else exactly the configured count. */
-    err = a->settings.qp_iterations == 0
+    /* qp_online: stop at the count the warm start certifies (at most c->qp_iterations); else
+     * exactly c->qp_iterations. */
+    err = a->settings.qp_iterations == 0 && a->settings.qp_online
               ? tbm_qp_solve_certified(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol)
               : tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
     if (err != TBM_OK) {

@@ -77,7 +77,7 @@ def _setting(text: str) -> tuple[str, Any]:
             f"unknown controller setting {key!r}; known: blocks, {', '.join(native.SETTINGS_FIELDS)}")
     try:
         num: Any = int(value) if key in ("horizon", "terminal_cost", "qp_iterations", "qp_max_iterations",
-                                         "max_iterations") else float(value)
+                                         "qp_online", "max_iterations") else float(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{key}: not a number: {value!r}") from None
     return key, num

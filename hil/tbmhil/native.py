@@ -49,7 +49,7 @@ MOTOR_FIELDS = ("q", "J_d", "b_d", "J_c", "b_c", "r_i", "k_t", "c_t", "T_min_Nm"
 # tbm_agent_settings_t scalar fields a caller may override by name
 SETTINGS_FIELDS = (
     "Ts_s", "horizon", "q_track", "r_du", "w_share", "w_sync", "terminal_cost", "correction_gain",
-    "correction_motor_side", "qp_accuracy", "qp_iterations", "qp_max_iterations", "max_iterations",
+    "correction_motor_side", "qp_accuracy", "qp_iterations", "qp_max_iterations", "qp_online", "max_iterations",
     "conv_tol_Nm",
 )
 
@@ -121,7 +121,7 @@ class Lib:
             ("horizon", i32), ("n_blocks", i32), ("block_len", i32 * MB), ("q_track", dbl),
             ("r_du", dbl), ("w_share", dbl), ("w_sync", dbl), ("terminal_cost", i32),
             ("correction_gain", dbl), ("correction_motor_side", dbl), ("qp_accuracy", dbl),
-            ("qp_iterations", i32), ("qp_max_iterations", i32), ("max_iterations", i32),
+            ("qp_iterations", i32), ("qp_max_iterations", i32), ("qp_online", i32), ("max_iterations", i32),
             ("conv_tol_Nm", dbl)])
         self.Meas = struct("Meas", [("omega_p_rad_s", real * MM), ("omega_m_rad_s", real),
                                     ("load_Nm", real), ("omega_ref_rad_s", real)])

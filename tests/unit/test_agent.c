@@ -98,6 +98,7 @@ static void test_settings_defaults(void)
     TEST_ASSERT_TRUE(s.correction_gain == 1.0 && s.correction_motor_side == 1.0);
     TEST_ASSERT_TRUE(s.qp_accuracy == 1e-4);
     TEST_ASSERT_EQUAL_INT(0, s.qp_iterations);
+    TEST_ASSERT_EQUAL_INT(0, s.qp_online);
     TEST_ASSERT_EQUAL_INT(1000, s.qp_max_iterations);
     TEST_ASSERT_EQUAL_INT(3, s.max_iterations);
     TEST_ASSERT_TRUE(s.conv_tol_Nm == 0.1);
@@ -686,21 +687,39 @@ static void test_qp_iterations_follow_the_bound(void)
     }
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m[0]));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m[1], T, NULL));
-    /* qp_iterations = 0: the count the warm start certifies, at most the bound (tbm_qp.h) */
-    TEST_ASSERT_TRUE(pool[0].work.qp_sol.iterations <= pool[0].cache.qp.bound_iterations);
+    TEST_ASSERT_EQUAL_INT(pool[0].cache.qp.bound_iterations, pool[0].work.qp_sol.iterations);
     TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, pool[0].sol.qp_status);
-    printf("test_qp_iterations_follow_the_bound: certified solves ran %d and %d of %d iterations\n",
+    /* qp_online: the count the warm start certifies, at most the bound (tbm_qp.h) */
+    s.qp_online = 1;
+    make_controller(&coord[0], pool, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m[1], T, NULL));
+    for (i = 0; i < 2; ++i) {
+        TEST_ASSERT_TRUE(pool[i].work.qp_sol.iterations <= pool[i].cache.qp.bound_iterations);
+        TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, pool[i].sol.qp_status);
+    }
+    printf("test_qp_iterations_follow_the_bound: online, the last solves ran %d and %d of %d iterations\n",
            pool[0].work.qp_sol.iterations, pool[1].work.qp_sol.iterations, pool[0].cache.qp.bound_iterations);
-    /* the cap wins when it is lower: not certified a priori, and a solve whose warm start needs
-     * more (this sample's need 15 and 18, printed above) stops at the cap, uncertified */
+    /* ... and stops at a cap below what its warm start needs (this sample's need, printed above, is
+     * above 5), uncertified */
     s.qp_max_iterations = 5;
     make_controller(&coord[0], pool, &s);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&pool[0], &info));
-    TEST_ASSERT_EQUAL_INT(5, info.qp_iterations);
-    TEST_ASSERT_EQUAL_INT(0, info.certified);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m[0]));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m[1], T, NULL));
     TEST_ASSERT_EQUAL_INT(5, pool[1].work.qp_sol.iterations);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_UNCERTIFIED, pool[1].sol.qp_status);
+    s.qp_online = 2;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_agent_settings_check(&s, N_MOT));
+    s.qp_online = 0;
+    /* the cap wins when it is lower */
+    s.qp_max_iterations = 20;
+    make_controller(&coord[0], pool, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&pool[0], &info));
+    TEST_ASSERT_EQUAL_INT(20, info.qp_iterations);
+    TEST_ASSERT_EQUAL_INT(0, info.certified);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_reset(&coord[0], &m[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&coord[0], &m[1], T, NULL));
+    TEST_ASSERT_EQUAL_INT(20, pool[1].work.qp_sol.iterations);
     TEST_ASSERT_EQUAL_INT(TBM_QP_UNCERTIFIED, pool[1].sol.qp_status);
     /* a fixed count overrides the bound */
     s.qp_iterations = 7;

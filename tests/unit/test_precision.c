@@ -15,7 +15,7 @@
  *    matrix-vector products are summed in a different order (numpy), ~1e-16 relative.
  *  - float build: 0.1 N m (0.0067 % of T_max). Per solve the float QP has a floor of about
  *    cond(H) 33 x u 6e-8 x T_max 1500 = 3e-3 N m; the closed loop is stable and does not amplify it.
- *    Measured at generation (tools/gen_vectors.py prints it): 8.5e-3 N m, so 0.1 N m leaves
+ *    Measured at generation (tools/gen_vectors.py prints it): 9.2e-3 N m, so 0.1 N m leaves
  *    a ~10x margin for other compilers' rounding, while any real divergence of the float
  *    arithmetic (e.g. a lost digit in the gradient map) shows up as >= 1 N m.
  */

@@ -71,9 +71,11 @@ typedef struct {
     double correction_gain;                /**< scales L_y: 1 = the output error persists, 0 = none */
     double correction_motor_side;          /**< a in [0, 1], see the file comment */
     double qp_accuracy;                    /**< eps of the QP certificate (relative, see tbm_qp.h) */
-    int qp_iterations;                     /**< fixed QP iterations; 0 = certified for qp_accuracy: the count the
-                                                warm start certifies, at most the a-priori bound (tbm_qp.h) */
+    int qp_iterations;                     /**< fixed QP iterations; 0 = the a-priori bound for qp_accuracy */
     int qp_max_iterations;                 /**< cap applied when qp_iterations = 0 */
+    int qp_online;                         /**< 1 (with qp_iterations = 0): each solve stops at the count its warm
+                                                start certifies for qp_accuracy, at most the a-priori bound
+                                                (tbm_qp_solve_certified); 0: always the a-priori bound */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
 } tbm_agent_settings_t;
@@ -187,7 +189,7 @@ typedef struct {
  * Defaults: the given mode; n_agents agents owning contiguous, nearly equal groups of motors
  * (CENTRALIZED: one agent); Ts 10 ms; Hp 300 (3 s); N 10 blocks of 1, 2, 4, 8, 16, 32, 48, 64,
  * 64, 61 samples; Qy 1; R 10; w_share 1; w_sync 0; no terminal cost; L_y gain 1 with
- * correction_motor_side 1; qp_accuracy 1e-4 with the iteration count from the bound capped at
+ * correction_motor_side 1; qp_accuracy 1e-4 with the iteration count from the bound (qp_online 0) capped at
  * 1000; p_max 3; eps 0.1 N m.
  */
 tbm_err_t tbm_agent_settings_default(tbm_agent_settings_t *s, int n_motors, int n_agents, tbm_mode_t mode);
