@@ -1,4 +1,4 @@
-/* Fixed-iteration fast gradient method for dense box-constrained QPs. */
+/* Fast gradient method for dense box QPs with a certified iteration count (a priori or online). */
 #include <float.h>
 #include <math.h>
 #include <string.h>
@@ -315,8 +315,8 @@ static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
 }
 
 /* The solve; online: iterations is a cap and the warm start's certified count is run. */
-static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations, int online,
-                       tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
+                       int online, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
 {
     int i, k, n, need = 0;
     tbm_real_t beta, res;
@@ -394,7 +394,8 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         sol->status = TBM_QP_NONFINITE;
         res = (tbm_real_t)0;
     } else {
-        sol->status = iterations >= (online ? need : c->bound_iterations) ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
+        const int certified = iterations >= (online ? need : c->bound_iterations);
+        sol->status = certified ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
     }
     sol->residual = res;
     return TBM_OK;
