@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain demo clean distclean help FORCE
+        cross cross-toolchain count bench-tools demo clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -462,6 +462,39 @@ cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf)
 # Sanitizers, fuzzing, static analysis, mutants (docs/quality.md).
 include quality.mk
 
+# Instruction counts on an emulated Cortex-M4F (firmware/bench/bench.c; docs/controller.md): the
+# bench program, compiled with the cortex-m4f flags of `make cross` and linked with its libtbm.a,
+# runs in QEMU's mps2-an386 under -icount shift=0 (one instruction = 1 ns of virtual time) and
+# prints the counts over semihosting.
+BENCH_DIR   ?= firmware/bench
+BENCH_BUILD  = $(BUILD)/bench/cortex-m4f
+BENCH_OBJS  := $(patsubst $(BENCH_DIR)/%.c,$(BENCH_BUILD)/%.o,$(sort $(wildcard $(BENCH_DIR)/*.c))) \
+               $(BENCH_BUILD)/startup.o
+QEMU_COUNT   = qemu-system-arm -M mps2-an386 -icount shift=0 -nographic -monitor none -serial none \
+               -semihosting-config enable=on,target=native
+
+bench-tools: cross-toolchain
+	@tools/ensure_apt.sh qemu-system-arm
+
+# BENCH_DEFS: what-if settings of the bench (firmware/bench/bench.c), e.g. -DBENCH_QP_ACCURACY=1e-6.
+BENCH_DEFS ?=
+$(eval $(call flags_rule,$(BENCH_BUILD)/defs,$(BENCH_DEFS)))
+$(BENCH_BUILD)/%.o: $(BENCH_DIR)/%.c $(cortex-m4f_DIR)/cflags $(BENCH_BUILD)/defs | cross-toolchain
+	@mkdir -p $(@D)
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) $(BENCH_DEFS) -MMD -MP -c $< -o $@
+
+$(BENCH_BUILD)/startup.o: $(CROSS_DIR)/startup.c $(cortex-m4f_DIR)/cflags | cross-toolchain
+	@mkdir -p $(@D)
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_CFLAGS) $(cortex-m4f_DEFS) -MMD -MP -c $< -o $@
+
+$(BENCH_BUILD)/bench.elf: $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a $(BENCH_DIR)/mps2-an386.ld $(CROSS_DIR)/sections.ld
+	$(CROSS_CC) $(cortex-m4f_ARCH) $(CROSS_LDFLAGS) -T $(BENCH_DIR)/mps2-an386.ld -Wl,-Map=$(BENCH_BUILD)/bench.map \
+	    -o $@ $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a -lm
+-include $(BENCH_OBJS:.o=.d)
+
+count: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(QEMU_COUNT) -kernel $<
+
 # ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
@@ -505,6 +538,8 @@ help:
 	@echo "make check-mutants     every mutant's snippet of tools/mutants.toml still occurs exactly once"
 	@echo "make cross-toolchain   Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi"
 	@echo "make cross             Cortex-M4F (float) and Cortex-M7 (double) images build/cross/*/tbm.elf (installs cross-toolchain); call graph and stack from Reset_Handler; flash/RAM/stack table"
+	@echo "make bench-tools       first cross-toolchain; Debian package qemu-system-arm (the emulated Cortex-M boards)"
+	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"

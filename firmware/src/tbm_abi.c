@@ -134,7 +134,9 @@ static const abi_field_t qp_cache_fields[] = {
     ABI_FIELD(tbm_qp_cache_t, lb),
     ABI_FIELD(tbm_qp_cache_t, ub),
     ABI_FIELD(tbm_qp_cache_t, step),
+    ABI_FIELD(tbm_qp_cache_t, metric),
     ABI_FIELD(tbm_qp_cache_t, beta),
+    ABI_FIELD(tbm_qp_cache_t, scaled),
     ABI_FIELD(tbm_qp_cache_t, L),
     ABI_FIELD(tbm_qp_cache_t, mu),
     ABI_FIELD(tbm_qp_cache_t, lambda_min),
@@ -142,6 +144,8 @@ static const abi_field_t qp_cache_fields[] = {
     ABI_FIELD(tbm_qp_cache_t, diam2),
     ABI_FIELD(tbm_qp_cache_t, accuracy),
     ABI_FIELD(tbm_qp_cache_t, bound_iterations),
+    ABI_FIELD(tbm_qp_cache_t, online_t0),
+    ABI_FIELD(tbm_qp_cache_t, online_growth),
 };
 
 static const abi_field_t qp_work_fields[] = {
@@ -179,6 +183,7 @@ static const abi_field_t agent_settings_fields[] = {
     ABI_FIELD(tbm_agent_settings_t, qp_accuracy),
     ABI_FIELD(tbm_agent_settings_t, qp_iterations),
     ABI_FIELD(tbm_agent_settings_t, qp_max_iterations),
+    ABI_FIELD(tbm_agent_settings_t, qp_online),
     ABI_FIELD(tbm_agent_settings_t, max_iterations),
     ABI_FIELD(tbm_agent_settings_t, conv_tol_Nm),
 };
@@ -195,6 +200,7 @@ static const abi_field_t agent_solution_fields[] = {
     ABI_FIELD(tbm_agent_solution_t, delta_Nm),
     ABI_FIELD(tbm_agent_solution_t, qp_residual),
     ABI_FIELD(tbm_agent_solution_t, qp_status),
+    ABI_FIELD(tbm_agent_solution_t, qp_iterations),
     ABI_FIELD(tbm_agent_solution_t, y_err),
 };
 

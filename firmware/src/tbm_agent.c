@@ -40,6 +40,9 @@ static int built(const tbm_agent_t *a)
 #define RICCATI_TOL 1e-11
 #define RICCATI_MAX_STEPS 200000
 
+/* The start of f0 = F p (tbm_la_gemv adds to a vector). */
+static const tbm_real_t zero_nz[TBM_MAX_NZ];
+
 tbm_err_t tbm_agent_settings_default(tbm_agent_settings_t *s, int n_motors, int n_agents, tbm_mode_t mode)
 {
     int i;
@@ -984,7 +987,7 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
     tbm_agent_work_t *w;
     tbm_real_t *e;
     tbm_real_t th;
-    int n, nx, ny, i, j, r;
+    int n, nx, ny, i, j;
     tbm_err_t err;
 
     if (a == NULL || m == NULL) {
@@ -1037,14 +1040,7 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
     }
     w->p[nx + n + 1 + n] -= m->omega_ref_rad_s;
     w->load_Nm = m->load_Nm;
-    for (r = 0; r < c->n_z; ++r) {
-        const tbm_real_t *fr = c->F + r * c->n_p;
-        tbm_real_t s = (tbm_real_t)0;
-        for (j = 0; j < c->n_p; ++j) {
-            s += fr[j] * w->p[j];
-        }
-        w->f0[r] = s;
-    }
+    tbm_la_gemv(c->F, c->n_p, c->n_z, c->n_p, w->p, zero_nz, w->f0);
     shift_blocks(c, a->sol.z, c->n_own);
     w->state = TBM_AGENT_IN_SAMPLE;
     return TBM_OK;
@@ -1055,7 +1051,7 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     const tbm_agent_cache_t *c;
     tbm_agent_work_t *w;
     tbm_real_t dmax = (tbm_real_t)0;
-    int r, j, nz, nu, lo, hi;
+    int r, nz, nu, lo, hi;
     tbm_err_t err;
 
     if (a == NULL || U_out == NULL || (U == NULL && a->settings.mode != TBM_MODE_DECENTRALIZED)) {
@@ -1070,21 +1066,19 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     nu = c->n_u;
     lo = c->offset;
     hi = c->offset + nz;
-    /* f = f0 + Hc U: the other agents' latest sequences as known inputs. */
-    for (r = 0; r < nz; ++r) {
-        tbm_real_t s = w->f0[r];
-        if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
-            const tbm_real_t *h = c->Hc + r * nu;
-            for (j = 0; j < lo; ++j) {
-                s += h[j] * U[j];
-            }
-            for (j = hi; j < nu; ++j) {
-                s += h[j] * U[j];
-            }
-        }
-        w->f[r] = s;
+    /* f = f0 + Hc U: the other agents' latest sequences as known inputs (the columns before and
+     * after the own block). */
+    if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
+        tbm_la_gemv(c->Hc, nu, nz, lo, U, w->f0, w->f);
+        tbm_la_gemv(c->Hc + hi, nu, nz, nu - hi, U + hi, w->f, w->f);
+    } else {
+        memcpy(w->f, w->f0, (size_t)nz * sizeof(tbm_real_t));
     }
-    err = tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
+    /* qp_online: stop at the count the warm start certifies (at most c->qp_iterations); else
+     * exactly c->qp_iterations. */
+    err = a->settings.qp_iterations == 0 && a->settings.qp_online
+              ? tbm_qp_solve_certified(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol)
+              : tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
     if (err != TBM_OK) {
         return err;
     }
@@ -1102,6 +1096,7 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     a->sol.delta_Nm = dmax;
     a->sol.qp_residual = w->qp_sol.residual;
     a->sol.qp_status = w->qp_sol.status;
+    a->sol.qp_iterations = w->qp_sol.iterations;
     return TBM_OK;
 }
 

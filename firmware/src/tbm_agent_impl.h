@@ -43,7 +43,7 @@ struct tbm_agent_cache {
     int n_u;                                  /**< all agents' variables = n * N */
     int n_p;                                  /**< parameters of the gradient map */
     int offset;                               /**< start of this agent's sequence in the global U */
-    int qp_iterations;                        /**< iterations every solve runs */
+    int qp_iterations;                        /**< iterations of a solve (settings.qp_iterations = 0: the most) */
     int own_motor[TBM_MAX_MOTORS];            /**< owned motor indices, ascending */
     int u_motor[TBM_MAX_NU];                  /**< motor of each global U entry */
     int u_block[TBM_MAX_NU];                  /**< block of each global U entry */

@@ -1,8 +1,18 @@
 /* SPDX-License-Identifier: Apache-2.0 */
-/* Fixed-iteration fast gradient method for dense box-constrained QPs. */
+/* Fast gradient method for dense box QPs with a certified iteration count (a priori or online). */
+#include <float.h>
 #include <math.h>
 #include <string.h>
 #include "tbm/tbm_qp.h"
+#include "tbm_linalg.h"
+
+#if TBM_USE_DOUBLE
+#define TBM_QP_UNIT_ROUNDOFF (DBL_EPSILON / 2.0)
+#define TBM_QP_REAL_MAX (DBL_MAX / 4.0)
+#else
+#define TBM_QP_UNIT_ROUNDOFF ((double)FLT_EPSILON / 2.0)
+#define TBM_QP_REAL_MAX ((double)FLT_MAX / 4.0)
+#endif
 
 /* Cyclic Jacobi sweeps; a symmetric matrix of order <= a few hundred converges in < 20. */
 #define JACOBI_MAX_SWEEPS 60
@@ -89,15 +99,62 @@ long tbm_qp_iteration_bound(double L, double mu, double eps)
     return k < 0.0 ? 0L : (long)k;
 }
 
+/* Certificate of the stored matrix in the variables z = S zs, S = diag(s) (s NULL: identity),
+ * i.e. of S fl(H) S with fl(H) the symmetric part of H rounded to tbm_real_t. */
+typedef struct {
+    double L;      /* upper bound of lambda_max(S fl(H) S) */
+    double mu;     /* lower bound of lambda_min(S fl(H) S); <= 0: not certified */
+    double lmin;   /* Jacobi eigenvalues of S H S in double */
+    double lmax;
+} cert_t;
+
+static void certify(const double *H, int n, const double *s, tbm_qp_setup_work_t *work, cert_t *out)
+{
+    double gersh = 0.0, frob2 = 0.0, round2 = 0.0, off, norm, L;
+    int i, j;
+    for (i = 0; i < n; ++i) {
+        double row = 0.0;
+        for (j = 0; j < n; ++j) {
+            const double sij = s == NULL ? 1.0 : s[i] * s[j];
+            const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
+            const double hr = (double)(tbm_real_t)hij;
+            row += fabs(sij * hr);
+            frob2 += (sij * hr) * (sij * hr);
+            round2 += (sij * (hr - hij)) * (sij * (hr - hij));
+            work->a[i * n + j] = sij * hij;
+        }
+        if (row > gersh) {
+            gersh = row;
+        }
+    }
+    off = jacobi_extremes(work->a, n, &out->lmin, &out->lmax);
+    /* Upper bound of lambda_max: Gershgorin and Frobenius both bound it (the small relative
+     * margin covers the rounding of these sums), and so does Jacobi's value for the double
+     * matrix plus the rounding perturbation and the Jacobi error (Weyl), which is the tight one:
+     * the iteration count depends on mu/L. */
+    norm = sqrt(frob2);
+    if (gersh < norm) {
+        norm = gersh;
+    }
+    norm *= 1.0 + 1e-12 * (double)n;
+    L = out->lmax + sqrt(round2) + off + 1e-13 * (double)n * norm;
+    out->L = norm < L ? norm : L;
+    /* Lower bound of lambda_min (Weyl): Jacobi's value minus the same perturbations. */
+    out->mu = out->lmin - sqrt(round2) - off - 1e-13 * (double)n * norm;
+    if (!(out->L > 0.0) || !isfinite(out->L)) {
+        out->mu = 0.0;
+    }
+}
+
 tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *lb, const double *ub,
                        double accuracy, tbm_qp_setup_work_t *work)
 {
     int i, j;
     double hmax = 0.0;
-    double gersh = 0.0;
-    double frob2 = 0.0;
-    double round2 = 0.0;
-    double lmin, lmax, L, mu, sl, sm, off;
+    double s[TBM_MAX_NZ];
+    cert_t plain, jac, *use;
+    double sl, sm;
+    int jac_ok = 1;
     long bound;
 
     if (c == NULL || H == NULL || lb == NULL || ub == NULL || work == NULL) {
@@ -130,57 +187,76 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
             }
         }
     }
-    memset(c, 0, sizeof(*c));
-    c->n = n;
-    c->diam2 = 0.0;
-    for (i = 0; i < n; ++i) {
-        double row = 0.0;
-        c->lb[i] = (tbm_real_t)lb[i];
-        c->ub[i] = (tbm_real_t)ub[i];
-        c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]);
-        for (j = 0; j < n; ++j) {
-            /* Store the symmetric part; bounds refer to the stored (rounded) matrix. */
-            const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
-            const tbm_real_t hr = (tbm_real_t)hij;
-            const double d = (double)hr - hij;
-            c->H[i * n + j] = hr;
-            row += fabs((double)hr);
-            frob2 += (double)hr * (double)hr;
-            round2 += d * d;
-            work->a[i * n + j] = hij;
-        }
-        if (row > gersh) {
-            gersh = row;
-        }
-    }
-    off = jacobi_extremes(work->a, n, &lmin, &lmax);
-    /* Upper bound of lambda_max of the stored H: Gershgorin and Frobenius both bound it; the
-     * small relative margin covers the rounding of these sums. */
-    L = sqrt(frob2);
-    if (gersh < L) {
-        L = gersh;
-    }
-    L *= 1.0 + 1e-12 * (double)n;
-    /* Lower bound of lambda_min of the stored H (Weyl): Jacobi's value for the double matrix
-     * minus the rounding perturbation and the Jacobi error. */
-    mu = lmin - sqrt(round2) - off - 1e-13 * (double)n * L;
-    if (!(mu > 0.0) || !(L > 0.0) || !isfinite(L)) {
+    certify(H, n, NULL, work, &plain);
+    if (!(plain.mu > 0.0)) {
         return TBM_ERR_NOT_CONVEX;
     }
-    if (mu > L) {
-        mu = L;
+    /* Jacobi scaling s_i = 1 / sqrt(H_ii): the box stays a box, lb_i / s_i <= zs_i <= ub_i / s_i. */
+    for (i = 0; i < n; ++i) {
+        const double d = H[i * n + i];
+        jac_ok = jac_ok && d > 0.0;
+        s[i] = d > 0.0 ? 1.0 / sqrt(d) : 1.0;
     }
-    sl = sqrt(L);
-    sm = sqrt(mu);
-    c->L = L;
-    c->mu = mu;
-    c->lambda_min = lmin;
-    c->lambda_max = lmax;
-    c->step = (tbm_real_t)(1.0 / L);
+    if (jac_ok) {
+        certify(H, n, s, work, &jac);
+        /* kept only where it lowers the count: mu/L is what the count depends on */
+        jac_ok = jac.mu > 0.0 && jac.mu * plain.L > plain.mu * jac.L;
+    }
+    if (!jac_ok) {
+        for (i = 0; i < n; ++i) {
+            s[i] = 1.0;
+        }
+    }
+    use = jac_ok ? &jac : &plain;
+    if (use->mu > use->L) {
+        use->mu = use->L;
+    }
+    memset(c, 0, sizeof(*c));
+    c->n = n;
+    c->scaled = jac_ok;
+    c->diam2 = 0.0;
+    c->L = use->L;
+    c->mu = use->mu;
+    for (i = 0; i < n; ++i) {
+        c->lb[i] = (tbm_real_t)lb[i];
+        c->ub[i] = (tbm_real_t)ub[i];
+        /* D^2 of the scaled box */
+        c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]) / (s[i] * s[i]);
+        /* Projected step of the scaled problem, written in z: z = P(y - s_i^2 / L g_i). */
+        c->step[i] = (tbm_real_t)(s[i] * s[i] / c->L);
+        c->metric[i] = (tbm_real_t)(1.0 / (s[i] * s[i]));
+        for (j = 0; j < n; ++j) {
+            /* Store the symmetric part; bounds refer to the stored (rounded) matrix. */
+            c->H[i * n + j] = (tbm_real_t)(0.5 * (H[i * n + j] + H[j * n + i]));
+        }
+    }
+    sl = sqrt(c->L);
+    sm = sqrt(c->mu);
+    c->lambda_min = plain.lmin;
+    c->lambda_max = plain.lmax;
     c->beta = (tbm_real_t)((sl - sm) / (sl + sm));
     c->accuracy = accuracy;
-    bound = tbm_qp_iteration_bound(L, mu, accuracy);
+    bound = tbm_qp_iteration_bound(c->L, c->mu, accuracy);
     c->bound_iterations = bound > 2147483647L ? 2147483647 : (int)bound;
+    /* Online count (tbm_qp.h): k accelerated iterations certify eps when
+     * d2 <= T_k = eps mu D^2 / (2 (L - mu)) / (1 - sqrt(mu/L))^k. Stored rounded down, so that
+     * the comparison in tbm_real_t never certifies more than the exact one: t0 and the growth
+     * factor shrunk by 4 (n + 4) u, which exceeds the rounding of d2's n + 1 terms and of the
+     * products t0 growth^k (one rounding each, covered by the shrunk growth). */
+    if (c->mu < c->L) {
+        const double shrink = 1.0 - 4.0 * (double)(n + 4) * TBM_QP_UNIT_ROUNDOFF;
+        double t0 = accuracy * c->mu * c->diam2 / (2.0 * (c->L - c->mu)) * shrink;
+        const double rate = 1.0 - sqrt(c->mu / c->L);
+        double growth = rate > 0.0 ? shrink / rate : 1.0;
+        t0 = t0 < TBM_QP_REAL_MAX ? t0 : TBM_QP_REAL_MAX;
+        growth = growth < TBM_QP_REAL_MAX ? growth : TBM_QP_REAL_MAX;
+        c->online_t0 = (tbm_real_t)t0;
+        c->online_growth = (tbm_real_t)growth;
+    } else {
+        /* mu = L: the a-priori count (one iteration) is as good */
+        c->online_t0 = (tbm_real_t)0;
+        c->online_growth = (tbm_real_t)1;
+    }
     return TBM_OK;
 }
 
@@ -192,23 +268,46 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 /* g = H y + f */
 static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f, tbm_real_t *g)
 {
-    const int n = c->n;
-    int i, j;
-    for (i = 0; i < n; ++i) {
-        const tbm_real_t *h = c->H + i * n;
-        tbm_real_t s = f[i];
-        for (j = 0; j < n; ++j) {
-            s += h[j] * y[j];
-        }
-        g[i] = s;
-    }
+    tbm_la_gemv(c->H, c->n, c->n, c->n, y, f, g);
 }
 
-tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
-                       tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+/* One projected step and the momentum, element by element: z = P(y - step g),
+ * y = z + beta (z - z_prev), z_prev = z. Pointer walk with a do-while, so that -Os keeps the loop
+ * in registers (n >= 1). */
+static void fgm_update(const tbm_qp_cache_t *c, tbm_real_t beta, const tbm_real_t *g, tbm_real_t *y,
+                       tbm_real_t *z_prev)
 {
-    int i, k, n;
-    tbm_real_t step, beta, res;
+    const tbm_real_t *st = c->step;
+    const tbm_real_t *lo = c->lb;
+    const tbm_real_t *hi = c->ub;
+    tbm_real_t *const end = y + c->n;
+    do {
+        const tbm_real_t z = clamp(*y - *st++ * *g++, *lo++, *hi++);
+        *y = z + beta * (z - *z_prev);
+        *z_prev++ = z;
+    } while (++y != end);
+}
+
+/* Smallest k <= bound_iterations with d2 <= online_t0 online_growth^k (the table of
+ * tbm_qp_solve_certified, one multiplication per entry); a NaN d2 gives the a-priori count. */
+static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
+{
+    tbm_real_t t = c->online_t0;
+    int k = 0;
+    while (k < c->bound_iterations && !(d2 <= t)) {
+        t *= c->online_growth;
+        ++k;
+    }
+    return k;
+}
+
+/* The solve; online: iterations is a cap and the warm start's certified count is run. */
+static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
+                       int online, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+{
+    int i, k, n, need = 0;
+    tbm_real_t beta, res;
+    tbm_real_t d2 = (tbm_real_t)0;
     int finite = 1;
 
     if (c == NULL || f == NULL || work == NULL || sol == NULL) {
@@ -221,7 +320,6 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         return TBM_ERR_SETTING;
     }
     n = c->n;
-    step = c->step;
     beta = c->beta;
     for (i = 0; i < n; ++i) {
         if (!isfinite(f[i])) {
@@ -235,20 +333,24 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         const tbm_real_t v = (z0 != NULL && isfinite(z0[i])) ? z0[i] : mid;
         sol->z[i] = clamp(v, c->lb[i], c->ub[i]);
     }
-    /* Initial projected gradient step: z_0 = P(y0 - g/L). */
+    /* Initial projected gradient step: z_0 = P(y0 - S^2 g / L). */
     gradient(c, sol->z, f, work->g);
     for (i = 0; i < n; ++i) {
-        work->z_prev[i] = clamp(sol->z[i] - step * work->g[i], c->lb[i], c->ub[i]);
-        work->y[i] = work->z_prev[i];
+        const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
+        const tbm_real_t d = sol->z[i] - z;
+        d2 += c->metric[i] * d * d;
+        work->z_prev[i] = z;
+        work->y[i] = z;
     }
-    /* Accelerated iterations: z = P(y - g(y)/L), y = z + beta (z - z_prev). */
+    if (online) {
+        /* ||G||^2 = L^2 d2 is the squared gradient mapping of the scaled problem at y0 (tbm_qp.h) */
+        need = online_count(c, d2);
+        iterations = need < iterations ? need : iterations;
+    }
+    /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
     for (k = 0; k < iterations; ++k) {
         gradient(c, work->y, f, work->g);
-        for (i = 0; i < n; ++i) {
-            const tbm_real_t z = clamp(work->y[i] - step * work->g[i], c->lb[i], c->ub[i]);
-            work->y[i] = z + beta * (z - work->z_prev[i]);
-            work->z_prev[i] = z;
-        }
+        fgm_update(c, beta, work->g, work->y, work->z_prev);
     }
     for (i = 0; i < n; ++i) {
         if (!isfinite(work->z_prev[i])) {
@@ -279,8 +381,21 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
         sol->status = TBM_QP_NONFINITE;
         res = (tbm_real_t)0;
     } else {
-        sol->status = iterations >= c->bound_iterations ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
+        const int certified = iterations >= (online ? need : c->bound_iterations);
+        sol->status = certified ? TBM_QP_CERTIFIED : TBM_QP_UNCERTIFIED;
     }
     sol->residual = res;
     return TBM_OK;
+}
+
+tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
+                       tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+{
+    return solve(c, f, z0, iterations, 0, work, sol);
+}
+
+tbm_err_t tbm_qp_solve_certified(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0,
+                                 int max_iterations, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+{
+    return solve(c, f, z0, max_iterations, 1, work, sol);
 }

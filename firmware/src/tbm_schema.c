@@ -185,6 +185,9 @@ static const char help_qp_iterations[] = "fixed QP iterations (0: the bound of q
 static const char name_qp_max_iterations[] = "qp_max_iterations";
 static const char unit_qp_max_iterations[] = "";
 static const char help_qp_max_iterations[] = "cap of the bound when qp_iterations = 0 (then >= 1)";
+static const char name_qp_online[] = "qp_online";
+static const char unit_qp_online[] = "";
+static const char help_qp_online[] = "stop each solve at the count its warm start certifies for qp_accuracy, at most the bound (0/1)";
 static const char name_max_iterations[] = "max_iterations";
 static const char unit_max_iterations[] = "";
 static const char help_max_iterations[] = "p_max, coordination iterations (same as --iterations)";
@@ -413,6 +416,22 @@ static const tbm_setting_t settings[TBM_SETTING_COUNT] = {
         .error = TBM_ERR_SETTING,
     },
     {
+        .name = name_qp_online,
+        .type = TBM_SETTING_BOOL,
+        .offset = offsetof(tbm_agent_settings_t, qp_online),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 1.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 1.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
         .name = name_max_iterations,
         .type = TBM_SETTING_INT,
         .offset = offsetof(tbm_agent_settings_t, max_iterations),
@@ -460,6 +479,7 @@ static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
     {unit_qp_accuracy, help_qp_accuracy},
     {unit_qp_iterations, help_qp_iterations},
     {unit_qp_max_iterations, help_qp_max_iterations},
+    {unit_qp_online, help_qp_online},
     {unit_max_iterations, help_max_iterations},
     {unit_conv_tol_Nm, help_conv_tol_Nm},
 };

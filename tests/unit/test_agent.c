@@ -204,6 +204,7 @@ static void test_settings_defaults(void)
     TEST_ASSERT_TRUE(s.correction_gain == 1.0 && s.correction_motor_side == 1.0);
     TEST_ASSERT_TRUE(s.qp_accuracy == 1e-4);
     TEST_ASSERT_EQUAL_INT(0, s.qp_iterations);
+    TEST_ASSERT_EQUAL_INT(0, s.qp_online);
     TEST_ASSERT_EQUAL_INT(1000, s.qp_max_iterations);
     TEST_ASSERT_EQUAL_INT(3, s.max_iterations);
     TEST_ASSERT_TRUE(s.conv_tol_Nm == 0.1);
@@ -834,6 +835,28 @@ static void test_qp_iterations_follow_the_bound(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, oracle_step(&coord[0], &m[1], T, NULL));
     TEST_ASSERT_EQUAL_INT(CACHE(&pool[0])->qp.bound_iterations, WORK(&pool[0])->qp_sol.iterations);
     TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, pool[0].sol.qp_status);
+    /* qp_online: the count the warm start certifies, at most the bound (tbm_qp.h) */
+    s.qp_online = 1;
+    make_controller(&coord[0], pool, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, oracle_reset(&coord[0], &m[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, oracle_step(&coord[0], &m[1], T, NULL));
+    for (i = 0; i < 2; ++i) {
+        TEST_ASSERT_TRUE(WORK(&pool[i])->qp_sol.iterations <= CACHE(&pool[i])->qp.bound_iterations);
+        TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, pool[i].sol.qp_status);
+    }
+    printf("test_qp_iterations_follow_the_bound: online, the last solves ran %d and %d of %d iterations\n",
+           WORK(&pool[0])->qp_sol.iterations, WORK(&pool[1])->qp_sol.iterations, CACHE(&pool[0])->qp.bound_iterations);
+    /* ... and stops at a cap below what its warm start needs (this sample's need, printed above, is
+     * above 5), uncertified */
+    s.qp_max_iterations = 5;
+    make_controller(&coord[0], pool, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, oracle_reset(&coord[0], &m[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, oracle_step(&coord[0], &m[1], T, NULL));
+    TEST_ASSERT_EQUAL_INT(5, WORK(&pool[1])->qp_sol.iterations);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_UNCERTIFIED, pool[1].sol.qp_status);
+    s.qp_online = 2;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_agent_settings_check(&s, N_MOT));
+    s.qp_online = 0;
     /* the cap wins when it is lower */
     s.qp_max_iterations = 20;
     make_controller(&coord[0], pool, &s);
@@ -933,11 +956,14 @@ static void test_agent_info(void)
             TEST_ASSERT_EQUAL_INT(info.n_z, CACHE(&pool[a])->n_z);
             TEST_ASSERT_EQUAL_INT(N_MOT * 10, CACHE(&pool[a])->n_u);
             TEST_ASSERT_EQUAL_INT(a * info.n_z, CACHE(&pool[a])->offset);
-            /* L and mu bracket the spectrum; the diagonal lies within it */
-            TEST_ASSERT_TRUE(info.mu > 0.0 && info.mu <= q->lambda_min && q->lambda_max <= info.L);
+            /* L and mu bracket the spectrum of the scaled Hessian S H S (tbm_qp.h), lambda_min and
+             * lambda_max that of H; the diagonals lie within them */
+            TEST_ASSERT_TRUE(info.mu > 0.0 && info.mu <= info.L);
             for (i = 0; i < info.n_z; ++i) {
                 const double h = (double)q->H[i * info.n_z + i];
+                const double hs = h / (double)q->metric[i];
                 TEST_ASSERT_TRUE(h <= q->lambda_max * (1.0 + 1e-6) && h >= q->lambda_min * (1.0 - 1e-6));
+                TEST_ASSERT_TRUE(hs <= info.L * (1.0 + 1e-6) && hs >= info.mu * (1.0 - 1e-6));
             }
             TEST_ASSERT_DOUBLE_WITHIN(1e-12 * info.condition, q->lambda_max / q->lambda_min, info.condition);
             TEST_ASSERT_TRUE(info.condition >= 1.0);

@@ -72,6 +72,9 @@ typedef struct {
     double qp_accuracy;                    /**< eps of the QP certificate (relative, see tbm_qp.h) */
     int qp_iterations;                     /**< fixed QP iterations; 0 = the a-priori bound for qp_accuracy */
     int qp_max_iterations;                 /**< cap applied when qp_iterations = 0 */
+    int qp_online;                         /**< 1 (with qp_iterations = 0): each solve stops at the count its warm
+                                                start certifies for qp_accuracy, at most the a-priori bound
+                                                (tbm_qp_solve_certified); 0: always the a-priori bound */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
 } tbm_agent_settings_t;
@@ -90,6 +93,7 @@ typedef struct {
     tbm_real_t delta_Nm;                 /**< ||z - z_previous_iterate||_inf in N m (last iterate) */
     tbm_real_t qp_residual;              /**< residual of the last solve */
     tbm_qp_status_t qp_status;           /**< status of the last solve */
+    int qp_iterations;                   /**< iterations the last solve ran */
     tbm_real_t y_err[TBM_MAX_NY];        /**< y_k - y_{k|k-1}, rad/s */
 } tbm_agent_solution_t;
 
@@ -186,7 +190,7 @@ typedef struct {
     double mu;                              /**< QP strong-convexity bound */
     double condition;                       /**< lambda_max / lambda_min of the own Hessian */
     long bound_iterations;                  /**< a-priori iterations for qp_accuracy */
-    int qp_iterations;                      /**< iterations actually run per solve */
+    int qp_iterations;                      /**< iterations per solve: the fixed count, or the most a certified solve runs */
     int certified;                          /**< 1 if qp_iterations >= bound_iterations */
 } tbm_agent_info_t;
 
