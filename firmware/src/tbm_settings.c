@@ -179,7 +179,9 @@ static int setting_ok(const tbm_agent_settings_t *s, const tbm_setting_t *d, dou
     return in_range(d, (double)*cifield(s, d->offset), hi);
 }
 
-tbm_err_t tbm_settings_check(const tbm_agent_settings_t *s, int *bad)
+/* Every setting within its range (bus = 0: the agent's maxima, the setting's own error code) or,
+ * where a bus node allows less (bus = 1), within the bus maxima (TBM_ERR_SETTING). */
+static tbm_err_t check_all(const tbm_agent_settings_t *s, int *bad, int bus)
 {
     int i;
     if (bad != NULL) {
@@ -190,33 +192,23 @@ tbm_err_t tbm_settings_check(const tbm_agent_settings_t *s, int *bad)
     }
     for (i = 0; i < TBM_SETTING_COUNT; ++i) {
         const tbm_setting_t *d = tbm_schema_setting(i);
-        if (!setting_ok(s, d, d->max)) {
+        const int fails = bus ? (d->bus_max < d->max && !setting_ok(s, d, d->bus_max)) : !setting_ok(s, d, d->max);
+        if (fails) {
             if (bad != NULL) {
                 *bad = i;
             }
-            return d->error;
+            return bus ? TBM_ERR_SETTING : d->error;
         }
     }
     return TBM_OK;
 }
 
+tbm_err_t tbm_settings_check(const tbm_agent_settings_t *s, int *bad)
+{
+    return check_all(s, bad, 0);
+}
+
 tbm_err_t tbm_settings_check_bus(const tbm_agent_settings_t *s, int *bad)
 {
-    int i;
-    if (bad != NULL) {
-        *bad = -1;
-    }
-    if (s == NULL) {
-        return TBM_ERR_NULL;
-    }
-    for (i = 0; i < TBM_SETTING_COUNT; ++i) {
-        const tbm_setting_t *d = tbm_schema_setting(i);
-        if (d->bus_max < d->max && !setting_ok(s, d, d->bus_max)) {
-            if (bad != NULL) {
-                *bad = i;
-            }
-            return TBM_ERR_SETTING;
-        }
-    }
-    return TBM_OK;
+    return check_all(s, bad, 1);
 }
