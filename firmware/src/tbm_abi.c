@@ -33,6 +33,7 @@ size_t tbm_abi_sizeof(tbm_abi_struct_t which)
     case TBM_ABI_PROTO_RX: return sizeof(tbm_proto_rx_t);
     case TBM_ABI_MEAS_ASM: return sizeof(tbm_meas_asm_t);
     case TBM_ABI_BUS_NODE: return sizeof(tbm_bus_node_t);
+    case TBM_ABI_BUS_SETTINGS: return sizeof(tbm_bus_settings_t);
     case TBM_ABI_STRUCT_COUNT_:
     default: return 0;
     }
@@ -305,6 +306,12 @@ static const abi_field_t meas_asm_fields[] = {
     ABI_FIELD(tbm_meas_asm_t, meas),
 };
 
+static const abi_field_t bus_settings_fields[] = {
+    ABI_FIELD(tbm_bus_settings_t, kind),
+    ABI_FIELD(tbm_bus_settings_t, meas_timeout_us),
+    ABI_FIELD(tbm_bus_settings_t, step_timeout_us),
+};
+
 static const struct {
     const abi_field_t *fields;
     int count;
@@ -333,6 +340,7 @@ static const struct {
     {proto_rx_fields, (int)(sizeof(proto_rx_fields) / sizeof(proto_rx_fields[0]))},
     {meas_asm_fields, (int)(sizeof(meas_asm_fields) / sizeof(meas_asm_fields[0]))},
     {NULL, 0},
+    {bus_settings_fields, (int)(sizeof(bus_settings_fields) / sizeof(bus_settings_fields[0]))},
 };
 
 int tbm_abi_field_count(tbm_abi_struct_t which)

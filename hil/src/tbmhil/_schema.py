@@ -206,6 +206,7 @@ ABI_STRUCTS: tuple[str, ...] = (
     'proto_rx',
     'meas_asm',
     'bus_node',
+    'bus_settings',
 )
 ABI_LIMITS: tuple[str, ...] = (
     'real_size',
@@ -564,5 +565,10 @@ STRUCTS: dict[str, Struct] = {
         Field('meas', 'struct', 'meas', ()),
     )),
     'bus_node': Struct('tbm_bus_node_t', 'BusNode', True, (
+    )),
+    'bus_settings': Struct('tbm_bus_settings_t', 'BusSettings', False, (
+        Field('kind', 'enum', '', ()),
+        Field('meas_timeout_us', 'uint32', '', ()),
+        Field('step_timeout_us', 'uint32', '', ()),
     )),
 }

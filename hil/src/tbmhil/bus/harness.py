@@ -45,7 +45,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..control import native
 from ..output.trace import Trace
-from ..simulation.loop import SimConfig, StepResult, prepare, run_loop
+from ..simulation.faults import PlantFaults
+from ..simulation.loop import SimConfig, StepResult, fault_summary, prepare, run_loop
 from . import busload, protocol, vm
 from .agents import AgentError, AgentProcesses, AgentSpec, agent_argv, agent_path, check_agent, partition
 from .canlog import CandumpLog
@@ -57,6 +58,8 @@ TIMINGS = ("lockstep", "realtime")
 LOCKSTEP_AGENT_TIMEOUT_MS = 2000.0
 SEND_TIMEOUT_S = 2.0         # a full transmit queue for this long is a bus failure, not a wait
 FRAME_TYPES = ("config", "sync", "meas", "seq", "setpoint", "status", "fault")
+#: bus faults the harness injects itself (its own SYNC frames): on SocketCAN too
+HARNESS_FAULTS = ("sync-loss", "sync-jump")
 
 
 class BusError(RuntimeError):
@@ -86,6 +89,7 @@ class BusConfig:
     agent: str | None = None                # the daemon (default $TBM_AGENT or build/host/bin/tbm-agent)
     agent_log_dir: str | None = None        # keep the agents' stderr here (default: a temp dir, removed)
     pin_cpu: bool | None = None             # run harness and spawned agents on one CPU (default: lockstep only)
+    loopback: bool = False                  # the agents as bus nodes in this process on the loopback bus
 
     @property
     def kind(self) -> str:
@@ -103,6 +107,8 @@ class BusConfig:
                 self.step_timeout_ms if self.step_timeout_ms is not None else step)
 
     def pin(self) -> bool:
+        if self.loopback:
+            return False
         return self.pin_cpu if self.pin_cpu is not None else self.timing == "lockstep"
 
     def lockstep_wait_s(self) -> float:
@@ -155,7 +161,16 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         if step * 2 * cfg.iterations * M > 1e3 * cfg.Ts_s * 1.0001 or meas > 1e3 * cfg.Ts_s:
             print(f"tbm-hil: warning: realtime agent timeouts (measurements {meas:g} ms, step {step:g} ms x "
                   f"2 p_max M = {2 * cfg.iterations * M}) do not fit in Ts = {1e3 * cfg.Ts_s:g} ms", file=sys.stderr)
-    if not bc.attach and check_daemon:
+    if bc.loopback and bc.attach:
+        raise ValueError("--loopback runs the agents in this process: no --attach")
+    wire = [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS]
+    if wire and not bc.loopback:
+        raise ValueError(f"--fault {wire[0].spec!r}: this fault acts on every frame on the wire or on an agent, "
+                         "which needs --loopback (on SocketCAN the agents talk to each other directly)")
+    if any(not f.plant for f in cfg.faults) and bc.timing == "lockstep":
+        raise ValueError("bus faults need --timing realtime (lockstep waits for every setpoint; a lost one "
+                         "ends the run)")
+    if not bc.attach and check_daemon and not bc.loopback:
         check_agent(agent_path(bc.agent))
     try:   # the library's checks of the settings the agents will get
         native.default_settings(cfg.motors, M, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
@@ -244,6 +259,16 @@ class BusController:
         self._priming = False
         self._deferred: list[tuple[protocol.Frame, float, int, bool, bool]] = []
         self._deadline_wall = 0.0         # realtime: the current sample's deadline (Unix time, s)
+        # the clocks: the bus's own (the loopback bus's virtual time) or the system's
+        self._clock = getattr(bus, "monotonic", time.monotonic)
+        self._stamp = getattr(bus, "wall", time.time)
+        # faults (simulation/faults.py): the harness's own (sync-loss, sync-jump) and what it saw
+        self.faults_cfg = list(cfg.faults)
+        self.fault_injected: dict[int, float] = {}      # index among the bus faults -> first time it acted
+        self.detections: list[dict[str, Any]] = []      # FAULT/TRIP frames of the nodes: {at_s, by}
+        self.supervisor: list[dict[str, Any]] = []      # what the harness saw: {at_s, by}
+        self._bus_faults = [f for f in cfg.faults if not f.plant]
+        self.s_counts: dict[str, FloatArray] = {}
 
     # -- frames ---------------------------------------------------------------------------------
 
@@ -267,7 +292,7 @@ class BusController:
         import can
         for f in frames:
             msg = f.to_can(channel=self.bc.iface)
-            t = time.time()
+            t = self._stamp()
             give_up = time.monotonic() + SEND_TIMEOUT_S
             while True:
                 try:
@@ -331,6 +356,8 @@ class BusController:
         if verdict != "ok" or msg is None:
             if 0 <= period < self.K and not priming:
                 self.s_rejected[period] += 1
+                self.supervisor.append({"at_s": period * self.Ts, "by": f"supervisor: frame 0x{f.id:03X} "
+                                                                        f"rejected ({verdict})"})
             return
         t = msg.type
         if t in ("config", "sync", "meas"):
@@ -345,6 +372,8 @@ class BusController:
             rec = {"sample": self._full_sample(msg.sample, period), "source": ag, "type": t, "code": code,
                    "detail": msg.detail}
             self.faults.append(rec)
+            self.detections.append({"at_s": max(period, 0) * self.Ts, "by": f"{ag}: {t.upper()} {code} "
+                                                                           f"(detail {msg.detail})"})
             if len(self.faults) <= 10:
                 print(f"tbm-hil: {t} from {ag} at sample {rec['sample']}: {code} (detail {msg.detail})",
                       file=sys.stderr)
@@ -405,7 +434,7 @@ class BusController:
         while True:
             if done is not None and done():
                 return True
-            left = t_end - time.monotonic()
+            left = t_end - self._clock()
             if left <= 0:
                 self._drain()
                 return done() if done is not None else False
@@ -422,10 +451,21 @@ class BusController:
         frames = []
         if k == 0 or k % self.config_period == 0:
             frames.append(self.enc.config(k, self.config_hash))
-        frames.append(self.enc.sync(k, reset=(k == 0)))
+        t = k * self.Ts
+        lost = False
+        for j, fl in enumerate(self._bus_faults):
+            if fl.kind == "sync-loss" and fl.active(t, self.K * self.Ts, self.Ts):
+                self.fault_injected.setdefault(j, t)
+                lost = True
+        if not lost:
+            frames.append(self.enc.sync(k, reset=(k == 0)))
         before = self.enc.saturated
         frames += self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
                                 [float(v) for v in np.asarray(omega_p).ravel()])
+        for j, fl in enumerate(self._bus_faults):
+            if fl.kind == "sync-jump" and fl.active(t, self.K * self.Ts, self.Ts):
+                self.fault_injected.setdefault(j, t)
+                frames.append(self.enc.sync(k + int(fl.value)))   # valid: the supervisor's own counter and CRC
         if before == 0 and self.enc.saturated:
             print(f"tbm-hil: warning: sample {k}: measurement(s) outside their DBC range, sent clamped "
                   "(counted in the summary's meas_saturated)", file=sys.stderr)
@@ -461,12 +501,12 @@ class BusController:
             for attempt in range(1, attempts + 1):
                 self.primed_attempts = attempt
                 self._open(0)
-                self._t_sync = time.time()
+                self._t_sync = self._stamp()
                 self._send(self._sample_frames(0, omega_p, omega_m, load_Nm, ref))
-                if self._recv_until(time.monotonic() + wait, lambda: self._complete() or bool(self.config_refused)):
+                if self._recv_until(self._clock() + wait, lambda: self._complete() or bool(self.config_refused)):
                     if self.config_refused:
                         raise BusError(self._config_message())
-                    self._recv_until(time.monotonic() + 0.05)
+                    self._recv_until(self._clock() + 0.05)
                     return
         finally:
             self._priming = False
@@ -484,7 +524,7 @@ class BusController:
                        f"{' --fd' if self.bc.fd else ''} on {self.bc.iface}?")
 
     def step(self, k: int, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> StepResult:
-        now = time.monotonic()
+        now = self._clock()
         if self.realtime:
             if k == 0:
                 self._t0 = now
@@ -493,21 +533,21 @@ class BusController:
                     self._gaps.append(now - self._t_return)
                 self._process_deferred()  # in the slack of period k-1
                 t_k = self._t0 + k * self.Ts
-                if time.monotonic() > t_k + 0.1 * self.Ts:
+                if self._clock() > t_k + 0.1 * self.Ts:
                     # the harness (plant step, decoding) overran its slot: this sample starts now, with a full
                     # period (the schedule moves on from here)
                     self.overruns += 1
-                    self._t0 += time.monotonic() - t_k
+                    self._t0 += self._clock() - t_k
                 self._recv_until(self._t0 + k * self.Ts)   # the rest of period k-1: late frames counted there
             t_k = self._t0 + k * self.Ts
             reserve = (min(0.5 * self.Ts, 1.5 * max(self._gaps) + 5e-4) if self._gaps else 0.25 * self.Ts)
             deadline = t_k + self.Ts - reserve
-            self._deadline_wall = time.time() + (deadline - time.monotonic())
+            self._deadline_wall = self._stamp() + (deadline - self._clock())
         else:
             self._drain()                 # whatever is queued (nothing, normally)
             deadline = now + self.bc.lockstep_wait_s()
         self._open(k)
-        self._t_sync = time.time()
+        self._t_sync = self._stamp()
         self._send(self._sample_frames(k, omega_p, omega_m, load_Nm, ref))
         done = self._recv_until(deadline, lambda: self._complete() or bool(self.config_refused))
         if self.config_refused:
@@ -518,13 +558,50 @@ class BusController:
             for a in self.agents:
                 if not self._sp_done[a.index]:
                     a.misses += 1
+                    self.supervisor.append({"at_s": k * self.Ts, "by": f"supervisor: no setpoint of agent "
+                                                                       f"{a.index + 1} by the deadline"})
             self.s_miss[k] = sum(1 for d in self._sp_done if not d)
         self.open = False
         u = np.zeros(self.n)
+        fresh = np.ones(self.n, dtype=bool)
         for a in self.agents:
             u[a.motors] = a.last_setpoint
-        self._t_return = time.monotonic()
-        return StepResult(u, int(self.s_seq_iter[k]), 0.0)
+            fresh[a.motors] = self._sp_done[a.index]
+        self._t_return = self._clock()
+        extra = self._counters(k) if self.faults_cfg else {}
+        return StepResult(u, int(self.s_seq_iter[k]), 0.0, extra, fresh)
+
+    def _counters(self, k: int) -> dict[str, float]:
+        """Cumulative counters at the end of sample k (the trace's count.* columns, for fault_injection)."""
+        c: dict[str, float] = {"harness.rejected": float(np.sum(self.s_rejected[: k + 1])),
+                               "harness.deadline_misses": float(np.count_nonzero(self.s_miss[: k + 1])),
+                               "harness.late_frames": float(sum(self.late.values())),
+                               "harness.fault_frames": float(len(self.faults)),
+                               "harness.foreign_frames": float(self.foreign)}
+        for a in self.agents:
+            for name in ("timeouts", "substituted", "bus_errors", "faults", "saturated"):
+                if name in a.status:
+                    c[f"agent{a.index + 1}.{name}"] = float(a.status[name])
+            for i, v in enumerate(a.status.get("rejects", [])):
+                if protocol.RX_CLASSES[i] != "ok":
+                    c[f"agent{a.index + 1}.rejects.{protocol.RX_CLASSES[i]}"] = float(v)
+        lb = getattr(self.bus, "counts", None)
+        if isinstance(lb, dict):
+            for name, v in lb.items():
+                if name != "frames":
+                    c[f"bus.{name}"] = float(v)
+        return {f"count.{name}": v for name, v in c.items()}
+
+    def fault_events(self) -> tuple[dict[int, float], list[dict[str, Any]], list[dict[str, Any]]]:
+        """(the bus faults' first action times by index among the bus faults, the nodes' FAULT/TRIP
+        frames, what the supervisor saw), for faults.report."""
+        inj = dict(self.fault_injected)
+        lb = getattr(self.bus, "injected", None)
+        if isinstance(lb, dict):
+            for j, t in lb.items():
+                inj[j] = min(t, inj.get(j, t))
+        return inj, sorted(self.detections, key=lambda d: float(d["at_s"])), \
+            sorted(self.supervisor, key=lambda d: float(d["at_s"]))
 
     def _config_message(self) -> str:
         want = int(native.load().dll.tbm_proto_config_hash(self.config_hash))
@@ -550,7 +627,7 @@ class BusController:
         if self.realtime:
             self._recv_until(self._t0 + self.K * self.Ts)
         else:
-            self._recv_until(time.monotonic() + 0.02)
+            self._recv_until(self._clock() + 0.02)
         self._process_deferred()
         self.open = False
         self.t_end_wall = time.time()
@@ -699,15 +776,21 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
     ``bus``: an open python-can bus to use instead of opening bc.iface; then no agents are started
     (whatever answers on that bus is the controller: a test double, or agents attached to)."""
     validate_run(cfg, bc, check_daemon=bus is None)
-    lib, drive, scen, plant = prepare(cfg)
+    lib, drive, scen, plant = prepare(cfg, bus_faults=True)
     M = n_agents(cfg)
     owners = partition(cfg.motors, M, cfg.coordination)
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     log = CandumpLog(bc.iface) if bc.candump else None
     settings = native.default_settings(cfg.motors, M, cfg.coordination, lib, Ts_s=cfg.Ts_s,
                                        max_iterations=cfg.iterations, **cfg.controller)
+    if bc.loopback and bus is None:
+        from .loopback import LoopbackBus
+        bus = LoopbackBus(drive, settings, bc.kind, int(round(meas_ms * 1e3)), int(round(step_ms * 1e3)), cfg.Ts_s,
+                          [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS],
+                          seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib)
     meta: dict[str, Any] = {
-        "precision": "float", "transport": transport_name(bc.iface), "iface": bc.iface, "timing": bc.timing,
+        "precision": "float", "transport": "loopback (virtual time)" if bc.loopback else transport_name(bc.iface),
+        "iface": bc.iface, "timing": bc.timing,
         "fd": bc.fd, "bus_kind": bc.kind, "attach": bc.attach, "coordination": cfg.coordination,
         "iterations": cfg.iterations, "agents": M, "partition": [[m + 1 for m in o] for o in owners],
         "agent_timeouts_ms": {"meas": meas_ms, "step": step_ms}, "controller": native.settings_dict(settings),
@@ -716,7 +799,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
         meta["lockstep_wait_s"] = bc.lockstep_wait_s()
     procs: AgentProcesses | None = None
     spawn = bus is None and not bc.attach
-    own_bus = bus is None
+    own_bus = bus is None or bc.loopback
     if bus is None:
         bus = open_bus(bc.iface, bc.fd)
     ctrl: BusController | None = None
@@ -738,7 +821,9 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
         ctrl = BusController(cfg, bc, bus, owners, scen.steps, plant.torque_drive,
                              native.config_hash(drive, settings, lib), log, procs)
         try:
-            trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})")
+            pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
+            trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})",
+                             plant_faults=pf)
             ctrl.finish()
         except (BusError, AgentError) as e:
             detail = ""
@@ -763,6 +848,10 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
     trace.iterations_used = ctrl.iterations_used()
     trace.qp_residual = ctrl.qp_residual()
     trace.meta.update(ctrl.stats())
+    if hasattr(bus, "stats"):
+        trace.meta.update(bus.stats())
+    if cfg.faults:
+        fault_summary(trace, cfg, pf, ctrl)   # again, with what arrived after the last sample
     trace.meta["agent_exit_codes"] = {str(i): rc for i, rc in exit_codes.items()}
     if bc.attach and ctrl.primed_attempts:
         trace.meta["attach_prime_attempts"] = ctrl.primed_attempts

@@ -13,6 +13,8 @@ from typing import Any
 
 from .. import _schema as schema
 from ..control import native
+from ..simulation.faults import fault_arg
+from ..simulation.plant import DRIVE_STALE_TIMEOUT_S
 from ..simulation.scenarios import SCENARIOS
 
 EXIT_OK = 0
@@ -123,6 +125,17 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     q.add_argument("--substeps", type=int_range(1, 1000), default=20, help="RK4 substeps per sample (default 20)")
     q.add_argument("--drive-tau", type=nonneg_float, default=0.002, metavar="S",
                    help="drive torque lag, s (default 0.002)")
+    q.add_argument("--drive-timeout", type=positive_float, default=DRIVE_STALE_TIMEOUT_S, metavar="S",
+                   help=f"a drive whose setpoint is older than S commands 0 N m (default {DRIVE_STALE_TIMEOUT_S:g}; "
+                        "inf: never)")
+    f = p.add_argument_group("faults")
+    f.add_argument("--fault", dest="faults", type=fault_arg, action="append", default=[], metavar="SPEC",
+                   help="inject a fault (repeatable; docs/faults.md): drive-fail:M@T, drive-stuck:M:NM@T, "
+                        "drive-overshoot:M:FACTOR@T, meas-glitch:SIGNAL:VALUE@T, load-step:NM@T; `run` also "
+                        "drop:P[:CLASS], delay:MS, corrupt:P, replay:P, kill-agent:I@T, restart-agent:I@T, "
+                        "babble:ID@T, spoof:ID@T, sync-loss@T, sync-jump:N@T; optional +D after T: the duration, s")
+    f.add_argument("--fault-seed", type=int_range(0, 2**31 - 1), default=0, metavar="N",
+                   help="seed of the bus faults' random draws (default 0)")
     o = p.add_argument_group("outputs")
     o.add_argument("--summary", default=None, metavar="FILE.json", help="write the summary JSON")
     o.add_argument("--rrd", default=None, metavar="FILE.rrd", help="write the rerun trace")
@@ -137,7 +150,8 @@ def sim_config(args: argparse.Namespace) -> Any:
                      motors=args.motors, agents=args.agents, duration_s=args.duration, seed=args.seed,
                      plant=args.plant, torque_Nm=args.torque, load_Nm=args.load, load_period_s=args.load_period,
                      profile_csv=args.profile, Ts_s=args.Ts, drive_tau_s=args.drive_tau, substeps=args.substeps,
-                     double=args.double, fd=args.fd, controller=dict(args.settings), progress=not args.quiet)
+                     double=args.double, fd=args.fd, controller=dict(args.settings), progress=not args.quiet,
+                     drive_stale_timeout_s=args.drive_timeout, faults=list(args.faults), fault_seed=args.fault_seed)
 
 
 def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any]) -> None:
@@ -159,7 +173,7 @@ def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any])
 def print_summary(summary: dict[str, Any]) -> None:
     keys = ("scenario", "coordination", "iterations", "motors", "agents", "plant", "steps", "rmse_omega_m",
             "rmse_omega_motor_side", "max_abs_err_omega_m_final20", "torque_min", "torque_max",
-            "constraint_violations", "torque_spread_max", "mean_iterations_used", "omega_m_final", "solve_time_us")
+            "constraint_violations", "violations", "trips", "fault_injection", "torque_spread_max", "mean_iterations_used", "omega_m_final", "solve_time_us")
     shown = {k: summary[k] for k in keys if k in summary}
     for k in summary:
         if k in ("frames_tx", "frames_rx", "frames_rejected", "bus_load_pct", "bus_load_bitrate", "deadline_misses",

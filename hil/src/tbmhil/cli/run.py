@@ -40,9 +40,14 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
     """The options of `run` beyond the scenario options."""
     b = p.add_argument_group("bus")
     b.add_argument("--bus", default="vcan0", metavar="IFACE", help="SocketCAN interface (default vcan0)")
-    b.add_argument("--timing", "--mode", dest="timing", choices=("lockstep", "realtime"), default="lockstep",
-                   help="lockstep (default): wait for every agent each sample, deterministic; realtime: wall-clock "
-                        "Ts, a setpoint not back by the deadline is a counted miss (--mode: its former name)")
+    b.add_argument("--timing", "--mode", dest="timing", choices=("lockstep", "realtime"), default=None,
+                   help="lockstep (default without bus faults): wait for every agent each sample, deterministic; "
+                        "realtime (default with a bus --fault): wall-clock Ts (--loopback: virtual time), a setpoint "
+                        "not back by the deadline is a counted miss (--mode: its former name)")
+    b.add_argument("--loopback", action="store_true",
+                   help="no SocketCAN: the agents as the library's bus nodes (tbm-agent's state machine) in this "
+                        "process, on an in-memory CAN bus with arbitration, bit rates and a virtual clock; every "
+                        "frame passes the fault injector (docs/faults.md)")
     b.add_argument("--candump", default=None, metavar="FILE", help="write all traffic as a `candump -l` log")
     b.add_argument("--attach", action="store_true",
                    help="talk to agents that are already running on IFACE instead of starting them")
@@ -65,7 +70,9 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
 
 def bus_config(args: argparse.Namespace) -> Any:
     from ..bus.harness import BusConfig
-    return BusConfig(iface=args.bus, fd=args.fd, timing=args.timing, attach=args.attach, candump=args.candump,
+    timing = args.timing or ("realtime" if any(not f.plant for f in args.faults) else "lockstep")
+    return BusConfig(iface=args.bus, fd=args.fd, timing=timing, attach=args.attach, candump=args.candump,
+                     loopback=args.loopback,
                      meas_timeout_ms=args.meas_timeout_ms, step_timeout_ms=args.step_timeout_ms, wait_s=args.wait,
                      agent=args.agent, agent_log_dir=args.agent_logs)
 
@@ -83,9 +90,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = sim_config(args)
     bc = bus_config(args)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
-    rc = bus_or_vm(args, bc.iface, output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
-    if rc is not None:
-        return rc
+    if not bc.loopback:
+        rc = bus_or_vm(args, bc.iface,
+                       output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
+        if rc is not None:
+            return rc
     vm_matplotlib()
     try:
         result = run_bus(cfg, bc)

@@ -725,6 +725,15 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_id": (u32, [i32, i32, i32]),
         "tbm_rx_class_str": (C.c_char_p, [i32]),
         "tbm_fault_str": (C.c_char_p, [i32]),
+        "tbm_bus_settings_default": (None, [P(lib.BusSettings)]),
+        "tbm_bus_init": (i32, [P(lib.BusNode), P(lib.Agent), P(lib.BusSettings)]),
+        "tbm_bus_on_frame": (i32, [P(lib.BusNode), fp, u32]),
+        "tbm_bus_poll": (i32, [P(lib.BusNode), u32]),
+        "tbm_bus_next_deadline": (u32, [P(lib.BusNode), u32]),
+        "tbm_bus_pop": (i32, [P(lib.BusNode), fp]),
+        "tbm_bus_report_compute": (None, [P(lib.BusNode), u32]),
+        "tbm_bus_count_bus_error": (None, [P(lib.BusNode)]),
+        "tbm_bus_rx_ids": (i32, [P(lib.BusNode), P(u32), i32]),
     }
     for fname, (res, args) in protos.items():
         fn = getattr(lib.dll, fname)
@@ -905,3 +914,79 @@ class MeasAssembler:
         m = self.c.meas
         return {"omega_m": float(m.omega_m_rad_s), "ref": float(m.omega_ref_rad_s), "load_Nm": float(m.load_Nm),
                 "omega_p": [float(m.omega_p_rad_s[i]) for i in range(max(self.n, 0))]}
+
+
+class BusNode:
+    """One agent node (tbm_bus.h) in this process: the state machine that tbm-agent runs (there
+    tbm_node.c feeds it from a CAN port), here fed with the caller's frames and the caller's clock
+    (us, wrapping). Used by the loopback bus of `tbm-hil run --loopback` (tbmhil.bus.loopback)."""
+
+    def __init__(self, params: DriveParams, settings: Any, agent_id: int, kind: str, meas_timeout_us: int,
+                 step_timeout_us: int, lib: Lib | None = None, build: Any = None) -> None:
+        self.lib = lib = lib or load()
+        self.agent = Agent(params, settings, agent_id, lib, build)
+        self.id = int(agent_id)
+        bs = lib.BusSettings()
+        lib.dll.tbm_bus_settings_default(C.byref(bs))
+        bs.kind = _kind(kind)
+        bs.meas_timeout_us = int(meas_timeout_us)
+        bs.step_timeout_us = int(step_timeout_us)
+        self.c = lib.BusNode()
+        lib.check(lib.dll.tbm_bus_init(C.byref(self.c), C.byref(self.agent.c), C.byref(bs)), "tbm_bus_init")
+        self._f = lib.CanFrame()
+
+    def on_frame(self, frame: RawFrame, now_us: int) -> None:
+        f = self._f
+        f.id, f.len, f.fd = int(frame.id), len(frame.data), 1 if frame.fd else 0
+        for i, b in enumerate(frame.data[:CAN_MAX_LEN]):
+            f.data[i] = b
+        self.lib.check(self.lib.dll.tbm_bus_on_frame(C.byref(self.c), C.byref(f), int(now_us) & 0xFFFFFFFF),
+                       "tbm_bus_on_frame")
+
+    def poll(self, now_us: int) -> None:
+        self.lib.check(self.lib.dll.tbm_bus_poll(C.byref(self.c), int(now_us) & 0xFFFFFFFF), "tbm_bus_poll")
+
+    def next_deadline_us(self, now_us: int) -> int:
+        """Microseconds until the node needs poll(); 0xFFFFFFFF when it waits for SYNC only."""
+        return int(self.lib.dll.tbm_bus_next_deadline(C.byref(self.c), int(now_us) & 0xFFFFFFFF))
+
+    def pop(self) -> list[RawFrame]:
+        """Every frame the node queued, oldest first."""
+        out = []
+        f = self._f
+        while self.lib.dll.tbm_bus_pop(C.byref(self.c), C.byref(f)):
+            out.append(RawFrame(int(f.id), bytes(f.data[: f.len]), bool(f.fd)))
+        return out
+
+    def report_compute(self, compute_us: int) -> None:
+        self.lib.dll.tbm_bus_report_compute(C.byref(self.c), int(compute_us) & 0xFFFFFFFF)
+
+    def count_bus_error(self) -> None:
+        self.lib.dll.tbm_bus_count_bus_error(C.byref(self.c))
+
+    def rx_ids(self) -> list[int]:
+        """The identifiers the node receives (what tbm_node_open sets as the port's filters)."""
+        buf = (C.c_uint32 * 128)()
+        n = int(self.lib.dll.tbm_bus_rx_ids(C.byref(self.c), buf, len(buf)))
+        if n > len(buf):
+            raise RuntimeError(f"tbm_bus_rx_ids: {n} identifiers, more than {len(buf)}")
+        return [int(buf[i]) for i in range(n)]
+
+
+def frame_classes(lib: Lib | None = None) -> dict[int, tuple[str, int]]:
+    """The identifier plan of the C protocol: (message type, source) of every identifier that
+    tbm_proto_id gives for a type, a bus kind and a source (the supervisor or an agent)."""
+    lib = lib or load()
+    out: dict[int, tuple[str, int]] = {}
+    sources = [SUPERVISOR, *range(lib.limits["bus_max_agents"])]
+    for t in PROTO_MSG_TYPES:
+        if t == "none":
+            continue
+        for kind in BUS_KINDS:
+            for src in sources:
+                if (t == "trip") != (src == SUPERVISOR) and t in ("trip", "fault"):
+                    continue    # the supervisor's fault frame is TRIP, an agent's is FAULT
+                i = int(lib.dll.tbm_proto_id(PROTO_MSG_TYPES.index(t), _kind(kind), int(src)))
+                if 0 < i <= 0x7FF and i not in out:
+                    out[i] = (t, src)
+    return out

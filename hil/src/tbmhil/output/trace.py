@@ -175,6 +175,9 @@ def summarize(trace: Trace) -> dict[str, Any]:
     tol = 1e-6 * float(np.max(np.abs(trace.torque_max_Nm)))
     inside = (T >= tmin - tol) & (T <= tmax + tol)
     violations = int(np.count_nonzero(~inside))
+    # issue 9's invariant: setpoints outside [0, T_max] or non-finite (must always be 0)
+    in_range = np.isfinite(T) & (T >= -tol) & (T <= tmax + tol)
+    violations_0_tmax = int(np.count_nonzero(~in_range))
     spread = np.abs(T - np.mean(T, axis=1, keepdims=True))
 
     st = trace.solve_time_us
@@ -192,6 +195,10 @@ def summarize(trace: Trace) -> dict[str, Any]:
         "torque_min": float(np.min(T)),
         "torque_max": float(np.max(T)),
         "constraint_violations": violations,
+        "violations": violations_0_tmax,
+        "trips": [{"motor": int(f.get("detail", 0)), "cause": str(f.get("code", "")),
+                   "at_s": float(f.get("sample", 0)) * float(meta.get("Ts_s", 0.01)), "source": f.get("source")}
+                  for f in meta.get("fault_list", []) if f.get("type") == "trip"],
         "omega_m_final": float(trace.omega_m[-1]),
         "omega_m_ref_final": float(trace.omega_m_ref[-1]),
         "omega_p_final": [float(v) for v in trace.omega_p[-1, :]],

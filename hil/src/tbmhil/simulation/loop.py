@@ -22,6 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..control import native
 from ..output.trace import Progress, Trace
 from ..params import MeshNonlinearity
+from .faults import Fault, PlantFaults, report, validate_faults
+from .plant import DRIVE_STALE_TIMEOUT_S
 from .scenarios import SCENARIOS, Scenario, make_scenario
 
 PLANTS = ("linear", "nonlinear")
@@ -51,6 +53,9 @@ class SimConfig:
     fd: bool = False            # CAN FD frames between the agents (sim: the in-process nodes' frames too)
     controller: dict[str, Any] = field(default_factory=dict)  # overrides of tbm_agent_settings_t fields
     progress: bool = False
+    drive_stale_timeout_s: float = DRIVE_STALE_TIMEOUT_S   # the plant's drives: stale setpoint -> 0 N m
+    faults: list[Fault] = field(default_factory=list)       # --fault (simulation/faults.py)
+    fault_seed: int = 0                                     # the bus faults' random draws
 
     def validate(self) -> None:
         if self.scenario not in SCENARIOS:
@@ -78,6 +83,8 @@ class SimConfig:
             raise ValueError("--set max_iterations: use --iterations")
         if "Ts_s" in self.controller:
             raise ValueError("--set Ts_s: use --Ts (the plant and the controller share it)")
+        if not self.drive_stale_timeout_s > 0.0:
+            raise ValueError(f"--drive-timeout must be > 0 s, got {self.drive_stale_timeout_s}")
 
 
 @dataclass
@@ -88,6 +95,7 @@ class StepResult:
     iterations_used: int = 0
     qp_residual: float = 0.0
     extra: dict[str, float] = field(default_factory=dict)  # more per-sample values for the trace
+    fresh: NDArray[np.bool_] | None = None   # per motor: a setpoint arrived for this sample (None: all)
 
 
 class Controller(Protocol):
@@ -104,6 +112,9 @@ class InProcessController:
         self.c = native.Coordinator(drive, agents=cfg.agents, coordination=cfg.coordination, lib=lib,
                                     Ts_s=cfg.Ts_s, bus="fd" if cfg.fd else "classic",
                                     max_iterations=cfg.iterations, **cfg.controller)
+        self.Ts = cfg.Ts_s
+        self.detections: list[dict[str, Any]] = []
+        self.fault_frames = 0
 
     def meta(self) -> dict[str, Any]:
         return controller_meta(self.c)
@@ -113,7 +124,16 @@ class InProcessController:
 
     def step(self, k: int, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> StepResult:
         u, info = self.c.step(omega_p, omega_m, load_Nm, ref)
-        return StepResult(u, info.iterations_used, info.qp_residual, {"conv_residual_Nm": info.conv_residual_Nm})
+        if info.faults:
+            self.detections.append({"at_s": k * self.Ts, "by": f"agents: {info.faults} FAULT frame(s) on the "
+                                                                "in-process bus (tbm_coord)"})
+        self.fault_frames += info.faults
+        return StepResult(u, info.iterations_used, info.qp_residual, {"conv_residual_Nm": info.conv_residual_Nm,
+                                                                       "count.fault_frames": self.fault_frames})
+
+    def fault_events(self) -> tuple[dict[int, float], list[dict[str, Any]], list[dict[str, Any]]]:
+        """(bus faults' injection times: none here, the nodes' detections, the supervisor's: none)."""
+        return {}, self.detections, []
 
 
 def controller_meta(c: native.Coordinator) -> dict[str, Any]:
@@ -124,21 +144,29 @@ def controller_meta(c: native.Coordinator) -> dict[str, Any]:
                     "certified": f.certified} for f in c.facts()]}
 
 
-def prepare(cfg: SimConfig) -> tuple[native.Lib, native.DriveParams, Scenario, Any]:
-    """The library, the parameters, the scenario and its plant (in the initial state)."""
+def prepare(cfg: SimConfig, bus_faults: bool = False) -> tuple[native.Lib, native.DriveParams, Scenario, Any]:
+    """The library, the parameters, the scenario and its plant (in the initial state); bus faults in
+    cfg.faults only with bus_faults (`tbm-hil run`)."""
     cfg.validate()
+    if any(not f.plant for f in cfg.faults) and not bus_faults:
+        bad = next(f for f in cfg.faults if not f.plant)
+        raise ValueError(f"--fault {bad.spec!r}: a bus fault needs `tbm-hil run` (the in-process controller's "
+                         "frames never leave the library)")
     lib = native.load(cfg.double)
     drive = native.default_params(cfg.motors, lib)
     scen = make_scenario(cfg.scenario, params=drive.plant, duration_s=cfg.duration_s, Ts_s=cfg.Ts_s,
                          seed=cfg.seed, torque_Nm=cfg.torque_Nm, load_Nm=cfg.load_Nm,
                          load_period_s=cfg.load_period_s, profile_csv=cfg.profile_csv)
     nonlinear = MeshNonlinearity() if cfg.plant == "nonlinear" else None
-    plant = scen.make_plant(nonlinear=nonlinear, drive_tau_s=cfg.drive_tau_s, substeps=cfg.substeps)
+    plant = scen.make_plant(nonlinear=nonlinear, drive_tau_s=cfg.drive_tau_s, substeps=cfg.substeps,
+                            drive_stale_timeout_s=cfg.drive_stale_timeout_s)
+    validate_faults(cfg.faults, cfg.motors, 1 if cfg.coordination == "centralized" else cfg.agents, scen.duration_s)
     return lib, drive, scen, plant
 
 
 def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: Any,
-             ctrl: Controller | None, meta: dict[str, Any], label: str = "sim") -> Trace:
+             ctrl: Controller | None, meta: dict[str, Any], label: str = "sim",
+             plant_faults: PlantFaults | None = None) -> Trace:
     """Run the scenario with `ctrl` (None: the scenario's open-loop torques) and return its trace."""
     n, K = cfg.motors, scen.steps
     meta = {"scenario": cfg.scenario, "plant": cfg.plant, "seed": cfg.seed, "Ts_s": cfg.Ts_s,
@@ -155,7 +183,10 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
     solve_us = np.zeros(K)
     extra: dict[str, FloatArray] = {}
     ref = scen.reference_rad_s
-    load = scen.load_Nm
+    load = np.array(scen.load_Nm, dtype=np.float64)
+    pf = plant_faults if plant_faults is not None else PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
+    no_sp = np.zeros((K, n))
+    stale = np.zeros((K, n))
 
     open_loop_torque = scen.torque_Nm
     if ctrl is not None:
@@ -164,32 +195,70 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
         raise ValueError(f"scenario {cfg.scenario!r} has no open-loop torques: it needs a controller")
     progress = Progress(K, f"{label} {cfg.scenario}", enabled=cfg.progress)
     for k in range(K):
+        t_k = k * cfg.Ts_s
         wp = plant.omega_p
         wm = plant.omega_m
         omega_p[k] = wp
         omega_m[k] = wm
         torque_drive[k] = plant.torque_drive
+        load[k] = pf.load(t_k, float(load[k]))
+        fresh = None
         if ctrl is None:
             assert open_loop_torque is not None
             u = open_loop_torque[k]
         else:
+            mwp, mwm, mload = pf.measure(t_k, wp, wm, float(load[k]))
             t0 = time.perf_counter()
-            r = ctrl.step(k, wp, wm, float(load[k]), float(ref[k]))
+            r = ctrl.step(k, mwp, mwm, mload, float(ref[k]))
             solve_us[k] = (time.perf_counter() - t0) * 1e6
             u = r.torque_Nm
+            fresh = r.fresh
             iters[k] = r.iterations_used
             qp_res[k] = r.qp_residual
             for name, value in r.extra.items():
                 extra.setdefault(name, np.zeros(K))[k] = value
         torque_set[k] = u
-        plant.step(u, float(load[k]))
+        pf.drives(t_k, plant)
+        plant.step(u, float(load[k]), fresh)
+        if fresh is not None:
+            no_sp[k] = ~fresh
+        stale[k] = plant.stale
         progress.update(k + 1)
     progress.close()
-
-    return Trace(meta=meta, t_s=scen.time_s, omega_m_ref=ref, omega_m=omega_m, omega_p=omega_p,
+    if cfg.faults or no_sp.any() or stale.any():
+        for i in range(n):
+            extra[f"drive.no_setpoint.m{i + 1}"] = no_sp[:, i]
+            extra[f"drive.stale.m{i + 1}"] = stale[:, i]
+    if not cfg.faults:
+        extra = {k: v for k, v in extra.items() if not k.startswith("count.")}
+    trace = Trace(meta=meta, t_s=scen.time_s, omega_m_ref=ref, omega_m=omega_m, omega_p=omega_p,
                  i_m=drive.plant.i_m, torque_set=torque_set, torque_drive=torque_drive,
                  torque_min_Nm=drive.T_min_Nm, torque_max_Nm=drive.T_max_Nm, load_Nm=load,
                  iterations_used=iters, qp_residual=qp_res, solve_time_us=solve_us, extra=extra)
+    if cfg.faults:
+        fault_summary(trace, cfg, pf, ctrl)
+    return trace
+
+
+def fault_summary(trace: Trace, cfg: SimConfig, pf: PlantFaults, ctrl: Any) -> None:
+    """trace.meta["fault_injection"] (faults.report) from the plant's and the controller's records."""
+    bus_inj, nodes, sup = ctrl.fault_events() if hasattr(ctrl, "fault_events") else ({}, [], [])
+    injected: dict[int, float] = {}
+    plant_idx = [j for j, f in enumerate(cfg.faults) if f.plant]
+    bus_idx = [j for j, f in enumerate(cfg.faults) if not f.plant]
+    for local, t in pf.injected.items():
+        injected[plant_idx[local]] = t
+    for local, t in bus_inj.items():
+        injected[bus_idx[local]] = t
+    counters = {k.removeprefix("count."): v for k, v in trace.extra.items() if k.startswith("count.")}
+    for i in range(trace.n_motors):
+        col = trace.extra.get(f"drive.stale.m{i + 1}")
+        if col is not None:
+            counters[f"plant.stale_samples.m{i + 1}"] = np.cumsum(col)
+    trace.meta["fault_injection"] = report(trace, cfg.faults, injected, nodes, sup, counters)
+    trace.meta["faults"] = [f.spec for f in cfg.faults]
+    trace.meta["fault_seed"] = cfg.fault_seed
+    trace.meta["drive_stale_timeout_s"] = cfg.drive_stale_timeout_s
 
 
 def build_sim(cfg: SimConfig) -> tuple[native.DriveParams, Scenario, Any, InProcessController | None, dict[str, Any]]:

@@ -7,7 +7,13 @@ Model (pinion-shaft coordinates, motor i = 1..n):
             (nonlinear: MeshNonlinearity, design eqs (8)-(10), (13)-(14))
   J_i d(omega_p,i)/dt = q_i T_d,i - b_i omega_p,i - T_s,i
   J_m d(omega_m)/dt   = sum_i i_m,i T_s,i - b_m omega_m - T_L
-  dT_d,i/dt = (T_set,i - T_d,i) / tau_d                         drive torque loop (Remark 5)
+  dT_d,i/dt = (T_cmd,i - T_d,i) / tau_d                         drive torque loop (Remark 5)
+
+Drive model: T_cmd,i is the drive's last received setpoint T_set,i while it is fresh. A drive whose
+setpoint is not refreshed for longer than `drive_stale_timeout_s` (default 0.05 s, five samples of
+the default Ts = 10 ms; inf: never) commands 0 N m (the first-order lag above is the ramp) until a
+new setpoint arrives. Drive faults (set_drive_fault): "fail" (torque capability lost: T_d = 0),
+"stuck" (T_d held at a value), "overshoot" (T_cmd = factor x setpoint).
 
 Integration: classical RK4 with `substeps` equal substeps per sample, setpoint and load held
 over the sample. The linear plant is linear time-invariant with inputs constant over the sample,
@@ -36,6 +42,8 @@ FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 RK4_MAX_LAMBDA_H = 2.5  # RK4 is stable for |lambda h| <= 2.78 on the negative real axis; keep a margin
 CROSSING_REFINE = 16  # RK4 substeps that cross a backlash edge are redone as 16 finer steps
+DRIVE_STALE_TIMEOUT_S = 0.05  # a drive without a new setpoint for longer than this commands 0 N m
+DRIVE_FAULTS = ("ok", "fail", "stuck", "overshoot")
 
 
 def steady_state_omega_m(params: PlantParams, torque_Nm: ArrayLike, load_Nm: float) -> float:
@@ -70,7 +78,10 @@ class Plant:
         nonlinear: MeshNonlinearity | None = None,
         drive_tau_s: float = 0.002,
         substeps: int = 20,
+        drive_stale_timeout_s: float = DRIVE_STALE_TIMEOUT_S,
     ) -> None:
+        if not (drive_stale_timeout_s > 0.0):   # NaN fails too; inf: the drives never time out
+            raise ValueError(f"Plant: drive_stale_timeout_s must be > 0, got {drive_stale_timeout_s}")
         if not (math.isfinite(Ts_s) and Ts_s > 0.0):
             raise ValueError(f"Plant: Ts_s must be > 0, got {Ts_s}")
         if not (math.isfinite(drive_tau_s) and drive_tau_s >= 0.0):
@@ -99,6 +110,12 @@ class Plant:
         self._revs = 0
         self._k = 0
         self._t0 = 0.0
+        self.drive_stale_timeout_s = float(drive_stale_timeout_s)
+        self._last_set = np.zeros(n)          # each drive's last received setpoint, N m
+        self._age_s = np.zeros(n)             # time since it arrived, s
+        self.stale = np.zeros(n, dtype=bool)  # drives that commanded 0 in the last step (stale setpoint)
+        self._fault_mode = ["ok"] * n
+        self._fault_value = np.zeros(n)
 
     # ------------------------------------------------------------------ model matrices
     def _build_matrices(self) -> None:
@@ -238,18 +255,47 @@ class Plant:
         return z
 
     # ------------------------------------------------------------------ stepping
-    def step(self, torque_set_Nm: ArrayLike, load_Nm: float) -> None:
+    def set_drive_fault(self, motor: int, mode: str, value: float = 0.0) -> None:
+        """Drive `motor` (0-based) from the next step: "ok", "fail" (no torque), "stuck" (torque held at
+        `value` N m) or "overshoot" (`value` x the setpoint)."""
+        if mode not in DRIVE_FAULTS:
+            raise ValueError(f"Plant: unknown drive fault {mode!r}; choose from {', '.join(DRIVE_FAULTS)}")
+        if not math.isfinite(value):
+            raise ValueError("Plant: the drive fault's value must be finite")
+        self._fault_mode[motor] = mode
+        self._fault_value[motor] = float(value)
+
+    def step(self, torque_set_Nm: ArrayLike, load_Nm: float, fresh: ArrayLike | None = None) -> None:
         """Advance one sample Ts with the torque setpoints (N m, n values or one for all) and the
-        load torque T_L (N m) held constant over the sample."""
+        load torque T_L (N m) held constant over the sample. `fresh` (n bools, default all): which
+        drives received a setpoint for this sample; the others keep their last one until it is
+        older than drive_stale_timeout_s, then command 0."""
         u = np.broadcast_to(np.asarray(torque_set_Nm, dtype=np.float64), (self.n,))
         tl = float(load_Nm)
         if not (np.all(np.isfinite(u)) and math.isfinite(tl)):
             raise ValueError("Plant.step: torque setpoints and load must be finite")
+        if fresh is None:
+            self._last_set[:] = u
+            self._age_s[:] = 0.0
+        else:
+            fr = np.broadcast_to(np.asarray(fresh, dtype=bool), (self.n,))
+            self._last_set[fr] = u[fr]
+            self._age_s[fr] = 0.0
+            self._age_s[~fr] += self.Ts_s
+        # the age of the setpoint at the end of this sample (a setpoint refreshed every sample is 0 old)
+        self.stale = self._age_s > self.drive_stale_timeout_s * (1.0 + 1e-9)
+        cmd = np.where(self.stale, 0.0, self._last_set)
         z = self._z
-        z[self._sts] = u
+        for i, mode in enumerate(self._fault_mode):
+            if mode == "overshoot":
+                cmd[i] *= self._fault_value[i]
+            elif mode in ("fail", "stuck"):
+                cmd[i] = 0.0 if mode == "fail" else self._fault_value[i]
+                z[self._std.start + i] = cmd[i]   # the drive's torque itself, at once
+        z[self._sts] = cmd
         z[self._itl] = tl
         if self.drive_tau_s == 0.0:
-            z[self._std] = u
+            z[self._std] = cmd
         if self.nonlinear is None:
             z = self._Phi @ z
         else:
@@ -325,6 +371,9 @@ class Plant:
         z[self._std] = td
         z[self._sts] = td
         self._z = z
+        self._last_set[:] = td
+        self._age_s[:] = 0.0
+        self.stale[:] = False
         self._revs = r
         self._k = 0
         self._t0 = float(t_s)

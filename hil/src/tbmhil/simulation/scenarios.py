@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _schema
 from ..params import MeshNonlinearity, PlantParams
-from .plant import Plant, steady_state_omega_m
+from .plant import DRIVE_STALE_TIMEOUT_S, Plant, steady_state_omega_m
 
 FloatArray = NDArray[np.float64]
 
@@ -104,10 +104,12 @@ class Scenario:
             plant.reset_equilibrium(self.initial_omega_m_rad_s, self.initial_load_Nm)
 
     def make_plant(
-        self, *, nonlinear: MeshNonlinearity | None = None, drive_tau_s: float = 0.002, substeps: int = 20
+        self, *, nonlinear: MeshNonlinearity | None = None, drive_tau_s: float = 0.002, substeps: int = 20,
+        drive_stale_timeout_s: float = DRIVE_STALE_TIMEOUT_S,
     ) -> Plant:
         """A Plant on plant_params at Ts_s, already in the initial state."""
-        plant = Plant(self.plant_params, self.Ts_s, nonlinear=nonlinear, drive_tau_s=drive_tau_s, substeps=substeps)
+        plant = Plant(self.plant_params, self.Ts_s, nonlinear=nonlinear, drive_tau_s=drive_tau_s, substeps=substeps,
+                      drive_stale_timeout_s=drive_stale_timeout_s)
         self.init_plant(plant)
         return plant
 
