@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count bench-tools demo clean distclean help FORCE
+        cross cross-toolchain count bench-tools demo faults clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -366,6 +366,12 @@ test: check unit lint sanitize fuzz-short mutants pytest hil
 demo: all setup hil-setup vm-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
 
+# Every fault kind of --fault once (plant faults in sim, bus faults on the loopback bus: no SocketCAN, no VM)
+# and the table of docs/faults.md from those runs; the summaries in build/faults/.
+FAULTS_ARGS ?=
+faults: all setup
+	$(TBM_LIB_ENV) $(VENV)/bin/python tools/faults_table.py --out $(BUILD)/faults --doc docs/faults.md $(FAULTS_ARGS)
+
 # ---------------------------------------------------------------------------
 # Bare-metal cross images (newlib-nano, no syscalls, no heap): $(1) = target
 cross-toolchain:
@@ -541,6 +547,7 @@ help:
 	@echo "make bench-tools       first cross-toolchain; Debian package qemu-system-arm (the emulated Cortex-M boards)"
 	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
+	@echo "make faults            every --fault kind once (sim: plant faults; run --loopback: bus faults, no VM), the table of docs/faults.md; first all, setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"
 	@echo "make help              this list"

@@ -18,7 +18,7 @@ bus (`run`; every frame passes the injector on the loopback bus, `run --loopback
   kill-agent:I@T             agent I (1-based) silent from T (with +D: restarted at T + D)
   restart-agent:I@T          agent I restarts at T (a new process: state lost, waits for CONFIG)
   babble:ID@T                a node floods the bus with frames of identifier ID (default D 0.1 s)
-  spoof:ID@T                 a foreign node sends a well-formed frame of identifier ID each sample (default D: one sample)
+  spoof:ID@T                 a foreign node sends a well-formed frame of identifier ID (each sample for D)
   sync-loss@T                the supervisor sends no SYNC from T
   sync-jump:N@T              the supervisor sends one valid SYNC N samples ahead at T
 
@@ -58,6 +58,11 @@ _ARGS = {  # kind -> argument names (parsed in order)
     "kill-agent": ("agent",), "restart-agent": ("agent",), "babble": ("ident",), "spoof": ("ident",),
     "sync-loss": (), "sync-jump": ("value",),
 }
+FORMS = {"drive-fail": "drive-fail:M@T", "drive-stuck": "drive-stuck:M:NM@T",
+         "drive-overshoot": "drive-overshoot:M:FACTOR@T", "meas-glitch": "meas-glitch:SIGNAL:VALUE@T",
+         "load-step": "load-step:NM@T", "drop": "drop:P[:CLASS]", "delay": "delay:MS", "corrupt": "corrupt:P",
+         "replay": "replay:P", "kill-agent": "kill-agent:I@T", "restart-agent": "restart-agent:I@T",
+         "babble": "babble:ID@T", "spoof": "spoof:ID@T", "sync-loss": "sync-loss@T", "sync-jump": "sync-jump:N@T"}
 _SPEC = re.compile(r"^(?P<body>[^@]+?)(?:@(?P<at>[^+]+)(?:\+(?P<dur>.+))?)?$")
 _SIGNAL = re.compile(r"^(omega_m|load|omega_p_(?P<i>[1-9]\d*))$")
 
@@ -129,9 +134,7 @@ def parse_fault(text: str) -> Fault:
     names = _ARGS[kind]
     need = [n for n in names if not n.endswith("?")]
     if not len(need) <= len(args) <= len(names):
-        form = ":".join([kind, *(n.rstrip("?").upper() if not n.endswith("?") else f"[{n[:-1].upper()}]"
-                                 for n in names)])
-        raise ValueError(f"--fault {text!r}: {kind} takes {form}[@T[+D]]")
+        raise ValueError(f"--fault {text!r}: {kind} takes {FORMS[kind]}")
     kw: dict[str, Any] = {}
     for name, a in zip(names, args):
         name = name.rstrip("?")
