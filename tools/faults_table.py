@@ -69,7 +69,8 @@ def verdict(e: dict[str, Any], s: dict[str, Any], base_err: float) -> str:
         return "FAIL: setpoints outside [0, T_max]"
     err = max(x for x in e["max_abs_err_omega_m"].values() if x is not None)
     detected = e["detected_at_s"] is not None
-    if err <= base_err + RECOVERY_TOL_RAD_S and not any(e["samples_without_setpoint"].values()):
+    if (err <= base_err + RECOVERY_TOL_RAD_S and not any(e["samples_without_setpoint"].values())
+            and e["recovered_at_s"] is not None):
         return "no effect" + (", detected" if detected else "")
     rec = e["recovered_at_s"] is not None
     return f"{'detected' if detected else 'undetected'}, {'recovered' if rec else 'not recovered'}"
@@ -96,14 +97,19 @@ def main() -> int:
     ap.add_argument("--doc", default="docs/faults.md")
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--from-json", action="store_true",
+                    help="no runs: the table from the summaries already in --out (e.g. after a change of the verdict)")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     bases: dict[str, dict[str, Any]] = {}
     for mode in ("sim", "run"):
         t0 = time.perf_counter()
-        s = run_case(mode, None, a.duration, a.seed)
-        write_summary(s, out / f"baseline-{mode}.json")
+        if a.from_json:
+            s = json.loads((out / f"baseline-{mode}.json").read_text())
+        else:
+            s = run_case(mode, None, a.duration, a.seed)
+            write_summary(s, out / f"baseline-{mode}.json")
         bases[mode] = s
         print(f"faults: baseline {mode}: rmse {s['rmse_omega_m']:.4f} rad/s ({time.perf_counter() - t0:.1f} s)",
               file=sys.stderr)
@@ -114,9 +120,12 @@ def main() -> int:
     rows = []
     for mode, spec in cases():
         t0 = time.perf_counter()
-        s = run_case(mode, spec, a.duration, a.seed)
         name = re.sub(r"[^A-Za-z0-9_.-]+", "_", spec)
-        write_summary(s, out / f"{mode}-{name}.json")
+        if a.from_json:
+            s = json.loads((out / f"{mode}-{name}.json").read_text())
+        else:
+            s = run_case(mode, spec, a.duration, a.seed)
+            write_summary(s, out / f"{mode}-{name}.json")
         rows.append(row(mode, s, bases[mode]))
         print(f"faults: {mode} {spec} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     head = ("| fault | mode | injected at (s) | detected by the nodes (FAULT/TRIP) at (s) | detected by the supervisor "
