@@ -9,7 +9,8 @@
  * wait for frames until the node's next deadline, feed them to the node, poll its timeouts, send
  * what it queued. So the image links and sizes exactly the protocol + bus + agent code a drive
  * controller runs. The stub port delivers no frames, so the node idles waiting for CONFIG and
- * SYNC; a board port delivers them.
+ * SYNC; a board port delivers them: the PIL images (build/cross/<target>/pil.elf) link the port
+ * of the emulated MPS2 boards (firmware/port/mps2: SLCAN over the UART, docs/hil.md).
  */
 #include "tbm/tbm.h"
 #include "tbm/tbm_bus.h"
@@ -20,6 +21,10 @@
 /* Which agent of the machine this node is (0-based). volatile: read at boot, so that a flash tool
  * (or the PIL harness, in a copy of the image) can set it without a rebuild. */
 const volatile uint32_t tbm_image_agent_index = 0u;
+/* The node's measurement and step timeouts, us; 0: tbm_bus_settings_default(). Set like the agent
+ * index (the PIL harness gives lockstep runs the generous timeouts of `tbm-agent` in lockstep). */
+const volatile uint32_t tbm_image_meas_timeout_us = 0u;
+const volatile uint32_t tbm_image_step_timeout_us = 0u;
 
 static tbm_agent_t agent;
 static tbm_bus_node_t node;
@@ -31,6 +36,7 @@ volatile tbm_err_t tbm_image_status;
 volatile tbm_port_status_t tbm_image_port_status;
 volatile tbm_node_result_t tbm_image_node_result;
 volatile uint32_t tbm_image_compute_us;
+volatile uint32_t tbm_image_compute_count;
 volatile unsigned long tbm_image_samples;
 
 int main(void)
@@ -45,6 +51,12 @@ int main(void)
     if (err == TBM_OK) {
         tbm_bus_settings_default(&bus);
         bus.kind = tbm_machine.bus_kind;
+        if (tbm_image_meas_timeout_us != 0u) {
+            bus.meas_timeout_us = tbm_image_meas_timeout_us;
+        }
+        if (tbm_image_step_timeout_us != 0u) {
+            bus.step_timeout_us = tbm_image_step_timeout_us;
+        }
         err = tbm_bus_init(&node, &agent, &bus);
     }
     tbm_image_status = err;
@@ -64,6 +76,7 @@ int main(void)
         tbm_node_pass_t pass;
         const tbm_node_result_t r = tbm_node_pass(&port, &node, &stats, UINT32_MAX, &pass);
         tbm_image_compute_us = stats.last_compute_us;
+        tbm_image_compute_count = stats.last_compute_count;
         tbm_image_samples = stats.samples_done;
         if (r != TBM_NODE_OK) {
             /* The failure stays visible (the port's failed_op / os_error say which step); the node

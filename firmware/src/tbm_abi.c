@@ -261,6 +261,7 @@ static const abi_field_t proto_status_fields[] = {
     ABI_FIELD(tbm_status_t, conv_residual_Nm),
     ABI_FIELD(tbm_status_t, qp_residual),
     ABI_FIELD(tbm_status_t, compute_us),
+    ABI_FIELD(tbm_status_t, compute_count),
     ABI_FIELD(tbm_status_t, rejects),
     ABI_FIELD(tbm_status_t, timeouts),
     ABI_FIELD(tbm_status_t, substituted),

@@ -271,6 +271,7 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     n->status.conv_residual_Nm = a->sol.delta_Nm;
     n->status.qp_residual = a->sol.qp_residual;
     n->status.compute_us = n->compute_us;
+    n->status.compute_count = n->compute_count;
     for (i = 1; i < (int)TBM_RX_CLASS_COUNT_; ++i) {
         n->status.rejects[i] = sat8(n->rx.rejects[i]);
     }
@@ -279,7 +280,14 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     if (tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, (int)n->status_page, &n->status, frames) == 1) {
         queue(n, frames, 1);
     }
-    n->status_page = (uint8_t)((n->status_page + 1u) % (unsigned)TBM_PROTO_STATUS_PAGES);
+    n->status_page = (uint8_t)((n->status_page + 1u) % (unsigned)TBM_PROTO_STATUS_ROTATION);
+    /* The compute count every sample (not one page in five), so that a processor-in-the-loop run
+     * sees every sample's count; only from a port that counts, so a bus without one carries the
+     * same frames as before. */
+    if (n->compute_count != 0u &&
+        tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, TBM_PROTO_STATUS_ROTATION, &n->status, frames) == 1) {
+        queue(n, frames, 1);
+    }
     n->ev.sample_done = 1;
     n->state = TBM_BUS_IDLE;
     return TBM_OK;
@@ -588,6 +596,13 @@ void tbm_bus_report_compute(tbm_bus_node_t *node, uint32_t compute_us)
 {
     if (node != NULL) {
         node->compute_us = compute_us;
+    }
+}
+
+void tbm_bus_report_count(tbm_bus_node_t *node, uint32_t count)
+{
+    if (node != NULL) {
+        node->compute_count = count;
     }
 }
 

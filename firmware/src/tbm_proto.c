@@ -408,6 +408,9 @@ int tbm_proto_pack_status_page(tbm_proto_tx_t *tx, int agent, uint16_t sample, i
         (void)tbm_codec_put_count(d, STATUS_SIG(REJ_PAST_SAMPLE), st->rejects[TBM_RX_PAST_SAMPLE]);
         (void)tbm_codec_put_count(d, STATUS_SIG(FAULTS), st->faults);
         break;
+    case 5:
+        (void)tbm_codec_put_count(d, STATUS_SIG(COMPUTE_COUNT), st->compute_count);
+        break;
     default:
         (void)tbm_codec_put_count(d, STATUS_SIG(TIMEOUTS), st->timeouts);
         (void)tbm_codec_put_count(d, STATUS_SIG(SUBSTITUTED), st->substituted);
@@ -501,6 +504,9 @@ static void decode_status(const uint8_t *d, int page, tbm_status_t *st)
         st->rejects[TBM_RX_BAD_FD] = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(REJ_FD));
         st->rejects[TBM_RX_PAST_SAMPLE] = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(REJ_PAST_SAMPLE));
         st->faults = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(FAULTS));
+        break;
+    case 5:
+        st->compute_count = tbm_codec_get_raw(d, STATUS_SIG(COMPUTE_COUNT));
         break;
     default:
         st->timeouts = (uint8_t)tbm_codec_get_raw(d, STATUS_SIG(TIMEOUTS));

@@ -161,6 +161,15 @@ uint32_t tbm_port_time_us(void)
     return clock_us;
 }
 
+/* A simulated instruction counter: every reading is INSTR_STEP instructions after the last. */
+#define INSTR_STEP 1000u
+static uint32_t instr_count;
+uint32_t tbm_port_instructions(void)
+{
+    instr_count += INSTR_STEP;
+    return instr_count;
+}
+
 const char *tbm_port_op_str(tbm_port_op_t op)
 {
     return op == TBM_PORT_OP_NONE ? "no failure" : "fake step";
@@ -315,6 +324,9 @@ static void test_a_sample_over_the_loop(void)
         TEST_ASSERT_EQUAL_UINT32(CLOCK_STEP_US * (uint32_t)solving_passes[a], stats[a].last_compute_us);
         TEST_ASSERT_EQUAL_UINT32(stats[a].last_compute_us, nodes[a].compute_us);
         TEST_ASSERT_EQUAL_UINT32(0u, stats[a].compute_us);
+        /* and the instruction count likewise (one step between its two readings) */
+        TEST_ASSERT_EQUAL_UINT32(INSTR_STEP * (uint32_t)solving_passes[a], stats[a].last_compute_count);
+        TEST_ASSERT_EQUAL_UINT32(stats[a].last_compute_count, nodes[a].compute_count);
         TEST_ASSERT_TRUE(count_sent(tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, a)) > 0);
         TEST_ASSERT_EQUAL_INT(1, count_sent(tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, a)));
         /* the filters let through no frame a node does not need (its own or the setpoints) */
@@ -406,7 +418,7 @@ static void test_clamped_values_are_counted_and_reported(void)
     for (i = 0; i < c->n_own; ++i) {
         c->T_max_Nm[c->own_motor[i]] = (tbm_real_t)5000.0;
     }
-    for (k = 0; k < TBM_PROTO_STATUS_PAGES; ++k) {
+    for (k = 0; k < TBM_PROTO_STATUS_ROTATION; ++k) {
         int guard;
         start_sample_ref((uint16_t)k, 0, 7.0);
         for (guard = 0; guard < 2000 && (stats[0].samples_done < (unsigned long)k + 1u ||

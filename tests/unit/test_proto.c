@@ -368,6 +368,7 @@ static void test_roundtrip_status_pages(void)
     st.conv_residual_Nm = (tbm_real_t)0.1234;
     st.qp_residual = (tbm_real_t)2.5e-5;
     st.compute_us = 1234;
+    st.compute_count = 987654321u;
     for (c = 1; c < TBM_RX_CLASS_COUNT_; ++c) {
         st.rejects[c] = (uint8_t)(10 * c);
     }
@@ -391,6 +392,7 @@ static void test_roundtrip_status_pages(void)
         got.conv_residual_Nm += msg.status.conv_residual_Nm;
         got.qp_residual += msg.status.qp_residual;
         got.compute_us |= msg.status.compute_us;
+        got.compute_count |= msg.status.compute_count;
         for (c = 0; c < TBM_RX_CLASS_COUNT_; ++c) {
             got.rejects[c] = (uint8_t)(got.rejects[c] | msg.status.rejects[c]);
         }
@@ -406,6 +408,7 @@ static void test_roundtrip_status_pages(void)
     WITHIN(0.01, 0.1234, got.conv_residual_Nm);
     WITHIN(1e-6, 2.5e-5, got.qp_residual);
     TEST_ASSERT_EQUAL_UINT32(1234, got.compute_us);
+    TEST_ASSERT_EQUAL_UINT32(987654321u, got.compute_count);
     for (c = 1; c < TBM_RX_CLASS_COUNT_; ++c) {
         TEST_ASSERT_EQUAL_UINT8(10 * c, got.rejects[c]);
     }

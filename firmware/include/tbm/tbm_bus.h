@@ -104,6 +104,7 @@ typedef struct {
     tbm_status_t status;
     uint8_t status_page;                     /**< next STATUS page to send */
     uint32_t compute_us;                     /**< reported by the port (tbm_bus_report_compute) */
+    uint32_t compute_count;                  /**< reported by the port (tbm_bus_report_count); 0: none */
     tbm_real_t last_setpoint_Nm[TBM_MAX_MOTORS];  /**< own setpoints of the last finished sample */
     tbm_real_t applied_Nm[TBM_MAX_MOTORS];        /**< every motor's applied torque of the last sample */
     tbm_bus_events_t ev;
@@ -132,6 +133,11 @@ int tbm_bus_pop(tbm_bus_node_t *node, tbm_can_frame_t *out);
 
 /** The port reports the compute time of the last sample (sent in the next STATUS), us. */
 void tbm_bus_report_compute(tbm_bus_node_t *node, uint32_t compute_us);
+
+/** The port reports the instructions (or core cycles) of the last sample's compute: sent in STATUS
+ *  page 5 of the next sample and of every sample after it (0: the port does not count; page 5 is
+ *  then not sent). */
+void tbm_bus_report_count(tbm_bus_node_t *node, uint32_t count);
 
 /** The port counts a CAN error frame / controller error. */
 void tbm_bus_count_bus_error(tbm_bus_node_t *node);

@@ -10,7 +10,8 @@
  * (an error frame is counted as a bus error), sends what the node queued, polls the node's
  * timeouts, sends again, and measures the compute time of the calls that solved; when a sample
  * ends, that time is reported to the node (tbm_bus_report_compute: it goes out in the next
- * STATUS). The caller owns the loop, so it decides when to stop (a signal, a reset) and what to
+ * STATUS), and so is the port's instruction count of the same calls (tbm_port_instructions,
+ * tbm_bus_report_count: STATUS page 5, sent every sample by a port that counts). The caller owns the loop, so it decides when to stop (a signal, a reset) and what to
  * tell its user about the pass (tbm_node_pass_t). Like tbm_port.h it is linked with a port and
  * is not part of libtbm; it never prints and never allocates.
  *
@@ -45,6 +46,8 @@ typedef enum {
 typedef struct {
     uint32_t compute_us;            /**< compute time of the sample in progress so far, us */
     uint32_t last_compute_us;       /**< compute time of the last sample that ended, us */
+    uint32_t compute_count;         /**< tbm_port_instructions() of the sample in progress so far */
+    uint32_t last_compute_count;    /**< tbm_port_instructions() of the last sample that ended (0: the port does not count) */
     unsigned long samples_done;     /**< samples that ended with setpoints sent */
     unsigned long samples_dropped;  /**< samples dropped (measurement timeout, trip) */
     unsigned long outbox_dropped;   /**< frames that did not fit in the node's outbox (never sent) */

@@ -140,6 +140,15 @@ void tbm_port_close(tbm_port_t *port);
 /** Monotonic time in microseconds, any epoch, wrapping at 2^32 (about 71.6 minutes). */
 uint32_t tbm_port_time_us(void);
 
+/**
+ * A free-running count of the core's work, wrapping at 2^32, for the compute measurement of
+ * tbm_node_pass (STATUS page 5): executed instructions where the port can count them (the PIL
+ * port of firmware/port/mps2: QEMU -icount shift=0, a timer calibrated in instructions), core
+ * cycles on an MCU with a cycle counter (DWT CYCCNT); always 0 where the port has no such counter
+ * (the Linux port, the blank stub), and then no count goes on the bus.
+ */
+uint32_t tbm_port_instructions(void);
+
 /** Name of a port step, e.g. "socket(PF_CAN, SOCK_RAW, CAN_RAW)"; never NULL. */
 const char *tbm_port_op_str(tbm_port_op_t op);
 

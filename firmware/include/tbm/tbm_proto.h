@@ -83,9 +83,11 @@ typedef struct {
     uint8_t data[TBM_CAN_MAX_LEN];
 } tbm_can_frame_t;
 
-/** Status of an agent (STATUS pages 0..4: 0 mode, converged, iterations, conv. residual; 1 QP residual,
+/** Status of an agent (STATUS pages 0..5: 0 mode, converged, iterations, conv. residual; 1 QP residual,
  *  compute time; 2 rejects CRC, repeated, stale, unknown id; 3 rejects length, FD, past sample, faults;
- *  4 timeouts, substituted, bus errors, saturated values). Values saturate on the bus (docs/protocol.md). */
+ *  4 timeouts, substituted, bus errors, saturated values; 5 compute count). Pages 0..4 rotate
+ *  (TBM_PROTO_STATUS_ROTATION); page 5 is sent every sample by a node whose port counts instructions.
+ *  Values saturate on the bus (docs/protocol.md). */
 typedef struct {
     uint8_t mode;                           /**< tbm_mode_t */
     uint8_t iterations_used;                /**< coordination iterations of the last sample */
@@ -93,6 +95,8 @@ typedef struct {
     tbm_real_t conv_residual_Nm;            /**< ||u_i^p - u_i^(p-1)||_inf, N m */
     tbm_real_t qp_residual;                 /**< last QP residual */
     uint32_t compute_us;                    /**< compute time of the last sample, us */
+    uint32_t compute_count;                 /**< instructions (or cycles) of the last sample's compute;
+                                                 0: the port does not count (tbm_port_instructions) */
     uint8_t rejects[TBM_RX_CLASS_COUNT_];   /**< saturating counters per rejection class (index 0 unused) */
     uint8_t timeouts;                       /**< saturating count of step timeouts */
     uint8_t substituted;                    /**< saturating count of substituted upstream sequences */

@@ -52,8 +52,10 @@ extern "C" {
 #define TBM_PROTO_VALUES_CLASSIC 2
 /** Values per FD frame of a chunked message (bytes 4..63, 16 bit each). */
 #define TBM_PROTO_VALUES_FD 30
-/** Status pages 0..4 of an agent (the fields of tbm_status_t). */
-#define TBM_PROTO_STATUS_PAGES 5
+/** Status pages 0..5 of an agent (the fields of tbm_status_t). */
+#define TBM_PROTO_STATUS_PAGES 6
+/** Status pages 0..4 rotate, one per sample; page 5 (the compute count) goes out every sample in addition, from a node whose port counts instructions (tbm_port_instructions). */
+#define TBM_PROTO_STATUS_ROTATION 5
 /** Highest coordination iteration a SEQ frame carries (4 bits): p_max over the bus. */
 #define TBM_PROTO_MAX_ITERATIONS 15
 /** Highest chunk index of a SEQ frame (5 bits): a sequence has at most 32 chunks. */

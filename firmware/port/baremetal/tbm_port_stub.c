@@ -136,6 +136,15 @@ void tbm_port_tick_us(uint32_t elapsed_us)
     stub_time_us = stub_time_us + elapsed_us;
 }
 
+/*
+ * Board driver: the core's cycle counter, e.g. on a Cortex-M3/M4/M7 DWT->CYCCNT (enable TRCENA in
+ * CoreDebug->DEMCR, then CYCCNT in DWT->CTRL). The stub has none: 0, so no count goes on the bus.
+ */
+uint32_t tbm_port_instructions(void)
+{
+    return 0u;
+}
+
 const char *tbm_port_op_str(tbm_port_op_t op)
 {
     switch (op) {

@@ -6,16 +6,18 @@
 
 /* Bookkeeping after one node call that ran from t0_us to t1_us. */
 static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_pass_t *pass, uint32_t t0_us,
-                       uint32_t t1_us)
+                       uint32_t t1_us, uint32_t count)
 {
     const tbm_bus_events_t *ev = tbm_bus_events(node);
     if (ev->sample_dropped) {
         stats->samples_dropped++;
         stats->compute_us = 0u;
+        stats->compute_count = 0u;
         pass->samples_dropped++;
     }
     if (ev->solved > 0) {
         stats->compute_us += (uint32_t)(t1_us - t0_us); /* wraps correctly */
+        stats->compute_count += count;
         pass->solves += ev->solved;
     }
     stats->outbox_dropped += (unsigned long)ev->tx_dropped;
@@ -27,8 +29,11 @@ static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_p
     pass->sync_ignored |= ev->sync_ignored;
     if (ev->sample_done) {
         tbm_bus_report_compute(node, stats->compute_us); /* goes out in the next sample's STATUS */
+        tbm_bus_report_count(node, stats->compute_count);
         stats->last_compute_us = stats->compute_us;
+        stats->last_compute_count = stats->compute_count;
         stats->compute_us = 0u;
+        stats->compute_count = 0u;
         stats->samples_done++;
         pass->samples_done++;
     }
@@ -92,7 +97,7 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
     tbm_can_frame_t f;
     tbm_node_result_t r;
     tbm_err_t err;
-    uint32_t wait_us, t0_us, t1_us;
+    uint32_t wait_us, t0_us, t1_us, c0, c1;
 
     if (pass == NULL) {
         return TBM_NODE_LIBRARY;
@@ -110,12 +115,14 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
     switch (pass->rx) {
     case TBM_PORT_FRAME:
         t0_us = tbm_port_time_us();
+        c0 = tbm_port_instructions();
         err = tbm_bus_on_frame(node, &f, t0_us);
+        c1 = tbm_port_instructions();
         t1_us = tbm_port_time_us();
         if (err != TBM_OK) {
             return library_error(pass, "tbm_bus_on_frame", err);
         }
-        after_call(node, stats, pass, t0_us, t1_us);
+        after_call(node, stats, pass, t0_us, t1_us, c1 - c0); /* wraps correctly */
         break;
     case TBM_PORT_ERROR_FRAME:
         tbm_bus_count_bus_error(node);
@@ -136,12 +143,14 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
         return r;
     }
     t0_us = tbm_port_time_us();
+    c0 = tbm_port_instructions();
     err = tbm_bus_poll(node, t0_us);
+    c1 = tbm_port_instructions();
     t1_us = tbm_port_time_us();
     if (err != TBM_OK) {
         return library_error(pass, "tbm_bus_poll", err);
     }
-    after_call(node, stats, pass, t0_us, t1_us);
+    after_call(node, stats, pass, t0_us, t1_us, c1 - c0);
     return flush(port, node, pass);
 }
 

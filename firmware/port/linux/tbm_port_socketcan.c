@@ -317,6 +317,12 @@ uint32_t tbm_port_time_us(void)
     return (uint32_t)us; /* wraps */
 }
 
+/* No instruction counter on Linux (perf counters need privileges and a PMU): no count on the bus. */
+uint32_t tbm_port_instructions(void)
+{
+    return 0u;
+}
+
 const char *tbm_port_op_str(tbm_port_op_t op)
 {
     switch (op) {

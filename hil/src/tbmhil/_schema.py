@@ -168,7 +168,8 @@ PROTO_SUPERVISOR = 255
 CAN_MAX_LEN = 64
 PROTO_VALUES_CLASSIC = 2
 PROTO_VALUES_FD = 30
-PROTO_STATUS_PAGES = 5
+PROTO_STATUS_PAGES = 6
+PROTO_STATUS_ROTATION = 5
 PROTO_MAX_ITERATIONS = 15
 PROTO_SEQ_MAX_CHUNKS = 32
 BUS_TIMEOUT_MIN_US = 1
@@ -315,7 +316,7 @@ SETTINGS: tuple[Setting, ...] = (
 ABI_FIXED: dict[str, int] = {
     'proto_values_classic': 2,
     'proto_values_fd': 30,
-    'proto_status_pages': 5,
+    'proto_status_pages': 6,
     'bus_max_agents': 16,
     'proto_version': 2,
     'proto_config_period': 100,
@@ -356,6 +357,7 @@ STATUS_SIGNALS: dict[str, str] = {
     'Substituted': 'substituted',
     'BusErrors': 'bus_errors',
     'Saturated': 'saturated',
+    'ComputeCount': 'compute_count',
 }
 
 # ---- the public structs, from their header definitions ----
@@ -524,6 +526,7 @@ STRUCTS: dict[str, Struct] = {
         Field('conv_residual_Nm', 'real', '', ()),
         Field('qp_residual', 'real', '', ()),
         Field('compute_us', 'uint32', '', ()),
+        Field('compute_count', 'uint32', '', ()),
         Field('rejects', 'uint8', '', (lambda L: L["rx_class_count"],)),
         Field('timeouts', 'uint8', '', ()),
         Field('substituted', 'uint8', '', ()),
