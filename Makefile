@@ -378,6 +378,12 @@ CROSS_IMG_SRCS := $(sort $(wildcard $(CROSS_DIR)/*.c))
 # The machine the images are generated for (its agents' caches become const data, tools/gen_cache.py).
 CROSS_MACHINE ?= firmware/machines/n4_m2.toml
 CROSS_PORT_SRCS := $(sort $(wildcard $(PORT_BAREMETAL_DIR)/*.c))
+# The processor-in-the-loop images (build/cross/<target>/pil.elf, docs/hil.md): the same image with
+# the port of QEMU's MPS2 boards (SLCAN over the UART) instead of the stub; board per target.
+PORT_MPS2_DIR ?= firmware/port/mps2
+PIL_PORT_SRCS := $(sort $(wildcard $(PORT_MPS2_DIR)/*.c))
+cortex-m4f_BOARD = mps2-an386
+cortex-m7_BOARD  = mps2-an500
 
 define cross_target
 $(1)_DIR   := $(BUILD)/cross/$(1)
@@ -417,6 +423,18 @@ $$($(1)_DIR)/node/%.o: $(PORT_COMMON_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolch
 	@mkdir -p $$(@D)
 	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) -fcallgraph-info=su -MMD -MP -c $$< -o $$@
 
+$$($(1)_DIR)/pil/%.o: $(PORT_MPS2_DIR)/%.c $$($(1)_DIR)/cflags | cross-toolchain
+	@mkdir -p $$(@D)
+	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_CFLAGS) $$($(1)_DEFS) -fcallgraph-info=su -MMD -MP -c $$< -o $$@
+
+$(1)_PIL_IMG := $$(filter-out $$($(1)_DIR)/port/%,$$($(1)_IMG)) \
+                $$(patsubst $(PORT_MPS2_DIR)/%.c,$$($(1)_DIR)/pil/%.o,$$(PIL_PORT_SRCS))
+$$($(1)_DIR)/pil.elf: $$($(1)_PIL_IMG) $$($(1)_DIR)/libtbm.a $(PORT_MPS2_DIR)/mps2.ld $(CROSS_DIR)/sections.ld \
+        $$($(1)_DIR)/cflags tools/check_symbols.sh
+	$$(CROSS_CC) $$($(1)_ARCH) $$(CROSS_LDFLAGS) -L$(PORT_MPS2_DIR) -T $(PORT_MPS2_DIR)/mps2.ld \
+	    -Wl,-Map=$$($(1)_DIR)/pil.map -o $$@ $$($(1)_PIL_IMG) $$($(1)_DIR)/libtbm.a -lm
+	tools/check_symbols.sh $$@ --nm $$(CROSS_NM) --static || { rm -f $$@; exit 1; }
+
 $$($(1)_DIR)/libtbm.a: $$($(1)_OBJS)
 	$$(no_sources)
 	@rm -f $$@
@@ -432,14 +450,14 @@ $$($(1)_DIR)/tbm.elf: $$($(1)_IMG) $$($(1)_DIR)/libtbm.a $(CROSS_DIR)/$(1).ld $(
 	    echo "$$@: double-precision arithmetic linked into a single-precision image (above)" >&2; rm -f $$@; exit 1; \
 	fi
 
--include $$($(1)_OBJS:.o=.d) $$($(1)_IMG:.o=.d)
+-include $$($(1)_OBJS:.o=.d) $$($(1)_IMG:.o=.d) $$($(1)_PIL_IMG:.o=.d)
 endef
 $(foreach t,$(CROSS_TARGETS),$(eval $(call cross_target,$(t))))
 
 # nm value of an absolute linker-script symbol, in decimal: $(1) elf, $(2) symbol
 cross_sym = $$(( 0x$$($(CROSS_NM) $(1) | awk '$$3 == "$(2)" { print $$1 }') ))
 
-cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf)
+cross: $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/tbm.elf $(BUILD)/cross/$(t)/pil.elf)
 	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
 	@$(foreach t,$(CROSS_TARGETS),\
 	    $(PYTHON) tools/check_callgraph.py --label "$(t), $(CROSS_CC) -Os" --root Reset_Handler \

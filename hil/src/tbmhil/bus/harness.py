@@ -38,11 +38,12 @@ import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _schema as schema
 from ..control import native
 from ..output.trace import Trace
 from ..simulation.loop import SimConfig, StepResult, prepare, run_loop
@@ -189,8 +190,13 @@ class BusController:
 
     def __init__(self, cfg: SimConfig, bc: BusConfig, bus: Any, owners: Sequence[Sequence[int]], steps: int,
                  initial_torque_Nm: ArrayLike, config_hash: int, log: CandumpLog | None = None,
-                 procs: AgentProcesses | None = None) -> None:
+                 procs: AgentProcesses | None = None, expect_counts: bool = False,
+                 alive: Callable[[], None] | None = None) -> None:
         self.cfg, self.bc, self.bus, self.log, self.procs = cfg, bc, bus, log, procs
+        # PIL: the agents send STATUS page 5 (their instruction count) every sample from sample 1 on;
+        # lockstep then waits for it too, so that it is never late
+        self.expect_counts = expect_counts
+        self.alive = alive
         self.config_hash = int(config_hash)   # native.config_hash of what the agents must run
         self.config_period = native.limits()["proto_config_period"]
         self.kind = bc.kind
@@ -231,6 +237,8 @@ class BusController:
         self.s_conv = nan((self.M, K), np.nan)
         self.s_qp = nan((self.M, K), np.nan)
         self.s_compute = nan((self.M, K), np.nan)
+        self.s_count = nan((self.M, K), np.nan)
+        self._cnt_done = [False] * self.M
         self._t_sync = 0.0
         self._sp: list[list[protocol.Message]] = [[] for _ in range(self.M)]
         self._sp_done = [False] * self.M
@@ -389,7 +397,11 @@ class BusController:
                     self.s_qp[a, k] = msg.status["qp_residual"]
                     if k >= 1:
                         self.s_compute[a, k - 1] = msg.status["compute_us"]  # the sample before the page's
-            if current:
+                elif page == COUNT_PAGE and k >= 1:
+                    self.s_count[a, k - 1] = msg.status["compute_count"]   # likewise
+            if current and page == COUNT_PAGE:
+                self._cnt_done[a] = True
+            elif current:
                 self._st_done[a] = True
 
     def _drain(self) -> None:
@@ -414,6 +426,8 @@ class BusController:
                 self._on_message(m)
             elif self.procs is not None:
                 self.procs.check_alive()
+            elif self.alive is not None:
+                self.alive()
 
     # -- the Controller protocol ----------------------------------------------------------------
 
@@ -437,10 +451,13 @@ class BusController:
         self._sp = [[] for _ in range(self.M)]
         self._sp_done = [False] * self.M
         self._st_done = [False] * self.M
+        self._cnt_done = [False] * self.M
 
     def _complete(self) -> bool:
-        """Lockstep: every agent's setpoints and STATUS page of the sample; realtime: the setpoints."""
-        return all(self._sp_done) and (self.realtime or all(self._st_done))
+        """Lockstep: every agent's setpoints and STATUS page of the sample (and page 5 with expect_counts,
+        from sample 1 on); realtime: the setpoints."""
+        counts = not self.expect_counts or self.period < 1 or self._priming or all(self._cnt_done)
+        return all(self._sp_done) and (self.realtime or (all(self._st_done) and counts))
 
     def reset(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> None:
         """With bc.attach: make sure every agent hears us (see prime); spawned agents need nothing."""
@@ -569,6 +586,8 @@ class BusController:
         out["bus.deadline_miss"] = self.s_miss.copy()
         for a in range(self.M):
             out[f"bus.compute_us.agent{a + 1}"] = _hold(self.s_compute[a])
+            if self.expect_counts:
+                out[f"bus.instructions.agent{a + 1}"] = self.s_count[a].copy()   # every sample, NaN: unknown
         out["conv_residual_Nm"] = _max_held(self.s_conv)
         return out
 
@@ -629,7 +648,10 @@ class BusController:
 
 
 _PAGE_FIELDS = {0: ("mode", "converged", "iterations_used", "conv_residual_Nm"), 1: ("qp_residual", "compute_us"),
-                2: (), 3: ("faults",), 4: ("timeouts", "substituted", "bus_errors", "saturated")}
+                2: (), 3: ("faults",), 4: ("timeouts", "substituted", "bus_errors", "saturated"),
+                5: ("compute_count",)}
+#: The STATUS page with the instruction count (not in the rotation; tbm_proto.h).
+COUNT_PAGE = schema.PROTO_STATUS_ROTATION
 _RXI = {c: i for i, c in enumerate(protocol.RX_CLASSES)}
 _PAGE_REJECTS = {2: [_RXI[c] for c in ("bad_crc", "bad_counter", "stale_counter", "unknown_id")],
                  3: [_RXI[c] for c in ("bad_length", "bad_fd", "past_sample")]}
@@ -693,11 +715,13 @@ def open_bus(iface: str, fd: bool) -> Any:
         raise BusError(f"cannot open SocketCAN interface {iface}{' (FD)' if fd else ''}: {e}") from None
 
 
-def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
+def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool = False,
+            alive: Callable[[], None] | None = None) -> BusRun:
     """Run the scenario closed loop with the agents on the bus (spawned, or attached to with bc.attach).
 
     ``bus``: an open python-can bus to use instead of opening bc.iface; then no agents are started
-    (whatever answers on that bus is the controller: a test double, or agents attached to)."""
+    (whatever answers on that bus is the controller: a test double, agents attached to, or the PIL relay of
+    tbmhil.bus.pil with ``expect_counts`` (STATUS page 5 every sample) and ``alive`` (raises if an agent died))."""
     validate_run(cfg, bc, check_daemon=bus is None)
     lib, drive, scen, plant = prepare(cfg)
     M = n_agents(cfg)
@@ -736,7 +760,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
             procs = _agent_processes(cfg, bc, owners, cpus)
             procs.start()
         ctrl = BusController(cfg, bc, bus, owners, scen.steps, plant.torque_drive,
-                             native.config_hash(drive, settings, lib), log, procs)
+                             native.config_hash(drive, settings, lib), log, procs, expect_counts, alive)
         try:
             trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})")
             ctrl.finish()

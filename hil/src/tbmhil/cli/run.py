@@ -11,6 +11,7 @@ from typing import Any
 from .common import (
     EXIT_FAILURE,
     EXIT_OK,
+    UsageError,
     add_scenario_options,
     bus_or_vm,
     checked,
@@ -59,6 +60,16 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                         "else build/host/bin/tbm-agent)")
     b.add_argument("--agent-logs", default=None, metavar="DIR",
                    help="keep the agents' stderr as DIR/agent<I>.log (default: a temporary directory)")
+    b.add_argument("--pil", default=None, metavar="TARGET", choices=("cortex-m4f", "cortex-m7"),
+                   help="processor in the loop: every agent is the cross image build/cross/TARGET/pil.elf in its "
+                        "own qemu-system-arm (cortex-m4f: mps2-an386, cortex-m7: mps2-an500; -icount shift=0), over "
+                        "SLCAN on the QEMU serial socket; lockstep only; no SocketCAN needed. The summary gets "
+                        "the instruction counts (pil)")
+    b.add_argument("--pil-image", default=None, metavar="ELF",
+                   help="--pil: the image (default build/cross/TARGET/pil.elf of `make cross`)")
+    b.add_argument("--machine", default=None, metavar="FILE",
+                   help="--pil: the machine file the image is generated from, checked against the run's "
+                        "configuration (default firmware/machines/n4_m2.toml, the default of `make cross`)")
     b.add_argument("--vm-timeout", type=positive_float, default=3600.0, metavar="S",
                    help="kill the VM fallback after S seconds, boot included (default 3600)")
 
@@ -82,6 +93,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..output.trace import summarize
     cfg = sim_config(args)
     bc = bus_config(args)
+    if args.pil:
+        return cmd_pil(args, cfg, bc)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
     rc = bus_or_vm(args, bc.iface, output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
     if rc is not None:
@@ -101,3 +114,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     for f in result.agent_failures:
         print(f"tbm-hil: error: {f}", file=sys.stderr)
     return EXIT_FAILURE if result.agent_failures else EXIT_OK
+
+
+def cmd_pil(args: argparse.Namespace, cfg: Any, bc: Any) -> int:
+    """`tbm-hil run --pil TARGET` (tbmhil.bus.pil): natively, no SocketCAN and no VM."""
+    from ..bus import pil
+    from ..bus.harness import BusError, validate_run
+    from ..output.trace import summarize
+    if args.attach:
+        raise UsageError("--pil starts its agents (one QEMU each): --attach does not apply")
+    machine_file = args.machine or pil.default_machine()
+    checked(validate_run, cfg, bc, False)
+    checked(pil.validate_pil, cfg, bc.timing, args.pil, machine_file)
+    try:
+        result = pil.run_pil(cfg, bc, args.pil, args.pil_image, machine_file)
+    except (BusError, pil.PilError) as e:
+        print(f"tbm-hil: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    summary = summarize(result.trace)
+    write_outputs(result.trace, args, summary)
+    if not args.quiet:
+        print_summary(summary)
+        p = summary["pil"]
+        print(f"pil ({p['target']}, {p['samples']} samples): instructions per agent and sample p50 "
+              f"{p['instructions_per_sample']['p50']}, p99 {p['instructions_per_sample']['p99']}, max "
+              f"{p['instructions_per_sample']['max']}; critical path p50 {p['critical_path_instructions']['p50']}, "
+              f"max {p['critical_path_instructions']['max']} ({p['cycles_estimate']['time_ms_low']:.2f}.."
+              f"{p['cycles_estimate']['time_ms_high']:.2f} ms at {p['cycles_estimate']['clock_hz'] / 1e6:g} MHz, "
+              f"CPI {p['cpi_assumed'][0]:g}..{p['cpi_assumed'][1]:g})")
+    return EXIT_OK
