@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count bench-tools demo clean distclean help FORCE
+        cross cross-toolchain count bench-tools pil-setup pil pil-test demo clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -321,10 +321,10 @@ lint: setup
 # pytest against the built libraries (pytest exit 5 = nothing collected = failure).
 TBM_LIB_ENV = TBM_LIB="$(abspath $(LIB_FLOAT_SO))" TBM_LIB_DOUBLE="$(abspath $(LIB_DOUBLE_SO))"
 
-pytest: all setup hil-setup vm-setup
+pytest: all setup hil-setup vm-setup pil-setup
 	@set +e; cd "$(CURDIR)"; \
-	echo "$(TBM_LIB_ENV) $(VENV)/bin/python -m pytest -q -m 'not hil' $(PYTEST_ARGS) $(PYTEST_DIR)"; \
-	$(TBM_LIB_ENV) $(VENV)/bin/python -m pytest -q -m 'not hil' $(PYTEST_ARGS) $(PYTEST_DIR); rc=$$?; \
+	echo "$(TBM_LIB_ENV) $(VENV)/bin/python -m pytest -q -m 'not hil and not pil' $(PYTEST_ARGS) $(PYTEST_DIR)"; \
+	$(TBM_LIB_ENV) $(VENV)/bin/python -m pytest -q -m 'not hil and not pil' $(PYTEST_ARGS) $(PYTEST_DIR); rc=$$?; \
 	if [ "$$rc" -eq 5 ]; then \
 	    echo "pytest: no tests were collected in $(PYTEST_DIR)/; failing so that CI cannot pass silently" >&2; exit 1; \
 	fi; \
@@ -345,7 +345,7 @@ vm-setup:
 # HIL tests over vcan0 (pytest -m hil): natively where the kernel has SocketCAN, else all of them
 # in ONE virtme-ng VM boot (python -m tbmhil.bus.vm). Says which; fails if none ran.
 HIL_PYTEST = $(VENV)/bin/python -m pytest -q -m hil -p no:cacheprovider $(PYTEST_ARGS) $(PYTEST_DIR)
-hil: all setup hil-setup vm-setup
+hil: all setup hil-setup vm-setup pil-setup
 	@set +e; cd "$(CURDIR)"; \
 	if $(VENV)/bin/python -c "import sys; from tbmhil.bus import vm; ok, why = vm.can_support('vcan0'); print('hil: ' + why); sys.exit(0 if ok else 1)"; then \
 	    echo "hil: running the HIL tests natively on vcan0"; \
@@ -361,9 +361,9 @@ hil: all setup hil-setup vm-setup
 	exit $$rc
 
 # sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
-test: check unit lint sanitize fuzz-short mutants pytest hil
+test: check unit lint sanitize fuzz-short mutants pytest pil-test hil
 
-demo: all setup hil-setup vm-setup
+demo: all setup hil-setup vm-setup pil-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
 
 # ---------------------------------------------------------------------------
@@ -491,7 +491,11 @@ BENCH_OBJS  := $(patsubst $(BENCH_DIR)/%.c,$(BENCH_BUILD)/%.o,$(sort $(wildcard 
 QEMU_COUNT   = qemu-system-arm -M mps2-an386 -icount shift=0 -nographic -monitor none -serial none \
                -semihosting-config enable=on,target=native
 
-bench-tools: cross-toolchain
+bench-tools: cross-toolchain pil-setup
+
+# QEMU for the emulated Cortex-M boards: make count, and the PIL runs of the tbmhil package (tbm-hil run --pil;
+# the targets that run the package install it). The list is tbmhil.bus.pil.APT_PACKAGES (tests/test_setup_lists.py).
+pil-setup:
 	@tools/ensure_apt.sh qemu-system-arm
 
 # BENCH_DEFS: what-if settings of the bench (firmware/bench/bench.c), e.g. -DBENCH_QP_ACCURACY=1e-6.
@@ -512,6 +516,25 @@ $(BENCH_BUILD)/bench.elf: $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a $(BENCH_DIR)/
 
 count: $(BENCH_BUILD)/bench.elf | bench-tools
 	$(QEMU_COUNT) -kernel $<
+
+# Processor in the loop (docs/hil.md): every agent is build/cross/<target>/pil.elf in its own QEMU, over
+# SLCAN on the serial socket, lockstep against the plant (tbmhil.bus.pil). pil-test: the PIL tests of
+# tests/test_pil.py (a 1-s set2 run on the M4F against sim); pil: a 10-s set2 run on the M4F (PIL_ARGS to
+# change it, e.g. PIL_ARGS='--pil cortex-m7'), out/pil.json and out/pil.rrd. The package list of
+# bench-tools is tbmhil.bus.pil.APT_PACKAGES (tests/test_setup_lists.py).
+PIL_ARGS ?= --pil cortex-m4f
+PIL_IMAGES = $(foreach t,$(CROSS_TARGETS),$(BUILD)/cross/$(t)/pil.elf)
+pil-test: all setup bench-tools $(PIL_IMAGES)
+	@cd "$(CURDIR)"; set +e; \
+	$(TBM_LIB_ENV) $(VENV)/bin/python -m pytest -q -m pil $(PYTEST_ARGS) $(PYTEST_DIR)/test_pil.py; rc=$$?; \
+	if [ "$$rc" -eq 5 ]; then echo "pil-test: no PIL tests were collected; failing" >&2; exit 1; fi; \
+	exit $$rc
+
+pil: all setup bench-tools $(PIL_IMAGES)
+	@mkdir -p out
+	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil run $(PIL_ARGS) --scenario set2 --duration 10 --quiet \
+	    --summary out/pil.json --rrd out/pil.rrd
+	@$(PYTHON) -c "import json; p = json.load(open('out/pil.json'))['pil']; print(json.dumps({k: p[k] for k in ('target', 'samples', 'instructions_per_sample', 'critical_path_instructions', 'cycles_estimate', 'cpi_assumed')}, indent=1))"
 
 # ---------------------------------------------------------------------------
 clean:
@@ -539,11 +562,11 @@ help:
 	@echo "make check-schema      the files generated from firmware/schema/tbm.toml up to date (tools/gen_schema.py --check, gen_dbc.py --check)"
 	@echo "make unit              Unity tests tests/unit/test_*.c, each against the float and the double library; fails on a failure, crash or missing summary"
 	@echo "make lint              first setup; ruff and mypy on hil/src (strict) and tests/"
-	@echo "make pytest            pytest tests/ without the HIL tests (-m 'not hil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup"
-	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup"
-	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + pytest + hil (CI: .ci/run runs make test and make cross)"
-	@echo "make unit-asan         the Unity tests under ASan+UBSan with gcc (quality.mk)"
-	@echo "make unit-asan-clang   the Unity tests under ASan+UBSan with clang (installs clang-deps)"
+	@echo "make pytest            pytest tests/ without the HIL and PIL tests (-m 'not hil and not pil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup, pil-setup"
+	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup, pil-setup"
+	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + pytest + pil-test + hil (CI: .ci/run runs make test and make cross)"
+	@echo "make unit-asan         the Unity tests under ASan+UBSan with gcc (quality.mk); first unity"
+	@echo "make unit-asan-clang   the Unity tests under ASan+UBSan with clang; first unity, clang-deps"
 	@echo "make unit-valgrind     valgrind memcheck on three unit programs (test_proto test_bus test_qp; installs valgrind)"
 	@echo "make sanitize          = unit-asan + unit-asan-clang + unit-valgrind"
 	@echo "make clang-deps        Debian packages clang libclang-rt-14-dev (the sanitizer and libFuzzer builds)"
@@ -555,10 +578,13 @@ help:
 	@echo "make mutants           every mutant of tools/mutants.toml must be killed by the float unit tests (tools/mutants.py; first unity)"
 	@echo "make check-mutants     every mutant's snippet of tools/mutants.toml still occurs exactly once"
 	@echo "make cross-toolchain   Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi"
-	@echo "make cross             Cortex-M4F (float) and Cortex-M7 (double) images build/cross/*/tbm.elf (installs cross-toolchain); call graph and stack from Reset_Handler; flash/RAM/stack table"
-	@echo "make bench-tools       first cross-toolchain; Debian package qemu-system-arm (the emulated Cortex-M boards)"
+	@echo "make cross             Cortex-M4F (float) and Cortex-M7 (double) images build/cross/*/tbm.elf and the PIL images build/cross/*/pil.elf (installs cross-toolchain); call graph and stack from Reset_Handler; flash/RAM/stack table"
+	@echo "make bench-tools       = cross-toolchain + pil-setup"
+	@echo "make pil-setup         Debian package qemu-system-arm (the emulated Cortex-M boards of make count and tbm-hil run --pil)"
+	@echo "make pil-test          the PIL tests (tests/test_pil.py -m pil): the cross image in QEMU per agent, lockstep against sim; first all, setup, bench-tools"
+	@echo "make pil               a 10-s set2 PIL run on the Cortex-M4F (tbm-hil run --pil, PIL_ARGS), out/pil.json and out/pil.rrd; first all, setup, bench-tools"
 	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
-	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
+	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup, pil-setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"
 	@echo "make help              this list"

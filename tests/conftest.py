@@ -66,6 +66,7 @@ def cli(tmp_path: Path) -> CliRun:
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "vm: boots a virtme-ng VM from the host (~30 s per boot)")
     config.addinivalue_line("markers", "hil: needs SocketCAN (vcan0): `make hil` runs these natively or in one VM")
+    config.addinivalue_line("markers", "pil: starts qemu-system-arm with the PIL images: `make pil-test` runs these")
 
 
 @pytest.fixture(scope="session")

@@ -374,6 +374,12 @@ def test_vm_packages_are_the_vm_setup_list() -> None:
     assert [set(x.packages) for x in s.setup] == [set(vm.APT_PACKAGES)]
 
 
+def test_pil_packages_are_the_pil_setup_list() -> None:
+    from tbmhil.bus import pil
+    s = makefile.scan_target(REPO, "pil-setup")
+    assert [set(x.packages) for x in s.setup] == [set(pil.APT_PACKAGES)]
+
+
 def _dpkg(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(["dpkg-query", *args], capture_output=True, text=True, timeout=60)
 

@@ -58,12 +58,16 @@ class Target:
     cpi: tuple[float, float]   # cycles per instruction assumed (low, high): docs/hil.md, "PIL"
 
 
-#: The CPI ranges come from the QP's inner loop (the bulk of every sample, tbm_qp.c gradient()) against the
-#: cores' published instruction timings, with zero flash wait states (QEMU models none; an STM32's ART /
-#: the M7's caches hide them for a loop): docs/hil.md.
+#: The CPI ranges (docs/hil.md, "PIL"): the QP's matrix-vector kernel (tbm_la_gemv, about 2/3 of a sample's
+#: instructions) is 11 instructions per four multiply-adds on both cores (5 loads, 4 vmla, cmp, bne; in
+#: `arm-none-eabi-objdump -d build/cross/<target>/pil.elf`); the rest is element-wise FP and integer code.
+#: Cortex-M4F (its TRM): VLDR 1-2 cycles, VMLA.F32 3, a taken branch 2-4: 20-27 cycles per pass, CPI
+#: 1.8-2.5 in the kernel, 1.1-2 elsewhere -> 1.5-2.5. Cortex-M7 (double-precision image): dual issue
+#: pairs loads with FP operations, VMLA.F64 is not single-issue -> a coarser 1.0-2.5. Zero flash wait states
+#: (QEMU models none; the STM32's ART accelerator / the M7's caches hide them for loops).
 TARGETS: dict[str, Target] = {
-    "cortex-m4f": Target("cortex-m4f", "mps2-an386", "STM32F42x (Cortex-M4F)", 168e6, (1.8, 2.4)),
-    "cortex-m7": Target("cortex-m7", "mps2-an500", "STM32F76x (Cortex-M7)", 216e6, (1.0, 2.0)),
+    "cortex-m4f": Target("cortex-m4f", "mps2-an386", "STM32F42x (Cortex-M4F)", 168e6, (1.5, 2.5)),
+    "cortex-m7": Target("cortex-m7", "mps2-an500", "STM32F76x (Cortex-M7)", 216e6, (1.0, 2.5)),
 }
 
 
