@@ -7,9 +7,6 @@
 /* CAN FD payload length of each DLC code (ISO 11898-1). */
 static const uint8_t dlc_len[16] = { 0u, 1u, 2u, 3u, 4u, 5u, 6u, 7u, 8u, 12u, 16u, 20u, 24u, 32u, 48u, 64u };
 
-static const char hex_digit[16] = { '0', '1', '2', '3', '4', '5', '6', '7',
-                                    '8', '9', 'A', 'B', 'C', 'D', 'E', 'F' };
-
 int tbm_slcan_dlc_of_len(int len)
 {
     int c;
@@ -56,6 +53,14 @@ static int64_t hex_field(const char *s, int n)
     return v;
 }
 
+/* The upper-case hex digit of the low four bits of v. */
+static char hex_char(uint32_t v)
+{
+    static const char digit[16] = { '0', '1', '2', '3', '4', '5', '6', '7',
+                                    '8', '9', 'A', 'B', 'C', 'D', 'E', 'F' };
+    return digit[v & 0xFu];
+}
+
 int tbm_slcan_encode(const tbm_can_frame_t *f, unsigned flags, char *line, int max)
 {
     const int ext = (flags & TBM_SLCAN_F_EXT) != 0u;
@@ -66,7 +71,7 @@ int tbm_slcan_encode(const tbm_can_frame_t *f, unsigned flags, char *line, int m
     if (f == NULL || line == NULL) {
         return -1;
     }
-    if (f->id > (ext ? 0x1FFFFFFFu : 0x7FFu) || f->len > TBM_CAN_MAX_LEN) {
+    if (f->id > (ext ? 0x1FFFFFFFu : 0x7FFu) || (int)f->len > TBM_CAN_MAX_LEN) {
         return -1;
     }
     if (f->fd != 0u) {
@@ -90,20 +95,24 @@ int tbm_slcan_encode(const tbm_can_frame_t *f, unsigned flags, char *line, int m
     if (max < need) {
         return -1;
     }
-    line[pos++] = letter;
+    line[pos] = letter;
+    pos++;
     for (i = id_digits - 1; i >= 0; --i) {
-        line[pos++] = hex_digit[(f->id >> (4 * (unsigned)i)) & 0xFu];
+        line[pos] = hex_char(f->id >> (4u * (unsigned)i));
+        pos++;
     }
-    line[pos++] = hex_digit[dlc];
+    line[pos] = hex_char((uint32_t)dlc);
+    pos++;
     if ((flags & TBM_SLCAN_F_RTR) == 0u) {
         for (i = 0; i < (int)f->len; ++i) {
-            line[pos++] = hex_digit[f->data[i] >> 4];
-            line[pos++] = hex_digit[f->data[i] & 0xFu];
+            line[pos] = hex_char((uint32_t)f->data[i] >> 4u);
+            line[pos + 1] = hex_char((uint32_t)f->data[i]);
+            pos += 2;
         }
     }
-    line[pos++] = '\r';
-    line[pos] = '\0';
-    return pos;
+    line[pos] = '\r';
+    line[pos + 1] = '\0';
+    return pos + 1;
 }
 
 tbm_slcan_kind_t tbm_slcan_decode(const char *line, int len, tbm_can_frame_t *f, unsigned *flags)
@@ -126,7 +135,10 @@ tbm_slcan_kind_t tbm_slcan_decode(const char *line, int len, tbm_can_frame_t *f,
     case 'B': fd = 1; fl = TBM_SLCAN_F_EXT | TBM_SLCAN_F_BRS; break;
     default: return TBM_SLCAN_COMMAND;
     }
-    id_digits = ((fl & TBM_SLCAN_F_EXT) != 0u) ? 8 : 3;
+    id_digits = 3;
+    if ((fl & TBM_SLCAN_F_EXT) != 0u) {
+        id_digits = 8;
+    }
     if (len < 1 + id_digits + 1) {
         return TBM_SLCAN_INVALID;
     }

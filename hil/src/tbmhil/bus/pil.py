@@ -21,6 +21,7 @@ summary gets them under ``pil``, with a cycle estimate from the CPI range of the
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import select
 import shutil
@@ -45,6 +46,12 @@ QEMU = "qemu-system-arm"
 #: Debian packages PIL needs (the Makefile's setup lists install them: tests/test_setup_lists.py).
 APT_PACKAGES = ("qemu-system-arm",)
 CONNECT_TIMEOUT_S = 20.0
+#: The agents' timeouts in PIL, the protocol's largest (TBM_BUS_TIMEOUT_MAX_US): while a core sleeps in WFI
+#: QEMU's virtual clock follows the host's, and a loaded host (a CI runner, other jobs) can hold one sample
+#: of the relay up for seconds; in lockstep no timeout may fire.
+PIL_TIMEOUT_MS = 60000.0
+#: The harness's wait per sample in PIL (BusConfig.wait_s unless given).
+PIL_WAIT_S = 120.0
 
 
 @dataclass(frozen=True)
@@ -204,9 +211,9 @@ class RelayBus:
 class QemuAgents:
     """M qemu-system-arm processes, one per agent, and their SLCAN channels."""
 
-    def __init__(self, target: Target, image: Path, agents: int, fd: bool, timeout_us: int,
+    def __init__(self, target: Target, image: Path, agents: int, fd: bool, timeouts_us: tuple[int, int],
                  log_dir: str | None = None) -> None:
-        self.target, self.image, self.M, self.fd, self.timeout_us = target, image, agents, fd, timeout_us
+        self.target, self.image, self.M, self.fd, self.timeouts_us = target, image, agents, fd, timeouts_us
         self.tmp = Path(tempfile.mkdtemp(prefix="tbm-pil-"))
         self.log_dir = Path(log_dir) if log_dir else self.tmp
         self.procs: list[subprocess.Popen[bytes]] = []
@@ -222,8 +229,8 @@ class QemuAgents:
         ports = []
         for a in range(self.M):
             elf = self.tmp / f"agent{a + 1}.elf"
-            patch_elf(self.image, elf, {"tbm_image_agent_index": a, "tbm_image_meas_timeout_us": self.timeout_us,
-                                        "tbm_image_step_timeout_us": self.timeout_us})
+            patch_elf(self.image, elf, {"tbm_image_agent_index": a, "tbm_image_meas_timeout_us": self.timeouts_us[0],
+                                        "tbm_image_step_timeout_us": self.timeouts_us[1]})
             port = _free_port()
             log = open(self.log_dir / f"qemu{a + 1}.log", "wb")   # noqa: SIM115 - closed with the process
             self.procs.append(subprocess.Popen(qemu_argv(self.target.board, elf, port), stdin=subprocess.DEVNULL,
@@ -234,8 +241,8 @@ class QemuAgents:
             give_up = time.monotonic() + CONNECT_TIMEOUT_S
             while True:
                 try:
-                    bus = can.Bus(interface="slcan", channel=f"socket://127.0.0.1:{port}", sleep_after_open=0,
-                                  timeout=0)
+                    bus: Any = can.Bus(interface="slcan", channel=f"socket://127.0.0.1:{port}",
+                                       sleep_after_open=0, timeout=0)
                     break
                 except (can.CanError, OSError, ValueError) as e:
                     if self.procs[a].poll() is not None or time.monotonic() > give_up:
@@ -243,7 +250,10 @@ class QemuAgents:
                                        f"{self.describe(a)}") from None
                     time.sleep(0.05)
             # what an SLCAN host sends: close, bit rate(s), open (answered by the image's adapter)
-            bus.set_bitrate(1_000_000, 5_000_000) if self.fd else bus.set_bitrate(500_000)
+            if self.fd:
+                bus.set_bitrate(1_000_000, 5_000_000)
+            else:
+                bus.set_bitrate(500_000)
             self.buses.append(bus)
         return RelayBus(self.buses)
 
@@ -353,12 +363,14 @@ def default_machine() -> str | None:
 def run_pil(cfg: SimConfig, bc: Any, target_name: str, image: str | None = None,
             machine_file: str | None = None) -> Any:
     """`tbm-hil run --pil TARGET`: the lockstep loop of run_bus with each agent a QEMU-run image."""
-    from .harness import LOCKSTEP_AGENT_TIMEOUT_MS, BusRun, run_bus
+    from .harness import BusRun, run_bus
     validate_pil(cfg, bc.timing, target_name, machine_file)
     target = TARGETS[target_name]
     M = 1 if cfg.coordination == "centralized" else cfg.agents
-    meas_ms = bc.meas_timeout_ms if bc.meas_timeout_ms is not None else LOCKSTEP_AGENT_TIMEOUT_MS
-    agents = QemuAgents(target, image_path(target_name, image), M, cfg.fd, int(meas_ms * 1e3), bc.agent_log_dir)
+    bc = dataclasses.replace(bc, meas_timeout_ms=bc.meas_timeout_ms or PIL_TIMEOUT_MS,
+                             step_timeout_ms=bc.step_timeout_ms or PIL_TIMEOUT_MS, wait_s=bc.wait_s or PIL_WAIT_S)
+    agents = QemuAgents(target, image_path(target_name, image), M, cfg.fd,
+                        (int(bc.meas_timeout_ms * 1e3), int(bc.step_timeout_ms * 1e3)), bc.agent_log_dir)
     t0 = time.time()
     try:
         relay = agents.start()
