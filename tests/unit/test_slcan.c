@@ -157,7 +157,8 @@ static void test_malformed_lines_rejected(void)
         "t12",          /* no DLC */
         "t1231",        /* DLC 1, no data */
         "t1231123",     /* one digit too many */
-        "t12390011223344556677",  /* classic DLC 9 */
+        "t12390011223344556677",  /* classic DLC 9, 8 bytes */
+        "t1239001122334455667788",  /* classic DLC 9 with its 9 bytes */
         "t12G1AA",      /* non-hex identifier */
         "t1231AG",      /* non-hex data */
         "t8001AA",      /* 12-bit identifier */
