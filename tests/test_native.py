@@ -38,7 +38,8 @@ def test_constants_are_the_librarys(lib: native.Lib, monkeypatch: pytest.MonkeyP
     monkeypatch.setitem(schema.ABI_FIXED, "fault_code_count", 7)
     assert native.check_constants(lib.limits) == ["fault_code_count is 7 here, 8 in C"]
     monkeypatch.setitem(schema.ABI_FIXED, "proto_status_pages", 4)
-    assert "proto_status_pages is 4 here, 5 in C" in native.check_constants(lib.limits)
+    pages = schema.PROTO_STATUS_PAGES
+    assert f"proto_status_pages is 4 here, {pages} in C" in native.check_constants(lib.limits)
 
 
 def test_default_params_are_table1() -> None:

@@ -168,8 +168,11 @@ class RelayBus:
         self._receivers = _dbc_receivers()
 
     def send(self, msg: Any, timeout: float | None = None) -> None:
+        """To every agent, blocking (``timeout`` is ignored): pyserial's socket write raises a write timeout
+        even after it sent every byte when the socket stays full (QEMU takes one character at a time), and
+        the harness's retry would then send the frame twice (a repeated alive counter at the agents)."""
         for b in self.buses:
-            b.send(msg, timeout=timeout)
+            b.send(msg, timeout=None)
 
     def _read(self, i: int) -> None:
         while True:
