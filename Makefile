@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count bench-tools demo clean distclean help FORCE
+        cross cross-toolchain count count-gate count-baseline bench-tools demo clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -361,7 +361,7 @@ hil: all setup hil-setup vm-setup
 	exit $$rc
 
 # sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
-test: check unit lint sanitize fuzz-short mutants pytest hil
+test: check unit lint sanitize fuzz-short mutants count-gate pytest hil
 
 demo: all setup hil-setup vm-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
@@ -495,6 +495,29 @@ $(BENCH_BUILD)/bench.elf: $(BENCH_OBJS) $(cortex-m4f_DIR)/libtbm.a $(BENCH_DIR)/
 count: $(BENCH_BUILD)/bench.elf | bench-tools
 	$(QEMU_COUNT) -kernel $<
 
+# The regression gate (tools/count_gate.py): the counts of a fresh run against the baseline checked in
+# at COUNT_BASELINE; a count more than 2 % (or one tick) above it fails. Deterministic, so it gates
+# make test. To accept a change of the counts, rewrite the baseline (make count-baseline) and commit
+# it with the change. QEMU writes the semihosting console to stderr.
+COUNT_BASELINE ?= $(BENCH_DIR)/baseline/cortex-m4f.json
+COUNT_OUT       = $(BENCH_BUILD)/count.txt
+COUNT_VERSIONS  = --toolchain "$$($(CROSS_CC) --version | head -n1)" --qemu "$$(qemu-system-arm --version | head -n1)"
+count_gate_default = @if [ -n "$(strip $(BENCH_DEFS)$(CROSS_EXTRA_CFLAGS))" ]; then \
+	    echo "$@: the baseline is of the default bench and build; unset BENCH_DEFS and CROSS_EXTRA_CFLAGS" >&2; exit 2; fi
+count-gate: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(count_gate_default)
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(QEMU_COUNT) -kernel $< 2>&1 | tee $(COUNT_OUT).tmp
+	@mv $(COUNT_OUT).tmp $(COUNT_OUT)
+	$(PYTHON) tools/count_gate.py --baseline $(COUNT_BASELINE) $(COUNT_VERSIONS) $(COUNT_OUT)
+
+count-baseline: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(count_gate_default)
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(QEMU_COUNT) -kernel $< 2>&1 | tee $(COUNT_OUT).tmp
+	@mv $(COUNT_OUT).tmp $(COUNT_OUT)
+	$(PYTHON) tools/count_gate.py --baseline $(COUNT_BASELINE) $(COUNT_VERSIONS) --write $(COUNT_OUT)
+
 # ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
@@ -523,9 +546,9 @@ help:
 	@echo "make lint              first setup; ruff and mypy on hil/src (strict) and tests/"
 	@echo "make pytest            pytest tests/ without the HIL tests (-m 'not hil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup"
 	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup"
-	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + pytest + hil (CI: .ci/run runs make test and make cross)"
-	@echo "make unit-asan         the Unity tests under ASan+UBSan with gcc (quality.mk)"
-	@echo "make unit-asan-clang   the Unity tests under ASan+UBSan with clang (installs clang-deps)"
+	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + count-gate + pytest + hil (CI: .ci/run runs make test and make cross)"
+	@echo "make unit-asan         the Unity tests under ASan+UBSan with gcc (quality.mk); first unity"
+	@echo "make unit-asan-clang   the Unity tests under ASan+UBSan with clang; first unity, clang-deps"
 	@echo "make unit-valgrind     valgrind memcheck on three unit programs (test_proto test_bus test_qp; installs valgrind)"
 	@echo "make sanitize          = unit-asan + unit-asan-clang + unit-valgrind"
 	@echo "make clang-deps        Debian packages clang libclang-rt-14-dev (the sanitizer and libFuzzer builds)"
@@ -540,6 +563,8 @@ help:
 	@echo "make cross             Cortex-M4F (float) and Cortex-M7 (double) images build/cross/*/tbm.elf (installs cross-toolchain); call graph and stack from Reset_Handler; flash/RAM/stack table"
 	@echo "make bench-tools       first cross-toolchain; Debian package qemu-system-arm (the emulated Cortex-M boards)"
 	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
+	@echo "make count-gate        the regression gate: make count's instruction counts against firmware/bench/baseline/cortex-m4f.json, fails on a count more than 2 % (or one tick) above it (tools/count_gate.py); first bench-tools"
+	@echo "make count-baseline    rewrite firmware/bench/baseline/cortex-m4f.json from a fresh make count (commit it with the change that moved the counts); first bench-tools"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"

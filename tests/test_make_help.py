@@ -65,8 +65,10 @@ def test_help_names_the_packages_a_setup_target_installs() -> None:
 def test_test_line_is_what_the_rule_runs() -> None:
     # the issue: help said "check + unit + pytest" while the rule also runs hil
     db = makefile.database(REPO)
-    assert db.prerequisites["test"] == ("check", "unit", "lint", "pytest", "hil")
-    assert help_lines()["test"].startswith("= check + unit + lint + pytest + hil")
+    prereqs = db.prerequisites["test"]
+    assert prereqs[:3] == ("check", "unit", "lint") and prereqs[-2:] == ("pytest", "hil")
+    assert "count-gate" in prereqs   # the instruction-count regression gate (tools/count_gate.py)
+    assert help_lines()["test"].startswith("= " + " + ".join(prereqs))
 
 
 _DOC_REF = re.compile(r"(?<![\w./-])((?:[\w.-]+/)*[\w.-]+\.md)\b")
