@@ -3,9 +3,11 @@
  * tbm-agent: one MPC agent node of the distributed drive controller on a CAN bus.
  *
  *   tbm-agent --id I --motors 1,2 --bus vcan0 [--fd] [--config FILE] [options]
+ *   tbm-agent --machine FILE --id I --bus vcan0 [options]
  *
- * Builds one agent (tbm_agent_init with tbm_params_default and tbm_agent_settings_default, then
- * the config file and the command line override), one bus node (tbm_bus_init), opens the CAN
+ * Builds one agent (tbm_agent_init with the machine file's parameters and settings, --machine FILE,
+ * or tbm_params_default and tbm_agent_settings_default, then the config file and the command line
+ * override), one bus node (tbm_bus_init), opens the CAN
  * interface through the port (tbm_port.h, SocketCAN on Linux) with the node's receive
  * identifiers, and runs the node loop of tbm_node.h (the one the bare-metal image runs) until
  * SIGINT or SIGTERM, telling the user what each pass did.
@@ -46,15 +48,11 @@ static volatile sig_atomic_t g_stop;
 
 /* ---- build --------------------------------------------------------------------------------- */
 
-/* The agent (Table 1 parameters, the resolved settings) and its bus node. Returns 0 or an exit code
+/* The agent (the resolved parameters and settings) and its bus node. Returns 0 or an exit code
  * (message printed). */
 static int build(const tbm_agentd_config_t *c)
 {
-    tbm_params_t params;
-    tbm_err_t err = tbm_params_default(&params, c->n_motors);
-    if (err == TBM_OK) {
-        err = tbm_agent_init(&g_agent, &g_cache, (int)c->id - 1, &params, &c->settings, &g_scratch);
-    }
+    tbm_err_t err = tbm_agent_init(&g_agent, &g_cache, (int)c->id - 1, &c->params, &c->settings, &g_scratch);
     if (err != TBM_OK) {
         tbm_agentd_msg("cannot build agent %ld: %s", c->id, tbm_err_str(err));
         return tbm_agentd_config_error(err) ? TBM_AGENTD_EXIT_CONFIG : TBM_AGENTD_EXIT_LIBRARY;

@@ -4,6 +4,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include "tbm_agentd_config.h"
+#include "tbm_agentd_machine.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -120,8 +121,10 @@ void tbm_agentd_msg(const char *fmt, ...)
 static const char *where(const kv_t *kv, char *buf, size_t size)
 {
     size_t i;
-    if (kv->file != NULL) {
+    if (kv->file != NULL && kv->line > 0) {
         snprintf(buf, size, "%s:%d: %s", kv->file, kv->line, kv->key);
+    } else if (kv->file != NULL) {
+        snprintf(buf, size, "%s: %s", kv->file, kv->key);
     } else if (kv->is_setting) {
         snprintf(buf, size, "--set %s", kv->key);
     } else {
@@ -366,6 +369,7 @@ void tbm_agentd_config_usage(FILE *out)
 
     fprintf(out,
             "usage: " PROG " --id I --motors LIST --bus IFACE [--fd] [--config FILE] [options]\n"
+            "       " PROG " --machine FILE --id I --bus IFACE [options]\n"
             "\n"
             "One MPC agent node of the TBM cutterhead drive controller on a CAN bus (SocketCAN).\n"
             "Agent ids and motors are 1-based (by default agent 1 of 2 owns motors 1,2 of 4).\n"
@@ -378,7 +382,10 @@ void tbm_agentd_config_usage(FILE *out)
         fprintf(out, "  %-22s %s\n", left, OPTIONS[i].help);
     }
     fprintf(out,
-            "  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n",
+            "  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n  %-22s %s\n",
+            "--machine FILE", "machine file (TOML, firmware/machines/*.toml): motors and their parameters, partition, "
+            "Ts, bus kind, settings; an option or setting that differs from it is an error; --motors defaults to the "
+            "agent's group",
             "--no-fd", "classic CAN (overrides fd = yes of a config file)",
             "--set KEY=VALUE", "a controller setting (below); repeatable",
             "--config FILE", "read options and settings from FILE (the command line wins)",
@@ -430,7 +437,7 @@ void tbm_agentd_config_version(FILE *out)
 }
 
 /* Command line into g_kv; *config gets the last --config. */
-static int parse_argv(int argc, char **argv, const char **config, opts_t *o)
+static int parse_argv(int argc, char **argv, const char **config, const char **machine, opts_t *o)
 {
     int i;
     for (i = 1; i < argc; ++i) {
@@ -477,7 +484,7 @@ static int parse_argv(int argc, char **argv, const char **config, opts_t *o)
             continue;
         }
         k = find_option(name);
-        if (k < 0 && strcmp(name, "config") != 0 && strcmp(name, "set") != 0) {
+        if (k < 0 && strcmp(name, "config") != 0 && strcmp(name, "set") != 0 && strcmp(name, "machine") != 0) {
             tbm_agentd_msg("unknown option '--%s' (see --help)", name);
             return TBM_AGENTD_EXIT_CONFIG;
         }
@@ -496,6 +503,10 @@ static int parse_argv(int argc, char **argv, const char **config, opts_t *o)
         }
         if (strcmp(name, "config") == 0) {
             *config = value;
+            continue;
+        }
+        if (strcmp(name, "machine") == 0) {
+            *machine = value;
             continue;
         }
         kv = add_kv();
@@ -806,6 +817,119 @@ static int apply_setting(tbm_agent_settings_t *s, const kv_t *kv, int index)
     return 0;
 }
 
+/* ---- machine file --------------------------------------------------------------------------- */
+
+/* The last command-line or config-file entry of option k (for messages), NULL if none. */
+static const kv_t *last_option(int k)
+{
+    int i;
+    for (i = g_n_kv - 1; i >= 0; --i) {
+        if (!g_kv[i].is_setting && g_kv[i].index == k) {
+            return &g_kv[i];
+        }
+    }
+    return NULL;
+}
+
+static int conflict(int k, const tbm_agentd_machine_t *m, const char *file_value)
+{
+    const kv_t *kv = last_option(k);
+    static const kv_t none; /* not reached: o->have[k] means an entry exists */
+    return bad(kv != NULL ? kv : &none, "%s conflicts with the machine file %s (%s); leave it out, or change the file",
+               kv != NULL ? kv->value : "", m->path, file_value);
+}
+
+/* The structure options from the machine file; one given otherwise must agree with it. */
+static int machine_structure(opts_t *o, const tbm_agentd_machine_t *m)
+{
+    char buf[MAX_STR * 2];
+    int i;
+    if (o->have[K_N_MOTORS] && o->n_motors != m->n_motors) {
+        snprintf(buf, sizeof(buf), "motors = %d", m->n_motors);
+        return conflict(K_N_MOTORS, m, buf);
+    }
+    if (o->have[K_AGENTS] && o->agents != m->n_agents) {
+        snprintf(buf, sizeof(buf), "agents = %d", m->n_agents);
+        return conflict(K_AGENTS, m, buf);
+    }
+    if (o->have[K_MODE] && o->mode != m->mode) {
+        snprintf(buf, sizeof(buf), "coordination = %s", tbm_mode_str(m->mode));
+        return conflict(K_MODE, m, buf);
+    }
+    if (o->have[K_FD] && o->fd != (m->bus_kind == TBM_BUS_FD)) {
+        snprintf(buf, sizeof(buf), "kind = %s", m->bus_kind == TBM_BUS_FD ? "fd" : "classic");
+        return conflict(K_FD, m, buf);
+    }
+    if (o->have[K_PARTITION]) {
+        int same = o->n_partition == m->n_motors;
+        for (i = 0; same && i < m->n_motors; ++i) {
+            same = o->partition[i] == m->agent_of_motor[i] + 1;
+        }
+        if (!same) {
+            char list[MAX_STR];
+            format_list(list, sizeof(list), m->agent_of_motor, m->n_motors, 1);
+            snprintf(buf, sizeof(buf), "agent_of_motor = %s", list);
+            return conflict(K_PARTITION, m, buf);
+        }
+    }
+    o->have[K_N_MOTORS] = o->have[K_AGENTS] = o->have[K_MODE] = o->have[K_PARTITION] = 1;
+    o->n_motors = m->n_motors;
+    o->agents = m->n_agents;
+    o->mode = m->mode;
+    o->fd = m->bus_kind == TBM_BUS_FD;
+    o->n_partition = m->n_motors;
+    for (i = 0; i < m->n_motors; ++i) {
+        o->partition[i] = m->agent_of_motor[i] + 1;
+    }
+    return 0;
+}
+
+/* The machine file's settings: Ts_s, iterations and its [controller] settings, with its lines. */
+static int machine_settings(tbm_agent_settings_t *s, const tbm_agentd_machine_t *m)
+{
+    char num[64];
+    kv_t kv;
+    int i, rc;
+    memset(&kv, 0, sizeof(kv));
+    kv.file = m->path;
+    kv.is_setting = 1;
+    snprintf(kv.key, sizeof(kv.key), "Ts_s");
+    snprintf(num, sizeof(num), "%.17g", m->Ts_s);
+    kv.value = num;
+    kv.line = m->line_Ts_s;
+    rc = apply_setting(s, &kv, tbm_settings_find("Ts_s"));
+    if (rc != 0) {
+        return rc;
+    }
+    snprintf(kv.key, sizeof(kv.key), "iterations");
+    snprintf(num, sizeof(num), "%d", m->iterations);
+    kv.line = m->line_iterations;
+    rc = apply_setting(s, &kv, tbm_settings_find("max_iterations"));
+    for (i = 0; rc == 0 && i < m->n_settings; ++i) {
+        snprintf(kv.key, sizeof(kv.key), "%s", tbm_schema_setting(m->settings[i].index)->name);
+        kv.value = m->settings[i].value;
+        kv.line = m->settings[i].line;
+        rc = apply_setting(s, &kv, m->settings[i].index);
+    }
+    return rc;
+}
+
+/* 1 if setting index has the same value in a and b. */
+static int same_setting(const tbm_agent_settings_t *a, const tbm_agent_settings_t *b, int index)
+{
+    if (tbm_schema_setting(index)->type == TBM_SETTING_LIST) {
+        const int *va = NULL, *vb = NULL;
+        const int na = tbm_settings_get_list(a, index, &va);
+        const int nb = tbm_settings_get_list(b, index, &vb);
+        return na == nb && (na <= 0 || memcmp(va, vb, (size_t)na * sizeof(int)) == 0);
+    } else {
+        double xa = 0.0, xb = 0.0;
+        (void)tbm_settings_get(a, index, &xa);
+        (void)tbm_settings_get(b, index, &xb);
+        return xa == xb;
+    }
+}
+
 int tbm_agentd_config_error(tbm_err_t e)
 {
     return e == TBM_ERR_SIZE || e == TBM_ERR_PARAM || e == TBM_ERR_SAMPLE_TIME || e == TBM_ERR_HORIZON ||
@@ -820,6 +944,8 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
     tbm_agent_settings_t *s = &cfg->settings;
     tbm_bus_settings_t *bs = &cfg->bus_settings;
     const char *config = NULL;
+    const char *machine = NULL;
+    static tbm_agentd_machine_t mach;
     tbm_err_t err;
     int rc, i, n, M, sum;
     int owned[TBM_MAX_MOTORS];
@@ -830,7 +956,7 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
     memset(o, 0, sizeof(*o));
     g_n_kv = 0;
     o->mode = TBM_MODE_SEQUENTIAL;
-    rc = parse_argv(argc, argv, &config, o);
+    rc = parse_argv(argc, argv, &config, &machine, o);
     if (rc != 0) {
         return rc;
     }
@@ -858,6 +984,16 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
             if (rc != 0) {
                 return rc;
             }
+        }
+    }
+
+    if (machine != NULL) {
+        rc = tbm_agentd_machine_load(machine, &mach);
+        if (rc == 0) {
+            rc = machine_structure(o, &mach);
+        }
+        if (rc != 0) {
+            return rc;
         }
     }
 
@@ -893,7 +1029,7 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
         tbm_agentd_msg("--id %ld: there are %d agents (ids 1..%d)", o->id, M, M);
         return TBM_AGENTD_EXIT_CONFIG;
     }
-    if (!o->have[K_BUS]) {
+    if (!o->have[K_BUS] && !o->print_config) {
         tbm_agentd_msg("missing --bus (the CAN interface, e.g. --bus vcan0)");
         return TBM_AGENTD_EXIT_CONFIG;
     }
@@ -924,6 +1060,14 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
         if (s->agent_of_motor[i] == (int)o->id - 1) {
             owned[n_owned++] = i;
         }
+    }
+    if (!o->have[K_MOTORS] && machine != NULL) {
+        /* the machine file's partition says which motors agent id drives */
+        for (i = 0; i < n_owned; ++i) {
+            o->motors[i] = owned[i] + 1;
+        }
+        o->n_motors_list = n_owned;
+        o->have[K_MOTORS] = 1;
     }
     if (!o->have[K_MOTORS]) {
         char g[MAX_STR];
@@ -959,14 +1103,31 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
         }
     }
 
-    /* Controller settings, in order (config file, then command line). */
+    /* Controller settings: the machine file's, then in order the config file's and the command
+     * line's (with a machine file: checks that they change nothing). */
+    if (machine != NULL) {
+        rc = machine_settings(s, &mach);
+        if (rc != 0) {
+            return rc;
+        }
+    }
     for (i = 0; i < g_n_kv; ++i) {
-        if (g_kv[i].is_setting) {
-            rc = apply_setting(s, &g_kv[i], g_kv[i].index);
-        } else if (g_kv[i].index == K_ITERATIONS) {
-            rc = apply_setting(s, &g_kv[i], tbm_settings_find("max_iterations"));
+        const int index = g_kv[i].is_setting ? g_kv[i].index
+                          : g_kv[i].index == K_ITERATIONS ? tbm_settings_find("max_iterations") : -1;
+        if (index < 0) {
+            continue;
+        }
+        if (machine != NULL) {
+            tbm_agent_settings_t tmp = *s;
+            rc = apply_setting(&tmp, &g_kv[i], index);
+            if (rc == 0 && !same_setting(&tmp, s, index)) {
+                char now[MAX_STR];
+                format_setting(s, index, now, sizeof(now));
+                rc = bad(&g_kv[i], "%s conflicts with the machine file %s (%s = %s); leave it out, or change the file",
+                         g_kv[i].value, mach.path, tbm_schema_setting(index)->name, now);
+            }
         } else {
-            rc = 0;
+            rc = apply_setting(s, &g_kv[i], index);
         }
         if (rc != 0) {
             return rc;
@@ -993,6 +1154,19 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
         return tbm_agentd_config_error(err) ? TBM_AGENTD_EXIT_CONFIG : TBM_AGENTD_EXIT_LIBRARY;
     }
 
+    if (machine != NULL) {
+        cfg->params = mach.params;
+        snprintf(cfg->machine, sizeof(cfg->machine), "%s", mach.path);
+        snprintf(cfg->machine_name, sizeof(cfg->machine_name), "%s", mach.name);
+        cfg->bitrate = mach.bitrate;
+        cfg->data_bitrate = mach.data_bitrate;
+    } else {
+        err = tbm_params_default(&cfg->params, n);
+        if (err != TBM_OK) {
+            tbm_agentd_msg("cannot build the default parameters for %d motors: %s", n, tbm_err_str(err));
+            return TBM_AGENTD_EXIT_LIBRARY;
+        }
+    }
     tbm_bus_settings_default(bs);
     bs->kind = o->fd ? TBM_BUS_FD : TBM_BUS_CLASSIC;
     if (o->have[K_MEAS_TIMEOUT]) {
@@ -1025,7 +1199,11 @@ void tbm_agentd_config_print(FILE *out, const tbm_agentd_config_t *cfg, const tb
     fprintf(out, "id = %ld\n", cfg->id);
     format_list(buf, sizeof(buf), info->own_motor, info->n_own, 1);
     fprintf(out, "motors = %s\n", buf);
-    fprintf(out, "bus = %s\n", cfg->bus);
+    if (cfg->bus[0] != '\0') {
+        fprintf(out, "bus = %s\n", cfg->bus);
+    } else {
+        fprintf(out, "# bus = (not given)\n");
+    }
     fprintf(out, "fd = %s\n", bs->kind == TBM_BUS_FD ? "yes" : "no");
     fprintf(out, "agents = %d\n", s->n_agents);
     fprintf(out, "n_motors = %d\n", n);
@@ -1046,6 +1224,17 @@ void tbm_agentd_config_print(FILE *out, const tbm_agentd_config_t *cfg, const tb
         }
         format_setting(s, i, buf, sizeof(buf));
         fprintf(out, "%s = %s\n", tbm_schema_setting(i)->name, buf);
+    }
+    {
+        uint32_t hash = 0u;
+        if (tbm_agent_config_hash(&cfg->params, s, &hash) == TBM_OK) {
+            fprintf(out, "# config_hash = 0x%08lX (tbm_agent_config_hash of the parameters and settings)\n",
+                    (unsigned long)hash);
+        }
+    }
+    if (cfg->machine[0] != '\0') {
+        fprintf(out, "# machine = %s (\"%s\"; the drive's parameters are from it; bus bit rates %ld, %ld bit/s)\n",
+                cfg->machine, cfg->machine_name, cfg->bitrate, cfg->data_bitrate);
     }
     fprintf(out, "# receive identifiers:");
     for (i = 0; i < n_ids; ++i) {

@@ -44,11 +44,18 @@ typedef struct {
     int print_config;                         /* --print-config: print and exit */
     tbm_agent_settings_t settings;            /* the agent's (and the controller's) settings */
     tbm_bus_settings_t bus_settings;          /* the node's */
+    tbm_params_t params;                      /* the drive's: Table 1, or the machine file's */
+    char machine[TBM_AGENTD_MAX_STR];         /* --machine FILE, "" if none */
+    char machine_name[TBM_AGENTD_MAX_STR];    /* its [machine] name */
+    long bitrate, data_bitrate;               /* the machine file's [bus] bit rates, bit/s (0 without one) */
 } tbm_agentd_config_t;
 
 /* Resolve the configuration: the library's defaults, then the config file (--config), then the
  * command line (the last occurrence wins), checked as far as the library allows before anything is
- * built. Returns 0, or an exit code with its message printed. */
+ * built. With --machine FILE (tbm_agentd_machine.h) the machine file sets the drive's parameters,
+ * the structure (motors, agents, partition, mode, iterations, Ts, bus kind) and the controller
+ * settings; an option or setting of the command line or the config file that differs from it is
+ * an error (the same value is accepted). Returns 0, or an exit code with its message printed. */
 int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg);
 
 /* --help: the options, the controller settings with their defaults and ranges, the config file

@@ -46,9 +46,12 @@ def check_agent(path: Path) -> None:
                                 f"(or point {AGENT_ENV} / --agent to it)")
 
 
-def partition(n_motors: int, agents: int, coordination: str) -> list[list[int]]:
-    """The motors (0-based, ascending) of each agent in the library's default partition."""
-    s = native.default_settings(n_motors, agents, coordination)
+def partition(n_motors: int, agents: int, coordination: str,
+              agent_of_motor: list[int] | None = None) -> list[list[int]]:
+    """The motors (0-based, ascending) of each agent: agent_of_motor (0-based), else the library's
+    default partition."""
+    s = native.default_settings(n_motors, agents, coordination,
+                                **({"agent_of_motor": agent_of_motor} if agent_of_motor else {}))
     owners: list[list[int]] = [[] for _ in range(s.n_agents)]
     for i in range(n_motors):
         owners[int(s.agent_of_motor[i])].append(i)
@@ -83,8 +86,15 @@ class AgentSpec:
 
 def agent_argv(exe: Path, spec: AgentSpec, *, iface: str, fd: bool, agents: int, n_motors: int, coordination: str,
                iterations: int, meas_timeout_ms: float, step_timeout_ms: float, ready_file: Path | None,
-               Ts_s: float, controller: dict[str, Any]) -> list[str]:
+               Ts_s: float, controller: dict[str, Any], partition: list[int] | None = None,
+               machine: str | None = None) -> list[str]:
+    """The daemon's command line. With a machine file the daemon reads it too (the drive's parameters
+    come from it only) and refuses any option here that differs from it."""
     argv = [str(exe), "--id", str(spec.id), "--motors", ",".join(str(m) for m in spec.motors), "--bus", iface]
+    if machine:
+        argv += ["--machine", str(machine)]
+    if partition:
+        argv += ["--partition", ",".join(str(a + 1) for a in partition)]
     if fd:
         argv.append("--fd")
     argv += ["--agents", str(agents), "--n-motors", str(n_motors), "--mode", coordination,

@@ -159,7 +159,7 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         check_agent(agent_path(bc.agent))
     try:   # the library's checks of the settings the agents will get
         native.default_settings(cfg.motors, M, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
-                                **cfg.controller)
+                                **cfg.overrides())
     except native.TbmError as e:
         raise ValueError(f"the controller settings are rejected by the library: {e}") from None
 
@@ -680,7 +680,8 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     procs.argvs = [agent_argv(exe, AgentSpec(i, tuple(m + 1 for m in owners[i - 1])), iface=bc.iface, fd=bc.fd,
                               agents=M, n_motors=cfg.motors, coordination=cfg.coordination,
                               iterations=cfg.iterations, meas_timeout_ms=meas_ms, step_timeout_ms=step_ms,
-                              ready_file=procs.ready_file(i), Ts_s=cfg.Ts_s, controller=cfg.controller)
+                              ready_file=procs.ready_file(i), Ts_s=cfg.Ts_s, controller=cfg.controller,
+                              partition=cfg.partition, machine=cfg.machine)
                    for i in ids]
     return procs
 
@@ -701,11 +702,11 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None) -> BusRun:
     validate_run(cfg, bc, check_daemon=bus is None)
     lib, drive, scen, plant = prepare(cfg)
     M = n_agents(cfg)
-    owners = partition(cfg.motors, M, cfg.coordination)
+    owners = partition(cfg.motors, M, cfg.coordination, cfg.partition)
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     log = CandumpLog(bc.iface) if bc.candump else None
     settings = native.default_settings(cfg.motors, M, cfg.coordination, lib, Ts_s=cfg.Ts_s,
-                                       max_iterations=cfg.iterations, **cfg.controller)
+                                       max_iterations=cfg.iterations, **cfg.overrides())
     meta: dict[str, Any] = {
         "precision": "float", "transport": transport_name(bc.iface), "iface": bc.iface, "timing": bc.timing,
         "fd": bc.fd, "bus_kind": bc.kind, "attach": bc.attach, "coordination": cfg.coordination,

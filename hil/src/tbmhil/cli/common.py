@@ -101,22 +101,25 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
                    help="set3: load redraw period, s (default 0.5)")
     g.add_argument("--profile", default=None, metavar="CSV",
                    help="set1: operation profile CSV (t_s, omega_ref_rad_s, load_Nm)")
-    g.add_argument("--Ts", type=positive_float, default=0.01, metavar="S", help="sample time, s (default 0.01)")
+    g.add_argument("--Ts", type=positive_float, default=None, metavar="S", help="sample time, s (default 0.01)")
     c = p.add_argument_group("controller")
-    c.add_argument("--coordination", choices=native.COORDINATIONS, default="sequential", help="default sequential")
+    c.add_argument("--machine", default=None, metavar="FILE.toml",
+                   help="machine file (firmware/machines/*.toml): motors and their parameters, partition, Ts, bus "
+                        "kind and controller settings; an option below that differs from it is an error")
+    c.add_argument("--coordination", choices=native.COORDINATIONS, default=None, help="default sequential")
     p_max, n_max = schema.PROTO_MAX_ITERATIONS, schema.MAX_MOTORS_DEFAULT
     m_max = min(schema.MAX_AGENTS_DEFAULT, schema.BUS_MAX_AGENTS)
     c.add_argument("--iterations", type=int_range(1, p_max, f"a SEQ frame carries at most {p_max} iterations"),
-                   default=3, metavar="P", help=f"p_max of Algorithm 1, 1..{p_max} (default 3)")
+                   default=None, metavar="P", help=f"p_max of Algorithm 1, 1..{p_max} (default 3)")
     c.add_argument("--motors", type=int_range(1, n_max, f"the library is built for at most {n_max} motors"),
-                   default=4, metavar="n", help=f"motors, 1..{n_max} (default 4)")
-    c.add_argument("--agents", type=int_range(1, m_max, f"one bus addresses at most {m_max} agents"), default=2,
+                   default=None, metavar="n", help=f"motors, 1..{n_max} (default 4)")
+    c.add_argument("--agents", type=int_range(1, m_max, f"one bus addresses at most {m_max} agents"), default=None,
                    metavar="M", help=f"agents, 1..{m_max} (default 2)")
     c.add_argument("--set", dest="settings", type=_setting, action="append", default=[], metavar="KEY=VALUE",
                    help="override a controller setting (README: the settings), e.g. --set w_share=0 "
                         "--set r_du=1e-3 --set block_len=1,2,4 (repeatable)")
     c.add_argument("--double", action="store_true", help="use the double-precision build of the library")
-    c.add_argument("--fd", action="store_true",
+    c.add_argument("--fd", action="store_true", default=None,
                    help="CAN FD frames (default classic CAN); `sim` runs the agents' nodes on the same frames")
     q = p.add_argument_group("plant")
     q.add_argument("--plant", choices=("linear", "nonlinear"), default="nonlinear", help="default nonlinear")
@@ -131,13 +134,58 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     o.add_argument("--quiet", action="store_true", help="print no summary and no progress")
 
 
+#: the options a machine file sets, with their defaults without one
+MACHINE_OPTIONS = {"motors": 4, "agents": 2, "coordination": "sequential", "iterations": 3, "Ts": 0.01, "fd": False}
+
+
+def machine_options(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], list[int] | None]:
+    """The structure options, the controller settings and the partition (0-based) of a run: from the
+    machine file (--machine) if given, else the options and their defaults. With a machine file, an
+    option or --set that differs from the file is a usage error (the same value is accepted), so that
+    the rig runs the very controller the file describes, as tbm-agent --machine and the cache
+    generator build it."""
+    given = {k: getattr(args, k) for k in MACHINE_OPTIONS if getattr(args, k, None) is not None}
+    settings = dict(args.settings)
+    if not getattr(args, "machine", None):
+        return {**MACHINE_OPTIONS, **given}, settings, None
+    from ..control import machine
+    lib = checked(native.load, args.double)
+    try:
+        m = machine.load(args.machine, lib)
+    except machine.MachineError as e:
+        raise UsageError(str(e)) from None
+    file_opts = {"motors": m.motors, "agents": m.agents, "coordination": m.coordination,
+                 "iterations": m.iterations, "Ts": m.Ts_s, "fd": m.bus_kind == "fd"}
+    for k, v in given.items():
+        if v != file_opts[k]:
+            shown = "" if isinstance(v, bool) else f" {v}"
+            raise UsageError(f"--{k}{shown} conflicts with the machine file {args.machine} ({file_opts[k]}); "
+                             "leave the option out, or change the file")
+    controller = {native.SETTING_ALIASES.get(k, k): v for k, v in m.controller.items()}
+    if settings:
+        base = native.settings_dict(m.settings(lib))
+        for k, v in settings.items():
+            try:
+                changed = native.settings_dict(native.default_settings(
+                    m.motors, m.agents, m.coordination, lib, Ts_s=m.Ts_s, max_iterations=m.iterations,
+                    agent_of_motor=m.agent_of_motor, **{**controller, k: v}))
+            except (ValueError, native.TbmError) as e:
+                raise UsageError(f"--set {k}={v}: {e}") from None
+            if changed != base:
+                raise UsageError(f"--set {k}={v} conflicts with the machine file {args.machine}; "
+                                 "put the setting into the file instead")
+    return file_opts, controller, list(m.agent_of_motor)
+
+
 def sim_config(args: argparse.Namespace) -> Any:
     from ..simulation.loop import SimConfig
-    return SimConfig(scenario=args.scenario, coordination=args.coordination, iterations=args.iterations,
-                     motors=args.motors, agents=args.agents, duration_s=args.duration, seed=args.seed,
+    opts, controller, partition = machine_options(args)
+    return SimConfig(scenario=args.scenario, coordination=opts["coordination"], iterations=opts["iterations"],
+                     motors=opts["motors"], agents=opts["agents"], duration_s=args.duration, seed=args.seed,
                      plant=args.plant, torque_Nm=args.torque, load_Nm=args.load, load_period_s=args.load_period,
-                     profile_csv=args.profile, Ts_s=args.Ts, drive_tau_s=args.drive_tau, substeps=args.substeps,
-                     double=args.double, fd=args.fd, controller=dict(args.settings), progress=not args.quiet)
+                     profile_csv=args.profile, Ts_s=opts["Ts"], drive_tau_s=args.drive_tau, substeps=args.substeps,
+                     double=args.double, fd=opts["fd"], controller=controller, progress=not args.quiet,
+                     machine=getattr(args, "machine", None), partition=partition)
 
 
 def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any]) -> None:

@@ -81,6 +81,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..bus.harness import BusError, run_bus, validate_run
     from ..output.trace import summarize
     cfg = sim_config(args)
+    args.fd = cfg.fd       # from the machine file, if one is given
     bc = bus_config(args)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
     rc = bus_or_vm(args, bc.iface, output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))

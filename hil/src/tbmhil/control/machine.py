@@ -72,6 +72,13 @@ def _unknown(where: str, got: dict[str, Any], allowed: set[str], path: Path) -> 
                            f"(allowed: {', '.join(sorted(allowed))})")
 
 
+def _number(path: Path, where: str, key: str, v: Any) -> float:
+    """A float key's value: a TOML integer or float (a bool or a string is an error)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise MachineError(f"{path}: [{where}] {key} must be a number, got {v!r}")
+    return float(v)
+
+
 def load(path: str | Path, lib: native.Lib | None = None) -> Machine:
     """Read and check a machine file (MachineError with the file and the key on any problem)."""
     p = Path(path)
@@ -101,7 +108,7 @@ def from_dict(doc: dict[str, Any], path: Path, lib: native.Lib | None = None) ->
     d = dict(doc.get("drive", {}))
     _unknown("drive", d, _DRIVE_KEYS, path)
     for k, v in d.items():
-        setattr(drive.plant, k, float(v))
+        setattr(drive.plant, k, _number(path, "drive", k, v))
     motor_keys = set(native.MOTOR_FIELDS)
     common = dict(doc.get("motor", {}))
     _unknown("motor", common, motor_keys, path)
@@ -119,7 +126,7 @@ def from_dict(doc: dict[str, Any], path: Path, lib: native.Lib | None = None) ->
     for i, o in overrides:
         for k, v in o.items():
             arr = drive.T_min_Nm if k == "T_min_Nm" else drive.T_max_Nm if k == "T_max_Nm" else getattr(drive.plant, k)
-            arr[i] = float(v)
+            arr[i] = _number(path, "motor", k, v)
     try:
         native.to_c_params(drive, lib)   # tbm_params_check: the library's ranges
     except native.TbmError as e:
@@ -143,7 +150,8 @@ def from_dict(doc: dict[str, Any], path: Path, lib: native.Lib | None = None) ->
     kind = str(b.get("kind", "classic"))
     if kind not in native.BUS_KINDS:
         raise MachineError(f"{path}: [bus] kind must be one of {', '.join(native.BUS_KINDS)}, got {kind!r}")
-    mach = Machine(path=path, name=str(m.get("name", path.stem)), motors=n, Ts_s=float(m.get("Ts_s", 0.01)),
+    mach = Machine(path=path, name=str(m.get("name", path.stem)), motors=n,
+                   Ts_s=_number(path, "machine", "Ts_s", m.get("Ts_s", 0.01)),
                    drive=drive, agents=agents, coordination=coordination, iterations=iterations,
                    agent_of_motor=agent_of_motor, bus_kind=kind, bitrate=int(b.get("bitrate", 1_000_000)),
                    data_bitrate=int(b.get("data_bitrate", 5_000_000)), controller=c)

@@ -51,6 +51,12 @@ class SimConfig:
     fd: bool = False            # CAN FD frames between the agents (sim: the in-process nodes' frames too)
     controller: dict[str, Any] = field(default_factory=dict)  # overrides of tbm_agent_settings_t fields
     progress: bool = False
+    machine: str | None = None  # machine file (control/machine.py): the drive's parameters come from it
+    partition: list[int] | None = None  # the agent (0-based) of each motor; None: contiguous groups
+
+    def overrides(self) -> dict[str, Any]:
+        """The settings overrides of native.default_settings: the controller's and the partition."""
+        return {**self.controller, **({"agent_of_motor": list(self.partition)} if self.partition else {})}
 
     def validate(self) -> None:
         if self.scenario not in SCENARIOS:
@@ -78,6 +84,8 @@ class SimConfig:
             raise ValueError("--set max_iterations: use --iterations")
         if "Ts_s" in self.controller:
             raise ValueError("--set Ts_s: use --Ts (the plant and the controller share it)")
+        if self.partition is not None and len(self.partition) != self.motors:
+            raise ValueError(f"the partition names the agent of {len(self.partition)} motors, not {self.motors}")
 
 
 @dataclass
@@ -103,7 +111,7 @@ class InProcessController:
     def __init__(self, cfg: SimConfig, drive: native.DriveParams, lib: native.Lib) -> None:
         self.c = native.Coordinator(drive, agents=cfg.agents, coordination=cfg.coordination, lib=lib,
                                     Ts_s=cfg.Ts_s, bus="fd" if cfg.fd else "classic",
-                                    max_iterations=cfg.iterations, **cfg.controller)
+                                    max_iterations=cfg.iterations, **cfg.overrides())
 
     def meta(self) -> dict[str, Any]:
         return controller_meta(self.c)
@@ -119,6 +127,7 @@ class InProcessController:
 def controller_meta(c: native.Coordinator) -> dict[str, Any]:
     """Settings and per-agent QP facts of a controller, for the summary."""
     return {"agents": len(c.agents), "controller": native.settings_dict(c.settings),
+            "config_hash": f"0x{c.config_hash:08X}",   # tbm_agent_config_hash, what tbm-agent --print-config shows
             "qp": [{"n_z": f.n_z, "condition": f.condition, "L": f.L, "mu": f.mu,
                     "bound_iterations": f.bound_iterations, "qp_iterations": f.qp_iterations,
                     "certified": f.certified} for f in c.facts()]}
@@ -128,7 +137,13 @@ def prepare(cfg: SimConfig) -> tuple[native.Lib, native.DriveParams, Scenario, A
     """The library, the parameters, the scenario and its plant (in the initial state)."""
     cfg.validate()
     lib = native.load(cfg.double)
-    drive = native.default_params(cfg.motors, lib)
+    if cfg.machine:
+        from ..control import machine
+        drive = machine.load(cfg.machine, lib).drive
+        if drive.plant.n != cfg.motors:
+            raise ValueError(f"the machine file {cfg.machine} has {drive.plant.n} motors, not {cfg.motors}")
+    else:
+        drive = native.default_params(cfg.motors, lib)
     scen = make_scenario(cfg.scenario, params=drive.plant, duration_s=cfg.duration_s, Ts_s=cfg.Ts_s,
                          seed=cfg.seed, torque_Nm=cfg.torque_Nm, load_Nm=cfg.load_Nm,
                          load_period_s=cfg.load_period_s, profile_csv=cfg.profile_csv)
@@ -143,7 +158,8 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
     n, K = cfg.motors, scen.steps
     meta = {"scenario": cfg.scenario, "plant": cfg.plant, "seed": cfg.seed, "Ts_s": cfg.Ts_s,
             "duration_s": scen.duration_s, "motors": n, "description": scen.description,
-            **({"load_period_s": scen.load_period_s} if cfg.scenario == "set3" else {}), **meta}
+            **({"load_period_s": scen.load_period_s} if cfg.scenario == "set3" else {}),
+            **({"machine": cfg.machine} if cfg.machine else {}), **meta}
     if ctrl is None:
         meta.update(coordination="none", iterations=0, agents=0)
     omega_m = np.empty(K)
