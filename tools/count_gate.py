@@ -204,8 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     except GateError as e:
         print(f"count-gate: {args.output}: {e}", file=sys.stderr)
         return 2
-    for n in v.notes:
-        print(f"count-gate: note: {n}")
+    for note in v.notes:
+        print(f"count-gate: note: {note}")
     for i in v.improvements:
         print(f"count-gate: improved: {i}; lower the baseline (make count-baseline) to keep the gain")
     for f in v.failures:

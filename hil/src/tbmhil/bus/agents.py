@@ -50,8 +50,8 @@ def partition(n_motors: int, agents: int, coordination: str,
               agent_of_motor: list[int] | None = None) -> list[list[int]]:
     """The motors (0-based, ascending) of each agent: agent_of_motor (0-based), else the library's
     default partition."""
-    s = native.default_settings(n_motors, agents, coordination,
-                                **({"agent_of_motor": agent_of_motor} if agent_of_motor else {}))
+    extra: dict[str, Any] = {"agent_of_motor": agent_of_motor} if agent_of_motor else {}
+    s = native.default_settings(n_motors, agents, coordination, **extra)
     owners: list[list[int]] = [[] for _ in range(s.n_agents)]
     for i in range(n_motors):
         owners[int(s.agent_of_motor[i])].append(i)
