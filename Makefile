@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count count-gate count-baseline bench-tools demo clean distclean help FORCE
+        cross cross-toolchain count count-gate count-baseline bench-tools bench bench-venv demo clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -518,6 +518,29 @@ count-baseline: $(BENCH_BUILD)/bench.elf | bench-tools
 	@mv $(COUNT_OUT).tmp $(COUNT_OUT)
 	$(PYTHON) tools/count_gate.py --baseline $(COUNT_BASELINE) $(COUNT_VERSIONS) --write $(COUNT_OUT)
 
+# The QP solver against its peers (tools/bench_qp.py; README: the table). Not in make test: the
+# times depend on the machine and its load. The agents' QPs are recorded from closed loops through
+# the binding (.venv), the project's solver is timed in C (firmware/bench/host/qp_time.c, the float
+# library), the peers (tools/bench_requirements.txt) run in their own venv, BENCH_VENV.
+BENCH_VENV  ?= $(BUILD)/bench/venv
+BENCH_OUT    = $(BUILD)/bench
+BENCH_ARGS  ?=
+$(BENCH_OUT)/host/qp_time: $(BENCH_DIR)/host/qp_time.c $(LIB_FLOAT_A) $(float_DIR)/cflags
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -MMD -MP $(LDFLAGS) $< -o $@ $(LIB_FLOAT_A) -lm
+-include $(BENCH_OUT)/host/qp_time.d
+
+bench-venv:
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	@[ -x $(BENCH_VENV)/bin/python ] || $(PYTHON) -m venv $(BENCH_VENV) || { tools/ensure_apt.sh python3-venv && $(PYTHON) -m venv $(BENCH_VENV); }
+	$(BENCH_VENV)/bin/python -m pip install -q -r tools/bench_requirements.txt
+
+bench: all setup bench-venv $(BENCH_OUT)/host/qp_time
+	$(TBM_LIB_ENV) $(VENV)/bin/python tools/bench_qp.py record --out $(BENCH_OUT)/qps.bin $(BENCH_ARGS)
+	$(BENCH_OUT)/host/qp_time $(BENCH_OUT)/qps.bin $(BENCH_OUT)/tbm.bin
+	$(BENCH_VENV)/bin/python tools/bench_qp.py solve --qps $(BENCH_OUT)/qps.bin --tbm $(BENCH_OUT)/tbm.bin \
+	    --out $(BENCH_OUT)/qp.json | tee $(BENCH_OUT)/qp.md
+
 # ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
@@ -565,6 +588,8 @@ help:
 	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
 	@echo "make count-gate        the regression gate: make count's instruction counts against firmware/bench/baseline/cortex-m4f.json, fails on a count more than 2 % (or one tick) above it (tools/count_gate.py); first bench-tools"
 	@echo "make count-baseline    rewrite firmware/bench/baseline/cortex-m4f.json from a fresh make count (commit it with the change that moved the counts); first bench-tools"
+	@echo "make bench-venv        first python3 (python3-venv); build/bench/venv with the QP peers of tools/bench_requirements.txt (DAQP, OSQP, proxsuite, quadprog)"
+	@echo "make bench             first all, setup, bench-venv; >= 1000 agent QPs from closed loops, the project's solver (timed in C) against DAQP, OSQP, quadprog, proxsuite: build/bench/qp.json and qp.md (tools/bench_qp.py)"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"
