@@ -109,7 +109,7 @@ def record(duration_s: float, stride: int, configs: list[tuple[str, int, int]]) 
                     origin.append({"scenario": _sc, "motors": _n, "agent": ag.id + 1, "k": k})
             return r
 
-        ctrl.step = step  # type: ignore[method-assign]
+        ctrl.step = step  # type: ignore[method-assign, assignment]
         run_loop(cfg, drive, scen, plant, ctrl, meta)
     return qps, origin
 
@@ -120,7 +120,7 @@ Solved = tuple[np.ndarray | None, float, float, str]   # z, solve time (us), set
 
 
 def solve_daqp(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Solved:
-    import daqp
+    import daqp  # type: ignore[import-not-found, unused-ignore]
     n = len(f)
     x, _fval, flag, info = daqp.solve(np.ascontiguousarray(H), np.ascontiguousarray(f), np.zeros((0, n)),
                                       np.ascontiguousarray(ub), np.ascontiguousarray(lb), np.zeros(n, dtype=np.int32))
@@ -130,7 +130,7 @@ def solve_daqp(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> 
 
 
 def solve_osqp(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Solved:
-    import osqp
+    import osqp  # type: ignore[import-not-found, unused-ignore]
     from scipy import sparse
     n = len(f)
     prob = osqp.OSQP()
@@ -144,7 +144,7 @@ def solve_osqp(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> 
 
 
 def solve_proxsuite(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Solved:
-    import proxsuite
+    import proxsuite  # type: ignore[import-not-found, unused-ignore]
     n = len(f)
     qp = proxsuite.proxqp.dense.QP(n, 0, n)
     qp.settings.compute_timings = True
@@ -159,7 +159,7 @@ def solve_proxsuite(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray
 
 
 def solve_quadprog(H: np.ndarray, f: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Solved:
-    import quadprog
+    import quadprog  # type: ignore[import-not-found, unused-ignore]
     n = len(f)
     C = np.hstack([np.eye(n), -np.eye(n)])
     b = np.concatenate([lb, -ub])
@@ -250,11 +250,12 @@ def solve_all(qps: list[QP], tbm: list[tuple[int, float, np.ndarray]], peers: li
     ref: list[float] = []
     active = 0
     for i, (H, f, lb, ub) in enumerate(qps):
-        cands = [np.clip(tbm[i][2], lb, ub)] + [np.clip(s[i][0], lb, ub) for s in sols.values() if s[i][0] is not None]
+        found = [tbm[i][2]] + [z for z in (s[i][0] for s in sols.values()) if z is not None]
+        cands = [np.clip(z, lb, ub) for z in found]
         js = [objective(H, f, z) for z in cands]
-        best = int(np.argmin(js))
-        ref.append(js[best])
-        zs = cands[best]
+        pick = int(np.argmin(js))
+        ref.append(js[pick])
+        zs = cands[pick]
         active += bool(np.any((zs <= lb + 1e-9 * (1 + np.abs(lb))) | (zs >= ub - 1e-9 * (1 + np.abs(ub)))))
 
     def measures(zs: list[np.ndarray | None]) -> tuple[list[float], list[float], int]:
