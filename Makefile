@@ -539,7 +539,7 @@ bench: all setup bench-venv $(BENCH_OUT)/host/qp_time
 	$(TBM_LIB_ENV) $(VENV)/bin/python tools/bench_qp.py record --out $(BENCH_OUT)/qps.bin $(BENCH_ARGS)
 	$(BENCH_OUT)/host/qp_time $(BENCH_OUT)/qps.bin $(BENCH_OUT)/tbm.bin
 	$(BENCH_VENV)/bin/python tools/bench_qp.py solve --qps $(BENCH_OUT)/qps.bin --tbm $(BENCH_OUT)/tbm.bin \
-	    --out $(BENCH_OUT)/qp.json | tee $(BENCH_OUT)/qp.md
+	    --out $(BENCH_OUT)/qp.json | tee $(BENCH_OUT)/qp.txt
 
 # ---------------------------------------------------------------------------
 clean:
@@ -589,7 +589,7 @@ help:
 	@echo "make count-gate        the regression gate: make count's instruction counts against firmware/bench/baseline/cortex-m4f.json, fails on a count more than 2 % (or one tick) above it (tools/count_gate.py); first bench-tools"
 	@echo "make count-baseline    rewrite firmware/bench/baseline/cortex-m4f.json from a fresh make count (commit it with the change that moved the counts); first bench-tools"
 	@echo "make bench-venv        first python3 (python3-venv); build/bench/venv with the QP peers of tools/bench_requirements.txt (DAQP, OSQP, proxsuite, quadprog)"
-	@echo "make bench             first all, setup, bench-venv; >= 1000 agent QPs from closed loops, the project's solver (timed in C) against DAQP, OSQP, quadprog, proxsuite: build/bench/qp.json and qp.md (tools/bench_qp.py)"
+	@echo "make bench             first all, setup, bench-venv; >= 1000 agent QPs from closed loops, the project's solver (timed in C) against DAQP, OSQP, quadprog, proxsuite: build/bench/qp.json and the table in build/bench/qp.txt (tools/bench_qp.py)"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"
