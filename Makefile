@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count bench-tools pil-setup pil pil-test demo faults clean distclean help FORCE
+        cross cross-toolchain count count-gate count-baseline bench-tools bench bench-venv pil-setup pil pil-test demo faults clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -361,7 +361,7 @@ hil: all setup hil-setup vm-setup pil-setup
 	exit $$rc
 
 # sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
-test: check unit lint sanitize fuzz-short mutants pytest pil-test hil
+test: check unit lint sanitize fuzz-short mutants count-gate pytest pil-test hil
 
 demo: all setup hil-setup vm-setup pil-setup
 	$(TBM_LIB_ENV) $(VENV)/bin/tbm-hil demo $(DEMO_ARGS)
@@ -542,6 +542,52 @@ pil: all setup bench-tools $(PIL_IMAGES)
 	    --summary out/pil.json --rrd out/pil.rrd
 	@$(PYTHON) -c "import json; p = json.load(open('out/pil.json'))['pil']; print(json.dumps({k: p[k] for k in ('target', 'samples', 'instructions_per_sample', 'critical_path_instructions', 'cycles_estimate', 'cpi_assumed')}, indent=1))"
 
+# The regression gate (tools/count_gate.py): the counts of a fresh run against the baseline checked in
+# at COUNT_BASELINE; a count more than 2 % (or one tick) above it fails. Deterministic, so it gates
+# make test. To accept a change of the counts, rewrite the baseline (make count-baseline) and commit
+# it with the change. QEMU writes the semihosting console to stderr.
+COUNT_BASELINE ?= $(BENCH_DIR)/baseline/cortex-m4f.json
+COUNT_OUT       = $(BENCH_BUILD)/count.txt
+COUNT_VERSIONS  = --toolchain "$$($(CROSS_CC) --version | head -n1)" --qemu "$$(qemu-system-arm --version | head -n1)"
+count_gate_default = @if [ -n "$(strip $(BENCH_DEFS)$(CROSS_EXTRA_CFLAGS))" ]; then \
+	    echo "$@: the baseline is of the default bench and build; unset BENCH_DEFS and CROSS_EXTRA_CFLAGS" >&2; exit 2; fi
+count-gate: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(count_gate_default)
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(QEMU_COUNT) -kernel $< 2>&1 | tee $(COUNT_OUT).tmp
+	@mv $(COUNT_OUT).tmp $(COUNT_OUT)
+	$(PYTHON) tools/count_gate.py --baseline $(COUNT_BASELINE) $(COUNT_VERSIONS) $(COUNT_OUT)
+
+count-baseline: $(BENCH_BUILD)/bench.elf | bench-tools
+	$(count_gate_default)
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	$(QEMU_COUNT) -kernel $< 2>&1 | tee $(COUNT_OUT).tmp
+	@mv $(COUNT_OUT).tmp $(COUNT_OUT)
+	$(PYTHON) tools/count_gate.py --baseline $(COUNT_BASELINE) $(COUNT_VERSIONS) --write $(COUNT_OUT)
+
+# The QP solver against its peers (tools/bench_qp.py; README: the table). Not in make test: the
+# times depend on the machine and its load. The agents' QPs are recorded from closed loops through
+# the binding (.venv), the project's solver is timed in C (firmware/bench/host/qp_time.c, the float
+# library), the peers (tools/bench_requirements.txt) run in their own venv, BENCH_VENV.
+BENCH_VENV  ?= $(BUILD)/bench/venv
+BENCH_OUT    = $(BUILD)/bench
+BENCH_ARGS  ?=
+$(BENCH_OUT)/host/qp_time: $(BENCH_DIR)/host/qp_time.c $(LIB_FLOAT_A) $(float_DIR)/cflags
+	@mkdir -p $(@D)
+	$(CC) $(HOST_CFLAGS) -MMD -MP $(LDFLAGS) $< -o $@ $(LIB_FLOAT_A) -lm
+-include $(BENCH_OUT)/host/qp_time.d
+
+bench-venv:
+	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3
+	@[ -x $(BENCH_VENV)/bin/python ] || $(PYTHON) -m venv $(BENCH_VENV) || { tools/ensure_apt.sh python3-venv && $(PYTHON) -m venv $(BENCH_VENV); }
+	$(BENCH_VENV)/bin/python -m pip install -q -r tools/bench_requirements.txt
+
+bench: all setup bench-venv $(BENCH_OUT)/host/qp_time
+	$(TBM_LIB_ENV) $(VENV)/bin/python tools/bench_qp.py record --out $(BENCH_OUT)/qps.bin $(BENCH_ARGS)
+	$(BENCH_OUT)/host/qp_time $(BENCH_OUT)/qps.bin $(BENCH_OUT)/tbm.bin
+	$(BENCH_VENV)/bin/python tools/bench_qp.py solve --qps $(BENCH_OUT)/qps.bin --tbm $(BENCH_OUT)/tbm.bin \
+	    --out $(BENCH_OUT)/qp.json | tee $(BENCH_OUT)/qp.txt
+
 # ---------------------------------------------------------------------------
 clean:
 	rm -rf $(BUILD)/host $(BUILD)/host-double $(BUILD)/callgraph $(BUILD)/tests $(BUILD)/cross
@@ -570,7 +616,7 @@ help:
 	@echo "make lint              first setup; ruff and mypy on hil/src (strict) and tests/"
 	@echo "make pytest            pytest tests/ without the HIL and PIL tests (-m 'not hil and not pil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup, pil-setup"
 	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup, pil-setup"
-	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + pytest + pil-test + hil (CI: .ci/run runs make test and make cross)"
+	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + count-gate + pytest + pil-test + hil (CI: .ci/run runs make test and make cross)"
 	@echo "make unit-asan         first unity; the Unity tests under ASan+UBSan with gcc (quality.mk)"
 	@echo "make unit-asan-clang   first unity, clang-deps; the Unity tests under ASan+UBSan with clang"
 	@echo "make unit-valgrind     valgrind memcheck on three unit programs (test_proto test_bus test_qp; installs valgrind)"
@@ -590,6 +636,10 @@ help:
 	@echo "make pil-test          the PIL tests (tests/test_pil.py -m pil): the cross image in QEMU per agent, lockstep against sim; first all, setup, bench-tools"
 	@echo "make pil               a 10-s set2 PIL run on the Cortex-M4F (tbm-hil run --pil, PIL_ARGS), out/pil.json and out/pil.rrd; first all, setup, bench-tools"
 	@echo "make count             instruction counts of the controller on an emulated Cortex-M4F (QEMU mps2-an386, -icount shift=0, SysTick calibrated; firmware/bench); first bench-tools"
+	@echo "make count-gate        the regression gate: make count's instruction counts against firmware/bench/baseline/cortex-m4f.json, fails on a count more than 2 % (or one tick) above it (tools/count_gate.py); first bench-tools"
+	@echo "make count-baseline    rewrite firmware/bench/baseline/cortex-m4f.json from a fresh make count (commit it with the change that moved the counts); first bench-tools"
+	@echo "make bench-venv        first python3 (python3-venv); build/bench/venv with the QP peers of tools/bench_requirements.txt (DAQP, OSQP, proxsuite, quadprog)"
+	@echo "make bench             first all, setup, bench-venv; >= 1000 agent QPs from closed loops, the project's solver (timed in C) against DAQP, OSQP, quadprog, proxsuite: build/bench/qp.json and the table in build/bench/qp.txt (tools/bench_qp.py)"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup, pil-setup"
 	@echo "make faults            every --fault kind once (sim: plant faults; run --loopback: bus faults, no VM), the table of docs/faults.md; first all, setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"

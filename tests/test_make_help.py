@@ -66,7 +66,8 @@ def test_test_line_is_what_the_rule_runs() -> None:
     # the issue: help said "check + unit + pytest" while the rule also runs hil
     db = makefile.database(REPO)
     prereqs = db.prerequisites["test"]
-    assert prereqs[:2] == ("check", "unit") and prereqs[-2:] == ("pytest", "hil"), prereqs
+    assert prereqs[:3] == ("check", "unit", "lint") and prereqs[-1] == "hil" and "pytest" in prereqs, prereqs
+    assert "count-gate" in prereqs   # the instruction-count regression gate (tools/count_gate.py)
     assert help_lines()["test"].startswith("= " + " + ".join(prereqs) + " ")
 
 

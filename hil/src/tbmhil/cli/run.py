@@ -99,6 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..bus.harness import BusError, run_bus, validate_run
     from ..output.trace import summarize
     cfg = sim_config(args)
+    args.fd = cfg.fd       # from the machine file, if one is given
     bc = bus_config(args)
     if args.pil:
         return cmd_pil(args, cfg, bc)
