@@ -146,6 +146,11 @@ static const abi_field_t qp_cache_fields[] = {
     ABI_FIELD(tbm_qp_cache_t, bound_iterations),
     ABI_FIELD(tbm_qp_cache_t, online_t0),
     ABI_FIELD(tbm_qp_cache_t, online_growth),
+    ABI_FIELD(tbm_qp_cache_t, kron_m),
+    ABI_FIELD(tbm_qp_cache_t, kron_nb),
+    ABI_FIELD(tbm_qp_cache_t, kron_bw),
+    ABI_FIELD(tbm_qp_cache_t, kron_a),
+    ABI_FIELD(tbm_qp_cache_t, kron_b),
 };
 
 static const abi_field_t qp_work_fields[] = {

@@ -108,7 +108,21 @@ typedef struct {
     double lmax;
 } cert_t;
 
-static void certify(const double *H, int n, const double *s, tbm_qp_setup_work_t *work, cert_t *out)
+/* Entry (i, j) of the matrix the solver uses, exactly: the structured Hs when c->kron_m (tbm_qp.h),
+ * else the symmetric part of H rounded to tbm_real_t. */
+static double stored_entry(const tbm_qp_cache_t *c, const double *H, int n, int i, int j)
+{
+    if (c->kron_m > 0) {
+        const int m = c->kron_m;
+        const int bc = (i / m) * c->kron_nb + j / m;
+        const double a = (double)c->kron_a[bc];
+        return (i % m) == (j % m) ? a + (double)c->kron_b[bc] : a;
+    }
+    return (double)(tbm_real_t)(0.5 * (H[i * n + j] + H[j * n + i]));
+}
+
+static void certify(const double *H, int n, const double *s, const tbm_qp_cache_t *c, tbm_qp_setup_work_t *work,
+                    cert_t *out)
 {
     double gersh = 0.0, frob2 = 0.0, round2 = 0.0, off, norm, L;
     int i, j;
@@ -117,7 +131,7 @@ static void certify(const double *H, int n, const double *s, tbm_qp_setup_work_t
         for (j = 0; j < n; ++j) {
             const double sij = s == NULL ? 1.0 : s[i] * s[j];
             const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
-            const double hr = (double)(tbm_real_t)hij;
+            const double hr = stored_entry(c, H, n, i, j);
             row += fabs(sij * hr);
             frob2 += (sij * hr) * (sij * hr);
             round2 += (sij * (hr - hij)) * (sij * (hr - hij));
@@ -144,6 +158,60 @@ static void certify(const double *H, int n, const double *s, tbm_qp_setup_work_t
     if (!(out->L > 0.0) || !isfinite(out->L)) {
         out->mu = 0.0;
     }
+}
+
+/* Structured product (tbm_qp.h): the largest block size m >= 2 (a divisor of n with N = n / m <=
+ * TBM_MAX_BLOCKS) for which H = A (x) 1 1' + B (x) I_m within the rounding tolerance, stored in
+ * c->kron_* if it is cheaper than the n^2 multiply-adds of the dense product (a larger m has fewer
+ * blocks, so the first one found is the cheapest); c->kron_m = 0: dense. */
+static void detect_kron(tbm_qp_cache_t *c, const double *H, int n, double hmax)
+{
+    const double u = TBM_QP_UNIT_ROUNDOFF;
+    int m;
+    for (m = n; m >= 2; --m) {
+        const int nb = n / m;
+        int b, cb, i, j, bw = 0, ok = 1;
+        if (nb * m != n || nb > TBM_MAX_BLOCKS) {
+            continue;
+        }
+        /* the factors from the first two variables of each block pair, rounded */
+        for (b = 0; b < nb; ++b) {
+            for (cb = 0; cb < nb; ++cb) {
+                const int r = b * m, q = cb * m;
+                const double a = 0.5 * (H[r * n + q + 1] + H[(q + 1) * n + r]);
+                const double d = 0.5 * (H[r * n + q] + H[q * n + r]);
+                const int dist = b > cb ? b - cb : cb - b;
+                c->kron_a[b * nb + cb] = (tbm_real_t)a;
+                c->kron_b[b * nb + cb] = (tbm_real_t)(d - a);
+                if (c->kron_b[b * nb + cb] != (tbm_real_t)0 && dist > bw) {
+                    bw = dist;
+                }
+            }
+        }
+        c->kron_m = m;
+        c->kron_nb = nb;
+        c->kron_bw = bw;
+        for (i = 0; i < n && ok; ++i) {
+            for (j = 0; j < n; ++j) {
+                const int bc = (i / m) * nb + j / m;
+                const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
+                const double tol = 2.0 * u * (fabs((double)c->kron_a[bc]) + fabs((double)c->kron_b[bc])) +
+                                   64.0 * DBL_EPSILON * hmax;
+                if (!(fabs(stored_entry(c, H, n, i, j) - hij) <= tol)) {
+                    ok = 0;
+                    break;
+                }
+            }
+        }
+        if (ok && (long)nb * nb + (long)(2 * bw + 2) * n < (long)n * n) {
+            return;
+        }
+    }
+    c->kron_m = 0;
+    c->kron_nb = 0;
+    c->kron_bw = 0;
+    memset(c->kron_a, 0, sizeof(c->kron_a));
+    memset(c->kron_b, 0, sizeof(c->kron_b));
 }
 
 tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *lb, const double *ub,
@@ -187,7 +255,9 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
             }
         }
     }
-    certify(H, n, NULL, work, &plain);
+    memset(c, 0, sizeof(*c));
+    detect_kron(c, H, n, hmax);
+    certify(H, n, NULL, c, work, &plain);
     if (!(plain.mu > 0.0)) {
         return TBM_ERR_NOT_CONVEX;
     }
@@ -198,7 +268,7 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
         s[i] = d > 0.0 ? 1.0 / sqrt(d) : 1.0;
     }
     if (jac_ok) {
-        certify(H, n, s, work, &jac);
+        certify(H, n, s, c, work, &jac);
         /* kept only where it lowers the count: mu/L is what the count depends on */
         jac_ok = jac.mu > 0.0 && jac.mu * plain.L > plain.mu * jac.L;
     }
@@ -211,7 +281,6 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     if (use->mu > use->L) {
         use->mu = use->L;
     }
-    memset(c, 0, sizeof(*c));
     c->n = n;
     c->scaled = jac_ok;
     c->diam2 = 0.0;
@@ -226,8 +295,9 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
         c->step[i] = (tbm_real_t)(s[i] * s[i] / c->L);
         c->metric[i] = (tbm_real_t)(1.0 / (s[i] * s[i]));
         for (j = 0; j < n; ++j) {
-            /* Store the symmetric part; bounds refer to the stored (rounded) matrix. */
-            c->H[i * n + j] = (tbm_real_t)(0.5 * (H[i * n + j] + H[j * n + i]));
+            /* Store the symmetric part (structured: Hs, rounded once more on the diagonal); the
+             * bounds refer to the matrix the products use. */
+            c->H[i * n + j] = (tbm_real_t)stored_entry(c, H, n, i, j);
         }
     }
     sl = sqrt(c->L);
@@ -265,10 +335,51 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
+/* The start of t = A s (tbm_la_gemv adds to a vector). */
+static const tbm_real_t zero_blocks[TBM_MAX_BLOCKS];
+
+/* g = H y + f with H = A (x) 1 1' + B (x) I_m (tbm_qp.h): s_b = sum_k y_(b,k), t = A s, then
+ * g_(b,k) = f_(b,k) + t_b + sum_c B_bc y_(c,k) over the band |b - c| <= bw. */
+static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f, tbm_real_t *g)
+{
+    const int m = c->kron_m;
+    const int nb = c->kron_nb;
+    const int bw = c->kron_bw;
+    tbm_real_t s[TBM_MAX_BLOCKS];
+    tbm_real_t t[TBM_MAX_BLOCKS];
+    int b = 0, k, j;
+    do { /* nb >= 1 (solve() checks the cache) */
+        const tbm_real_t *yb = y + b * m;
+        tbm_real_t acc = yb[0];
+        for (k = 1; k < m; ++k) {
+            acc += yb[k];
+        }
+        s[b] = acc;
+    } while (++b < nb);
+    tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
+    for (b = 0; b < nb; ++b) {
+        const int lo = b - bw < 0 ? 0 : b - bw;
+        const int hi = b + bw >= nb ? nb - 1 : b + bw;
+        const tbm_real_t *brow = c->kron_b + b * nb;
+        for (k = 0; k < m; ++k) {
+            const int i = b * m + k;
+            tbm_real_t acc = f[i] + t[b];
+            for (j = lo; j <= hi; ++j) {
+                acc += brow[j] * y[j * m + k];
+            }
+            g[i] = acc;
+        }
+    }
+}
+
 /* g = H y + f */
 static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f, tbm_real_t *g)
 {
-    tbm_la_gemv(c->H, c->n, c->n, c->n, y, f, g);
+    if (c->kron_m > 0) {
+        gradient_kron(c, y, f, g);
+    } else {
+        tbm_la_gemv(c->H, c->n, c->n, c->n, y, f, g);
+    }
 }
 
 /* One projected step and the momentum, element by element: z = P(y - step g),
@@ -315,6 +426,10 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
     }
     if (c->n < 1 || c->n > TBM_MAX_NZ) {
         return TBM_ERR_STATE;
+    }
+    if (c->kron_m != 0 && (c->kron_m < 2 || c->kron_nb < 1 || c->kron_nb > TBM_MAX_BLOCKS ||
+                           c->kron_m * c->kron_nb != c->n || c->kron_bw < 0 || c->kron_bw >= c->kron_nb)) {
+        return TBM_ERR_STATE; /* a structured product that does not fit the cache's n */
     }
     if (iterations < 0) {
         return TBM_ERR_SETTING;

@@ -559,6 +559,22 @@ static void eig_bisect(const double *m, int n, double *lmin, double *lmax)
     }
 }
 
+/* Entry (i, j) of the matrix the solver uses, by the documented construction (tbm_qp.h): with
+ * the structured product of block size m = cache.kron_m, fl(A_bc) + [k = l] fl(B_bc) from
+ * A_bc = H(bm, cm + 1), B_bc = H(bm, cm) - A_bc of the symmetric H; else fl(H_ij). */
+static double stored_h(int i, int j)
+{
+    const int n = qp.n, m = cache.kron_m;
+    if (m > 0) {
+        const int b = i / m, c = j / m;
+        const double a = qp.H[(b * m) * n + c * m + 1];
+        const double d = qp.H[(b * m) * n + c * m];
+        const double ar = (double)(tbm_real_t)a;
+        return (i % m) == (j % m) ? ar + (double)(tbm_real_t)(d - a) : ar;
+    }
+    return (double)(tbm_real_t)qp.H[i * n + j];
+}
+
 /* The documented certificate of the stored matrix scaled by s (NULL: identity). */
 static double scaled_m[QP_MAX * QP_MAX];
 static void documented_certificate(const double *s, double *L, double *mu)
@@ -570,7 +586,7 @@ static void documented_certificate(const double *s, double *L, double *mu)
         double row = 0.0;
         for (j = 0; j < n; ++j) {
             const double sij = s == NULL ? 1.0 : s[i] * s[j];
-            const double h = (double)(tbm_real_t)qp.H[i * n + j];
+            const double h = stored_h(i, j);
             row += fabs(sij * h);
             frob2 += sij * h * sij * h;
             round2 += sij * (h - qp.H[i * n + j]) * sij * (h - qp.H[i * n + j]);
@@ -694,7 +710,7 @@ static void test_iterates_follow_the_scheme(void)
                     for (i = 0; i < qp.n; ++i) {
                         double s = qp.f[i];
                         for (j = 0; j < qp.n; ++j) {
-                            s += (double)(tbm_real_t)qp.H[i * qp.n + j] * y[j];
+                            s += stored_h(i, j) * y[j];
                         }
                         g[i] = s;
                     }
@@ -998,6 +1014,115 @@ static void test_invalid_inputs(void)
     TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, tbm_qp_solve(&cache, f2, NULL, 5, &qp_work, &sol));
 }
 
+/* ---- structured product ------------------------------------------------------------------------ */
+
+/* H = A (x) 1 1' + B (x) I_m into qp (n = m nb, block-major) with A = G G' / nb + 0.1 I (G random) and
+ * B of bandwidth bw (diagonal 2 + bw, off-diagonals random in [-0.5, 0.5)), which is positive definite;
+ * f random, box [-1, 1] with a few bounds active. */
+static void structured_qp(int m, int nb, int bw)
+{
+    static double G[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS], A[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS],
+        B[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS];
+    const int n = m * nb;
+    int b, c, k, i, j;
+    for (i = 0; i < nb * nb; ++i) {
+        G[i] = lcg_uniform();
+    }
+    for (b = 0; b < nb; ++b) {
+        for (c = 0; c <= b; ++c) {
+            double a = b == c ? 0.1 : 0.0;
+            const int dist = b - c;
+            for (k = 0; k < nb; ++k) {
+                a += G[b * nb + k] * G[c * nb + k] / (double)nb;
+            }
+            A[b * nb + c] = A[c * nb + b] = a;
+            B[b * nb + c] = B[c * nb + b] = b == c ? 2.0 + (double)bw : (dist <= bw ? 0.5 * lcg_uniform() : 0.0);
+        }
+    }
+    qp.n = n;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            const int bc = (i / m) * nb + j / m;
+            qp.H[i * n + j] = A[bc] + ((i % m) == (j % m) ? B[bc] : 0.0);
+        }
+        qp.f[i] = 3.0 * lcg_uniform();
+        f_r[i] = (tbm_real_t)qp.f[i];
+        qp.lb[i] = -1.0;
+        qp.ub[i] = 1.0;
+    }
+}
+
+/*
+ * The structured product (tbm_qp.h): an H = A (x) 1 1' + B (x) I_m is found with its block size and
+ * bandwidth, the matrix the solver uses is the documented Hs, and a solve gives what the dense
+ * product of the same cache gives (kron_m set to 0: the solver then multiplies by the stored H) up
+ * to the rounding of the two ways of summing (double 1e-12, float 1e-4 after 40 iterations); a
+ * perturbation far above the rounding tolerance falls back to dense, one at the rounding of double
+ * does not; a structured cache whose block size does not divide n is refused.
+ */
+static void test_structured_product(void)
+{
+    static const int cases[][4] = {/* m, nb, bw, expected kron_m */
+                                   {2, 10, 1, 2}, {2, 10, 0, 2}, {4, 4, 3, 4}, {3, 5, 2, 3}, {2, 16, 2, 2}};
+    static tbm_qp_cache_t dense;
+    static tbm_real_t z_s[TBM_MAX_NZ];
+    const double tol = TBM_USE_DOUBLE ? 1e-12 : 1e-4;
+    size_t ci;
+    int i, j;
+    for (ci = 0; ci < sizeof(cases) / sizeof(cases[0]); ++ci) {
+        const int m = cases[ci][0], nb = cases[ci][1], bw = cases[ci][2];
+        double e = 0.0;
+        structured_qp(m, nb, bw);
+        setup_qp(1e-4);
+        TEST_ASSERT_EQUAL_INT_MESSAGE(cases[ci][3], cache.kron_m, td_msg("case %d: block size", (int)ci));
+        TEST_ASSERT_EQUAL_INT(nb, cache.kron_nb);
+        TEST_ASSERT_EQUAL_INT(bw, cache.kron_bw);
+        for (i = 0; i < qp.n; ++i) {
+            for (j = 0; j < qp.n; ++j) {
+                TEST_ASSERT_TRUE(cache.H[i * qp.n + j] == (tbm_real_t)stored_h(i, j));
+            }
+        }
+        dense = cache;
+        dense.kron_m = 0;
+        for (i = 0; i < qp.n; ++i) {
+            z0_r[i] = (tbm_real_t)(0.5 * lcg_uniform());
+        }
+        solve(z0_r, 40);
+        memcpy(z_s, sol.z, sizeof(z_s));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve(&dense, f_r, z0_r, 40, &qp_work, &sol));
+        for (i = 0; i < qp.n; ++i) {
+            const double d = fabs((double)z_s[i] - (double)sol.z[i]);
+            e = d > e ? d : e;
+        }
+        TEST_ASSERT_TRUE_MESSAGE(e <= tol, td_msg("case %d: structured vs dense max |dz| = %.3g", (int)ci, e));
+    }
+    /* one entry pair off by 1e-6 of max |H| (far above 2u + 64 eps_d): dense; by 1e-15: structured */
+    structured_qp(2, 10, 1);
+    qp.H[3 * qp.n + 8] += 1e-6;
+    qp.H[8 * qp.n + 3] += 1e-6;
+    setup_qp(1e-4);
+    TEST_ASSERT_EQUAL_INT(0, cache.kron_m);
+    solve(NULL, cache.bound_iterations);
+    TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, sol.status);
+    structured_qp(2, 10, 1);
+    qp.H[3 * qp.n + 8] *= 1.0 + 1e-15;
+    qp.H[8 * qp.n + 3] = qp.H[3 * qp.n + 8];
+    setup_qp(1e-4);
+    TEST_ASSERT_EQUAL_INT(2, cache.kron_m);
+    /* a random dense H has no structure */
+    load_qp(qp_files[0], 3);
+    setup_qp(1e-4);
+    TEST_ASSERT_EQUAL_INT(0, cache.kron_m);
+    /* a structured cache that does not fit n */
+    structured_qp(2, 10, 1);
+    setup_qp(1e-4);
+    cache.kron_m = 3;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, tbm_qp_solve(&cache, f_r, NULL, 5, &qp_work, &sol));
+    cache.kron_m = 2;
+    cache.kron_bw = cache.kron_nb;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, tbm_qp_solve(&cache, f_r, NULL, 5, &qp_work, &sol));
+}
+
 /* A warm start outside the box or non-finite is clamped / replaced by the centre (certificate). */
 static void test_warm_start_is_clamped(void)
 {
@@ -1034,5 +1159,6 @@ int main(void)
     RUN_TEST(test_online_count_cap);
     RUN_TEST(test_invalid_inputs);
     RUN_TEST(test_warm_start_is_clamped);
+    RUN_TEST(test_structured_product);
     return UNITY_END();
 }

@@ -63,6 +63,23 @@
  * The worst case therefore stays the a-priori count; a warm start close to the new optimum needs
  * fewer. As for the a-priori count, the certificate is for exact arithmetic (the float iteration
  * stalls at its rounding floor, see tests/unit/test_qp.c).
+ *
+ * Structured product. With the variables ordered block-major, m per block (an agent's own motors
+ * within a block of its sequence), a Hessian that treats the m variables of a block alike is
+ *
+ *     H = A (x) 1 1' + B (x) I_m,   A, B: N x N, N = n / m,
+ *
+ * i.e. the m x m block (b, c) of H is A_bc 1 1' + B_bc I. Then H y = (A s) (x) 1 + (B (x) I) y with
+ * s_b = sum_k y_(b,k): N^2 + (2 bw + 1) n multiply-adds (bw the bandwidth of B) instead of n^2.
+ * tbm_qp_setup() looks for it over the divisors m of n, keeps the cheapest (kron_m, else dense),
+ * and the solve then uses it for every product with H. The factors are stored rounded to
+ * tbm_real_t, so the matrix the solver uses is Hs = fl(A) (x) 1 1' + fl(B) (x) I (held, rounded
+ * once more on the diagonal, in H as well). The structure is accepted only when every entry of Hs
+ * is within 2u (|A_bc| + |B_bc|) + 64 eps_d max|H| of the symmetric part of H (u the unit
+ * roundoff of tbm_real_t: the two roundings of the factors; eps_d that of double: the rounding of
+ * the sums that built H), so Hs is as close to H as the dense fl(H) up to a factor of a few. The
+ * certificate (L, mu, the counts) is computed as before, with the perturbation of the stored
+ * matrix measured as ||Hs - H||_F instead of ||fl(H) - H||_F: it refers to the matrix used.
  */
 #ifndef TBM_QP_H
 #define TBM_QP_H
@@ -94,6 +111,11 @@ typedef struct {
     int bound_iterations;                   /**< a-priori iterations for accuracy (tbm_qp_iteration_bound) */
     tbm_real_t online_t0;                   /**< T_0 of the online count, rounded down */
     tbm_real_t online_growth;               /**< T_{k+1} / T_k = 1 / (1 - sqrt(mu/L)), rounded down */
+    int kron_m;                             /**< structured product (below): variables per block m >= 2; 0: dense */
+    int kron_nb;                            /**< structured product: blocks N = n / m */
+    int kron_bw;                            /**< structured product: bandwidth of B, |b - c| <= bw where B_bc != 0 */
+    tbm_real_t kron_a[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< structured product: A, N x N row-major */
+    tbm_real_t kron_b[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< structured product: B, N x N row-major */
 } tbm_qp_cache_t;
 
 /** Workspace of one solve (caller-owned, reused). */

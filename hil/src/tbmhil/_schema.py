@@ -414,6 +414,11 @@ STRUCTS: dict[str, Struct] = {
         Field('bound_iterations', 'int', '', ()),
         Field('online_t0', 'real', '', ()),
         Field('online_growth', 'real', '', ()),
+        Field('kron_m', 'int', '', ()),
+        Field('kron_nb', 'int', '', ()),
+        Field('kron_bw', 'int', '', ()),
+        Field('kron_a', 'real', '', (lambda L: L["max_blocks"] * L["max_blocks"],)),
+        Field('kron_b', 'real', '', (lambda L: L["max_blocks"] * L["max_blocks"],)),
     )),
     'qp_work': Struct('tbm_qp_work_t', 'QPWork', False, (
         Field('y', 'real', '', (lambda L: L["max_nz"],)),
