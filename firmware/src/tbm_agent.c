@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* MPC agent of the sequential-and-iterative distributed controller. */
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
@@ -630,6 +631,63 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
     return TBM_OK;
 }
 
+
+/* Hc U through the blocks: with equal motors in the model an own row (b, k) sees every other
+ * motor's input of block c with the same weight, so Hc U = (Hc_a S) (x) 1 with S_c the sum of the
+ * others' inputs in block c: N^2 + n_u multiply-adds instead of n_z (n_u - n_z). Detected here on
+ * the stored (tbm_real_t) map, within 2 u of each weight plus 1e-11 of max |Hc| (the rounding of
+ * the double sums that built the rows, as in tbm_qp.h); the map is then stored as used. */
+static void detect_hc_kron(tbm_agent_cache_t *c)
+{
+    const int N = c->n_blocks, nu = c->n_u, nz = c->n_z, m = c->n_own;
+    const double u = sizeof(tbm_real_t) == sizeof(double) ? DBL_EPSILON / 2.0 : (double)FLT_EPSILON / 2.0;
+    double hmax = 0.0;
+    int r, j, ok = 1, seen[TBM_MAX_BLOCKS];
+    c->hc_kron = 0;
+    memset(c->Hc_a, 0, sizeof(c->Hc_a));
+    if (nz == nu || m * N != nz) {
+        return; /* no other agent */
+    }
+    memset(seen, 0, sizeof(seen));
+    for (j = 0; j < nu; ++j) {
+        if (j < c->offset || j >= c->offset + nz) {
+            const int cb = c->u_block[j];
+            for (r = 0; r < N; ++r) {
+                if (!seen[cb]) {
+                    c->Hc_a[r * N + cb] = c->Hc[(long)(r * m) * nu + j];
+                }
+            }
+            seen[cb] = 1;
+        }
+    }
+    for (r = 0; r < nz * nu; ++r) {
+        hmax = fabs((double)c->Hc[r]) > hmax ? fabs((double)c->Hc[r]) : hmax;
+    }
+    for (r = 0; r < nz && ok; ++r) {
+        for (j = 0; j < nu; ++j) {
+            if (j < c->offset || j >= c->offset + nz) {
+                const double a = (double)c->Hc_a[(r / m) * N + c->u_block[j]];
+                if (!(fabs((double)c->Hc[(long)r * nu + j] - a) <= 2.0 * u * fabs(a) + 1e-11 * hmax)) {
+                    ok = 0;
+                    break;
+                }
+            }
+        }
+    }
+    if (!ok || N * N + nu >= nz * (nu - nz)) {
+        memset(c->Hc_a, 0, sizeof(c->Hc_a));
+        return;
+    }
+    for (r = 0; r < nz; ++r) {
+        for (j = 0; j < nu; ++j) {
+            if (j < c->offset || j >= c->offset + nz) {
+                c->Hc[(long)r * nu + j] = c->Hc_a[(r / m) * N + c->u_block[j]];
+            }
+        }
+    }
+    c->hc_kron = 1;
+}
+
 /* ---- initialisation ------------------------------------------------------------------------ */
 
 tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, const tbm_params_t *p,
@@ -767,6 +825,7 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
                          (double)c->T_max_Nm[c->u_motor[c->offset + r]];
         scratch->ub[r] = 1.0;
     }
+    detect_hc_kron(c);
     /* The own Hessian block, compacted in place at the front of rows (F and Hc are out): the
      * target r n_z + j never passes the source r ncol + offset + j, which is read first. */
     for (r = 0; r < c->n_z; ++r) {
@@ -817,6 +876,9 @@ uint32_t tbm_agent_cache_layout(void)
     LAYOUT_QP(mu);
     LAYOUT_QP(accuracy);
     LAYOUT_QP(bound_iterations);
+    LAYOUT_QP(kron_m);
+    LAYOUT_QP(kron_a);
+    LAYOUT_QP(kron_b);
     LAYOUT_FIELD(qp);
     LAYOUT_FIELD(settings);
     LAYOUT_FIELD(i_m);
@@ -831,6 +893,8 @@ uint32_t tbm_agent_cache_layout(void)
     LAYOUT_FIELD(Ly);
     LAYOUT_FIELD(F);
     LAYOUT_FIELD(Hc);
+    LAYOUT_FIELD(Hc_a);
+    LAYOUT_FIELD(hc_kron);
     LAYOUT_FIELD(T_max_Nm);
     LAYOUT_FIELD(T_min_Nm);
     LAYOUT_FIELD(condition);
@@ -1068,7 +1132,28 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     hi = c->offset + nz;
     /* f = f0 + Hc U: the other agents' latest sequences as known inputs (the columns before and
      * after the own block). */
-    if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
+    if (a->settings.mode != TBM_MODE_DECENTRALIZED && c->hc_kron) {
+        /* Hc U = (Hc_a S) (x) 1, S the other agents' inputs summed per block */
+        tbm_real_t S[TBM_MAX_BLOCKS], t[TBM_MAX_BLOCKS];
+        const int N = c->n_blocks, m = c->n_own;
+        int b, k;
+        memset(S, 0, sizeof(S));
+        for (r = 0; r < nu; ++r) {
+            if (r == lo) {
+                r = hi; /* skip the own block */
+                if (r >= nu) {
+                    break;
+                }
+            }
+            S[c->u_block[r]] += U[r];
+        }
+        tbm_la_gemv(c->Hc_a, N, N, N, S, zero_nz, t);
+        for (b = 0, r = 0; b < N; ++b) {
+            for (k = 0; k < m; ++k, ++r) {
+                w->f[r] = w->f0[r] + t[b];
+            }
+        }
+    } else if (a->settings.mode != TBM_MODE_DECENTRALIZED) {
         tbm_la_gemv(c->Hc, nu, nz, lo, U, w->f0, w->f);
         tbm_la_gemv(c->Hc + hi, nu, nz, nu - hi, U + hi, w->f, w->f);
     } else {

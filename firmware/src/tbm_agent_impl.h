@@ -29,6 +29,7 @@ struct tbm_agent_cache {
     tbm_real_t Ly[TBM_MAX_NY * TBM_MAX_NY];   /**< output-error correction of (31) */
     tbm_real_t F[TBM_MAX_NZ * TBM_MAX_NP];    /**< gradient map from the parameters */
     tbm_real_t Hc[TBM_MAX_NZ * TBM_MAX_NU];   /**< gradient map from U (own columns zero) */
+    tbm_real_t Hc_a[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< hc_kron: Hc row (b, k), column of block c = Hc_a[b N + c] */
     tbm_real_t T_max_Nm[TBM_MAX_MOTORS];      /**< scaling per motor */
     tbm_real_t T_min_Nm[TBM_MAX_MOTORS];
     uint32_t config_hash;                     /**< tbm_agent_config_hash of the build's inputs */
@@ -44,6 +45,7 @@ struct tbm_agent_cache {
     int n_p;                                  /**< parameters of the gradient map */
     int offset;                               /**< start of this agent's sequence in the global U */
     int qp_iterations;                        /**< iterations of a solve (settings.qp_iterations = 0: the most) */
+    int hc_kron;                              /**< 1: Hc depends only on the blocks (Hc U = (Hc_a S) (x) 1, S the others' sums per block) */
     int own_motor[TBM_MAX_MOTORS];            /**< owned motor indices, ascending */
     int u_motor[TBM_MAX_NU];                  /**< motor of each global U entry */
     int u_block[TBM_MAX_NU];                  /**< block of each global U entry */

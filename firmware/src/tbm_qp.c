@@ -14,6 +14,11 @@
 #define TBM_QP_REAL_MAX ((double)FLT_MAX / 4.0)
 #endif
 
+/* Structured product (tbm_qp.h): what the double sums that built H may leave of rounding, relative
+ * to max |H|: a few thousand terms (K eps_d, K up to the horizon times the cost terms per step)
+ * with a margin; far below tbm_real_t's own rounding in the float build. */
+#define TBM_QP_BUILD_ROUNDING 1e-11
+
 /* Cyclic Jacobi sweeps; a symmetric matrix of order <= a few hundred converges in < 20. */
 #define JACOBI_MAX_SWEEPS 60
 
@@ -167,6 +172,7 @@ static void certify(const double *H, int n, const double *s, const tbm_qp_cache_
 static void detect_kron(tbm_qp_cache_t *c, const double *H, int n, double hmax)
 {
     const double u = TBM_QP_UNIT_ROUNDOFF;
+    const double build_tol = TBM_QP_BUILD_ROUNDING * hmax;
     int m;
     for (m = n; m >= 2; --m) {
         const int nb = n / m;
@@ -182,7 +188,8 @@ static void detect_kron(tbm_qp_cache_t *c, const double *H, int n, double hmax)
                 const double d = 0.5 * (H[r * n + q] + H[q * n + r]);
                 const int dist = b > cb ? b - cb : cb - b;
                 c->kron_a[b * nb + cb] = (tbm_real_t)a;
-                c->kron_b[b * nb + cb] = (tbm_real_t)(d - a);
+                /* a B entry within the build's rounding is a zero (it sets the bandwidth) */
+                c->kron_b[b * nb + cb] = fabs(d - a) <= build_tol ? (tbm_real_t)0 : (tbm_real_t)(d - a);
                 if (c->kron_b[b * nb + cb] != (tbm_real_t)0 && dist > bw) {
                     bw = dist;
                 }
@@ -195,8 +202,7 @@ static void detect_kron(tbm_qp_cache_t *c, const double *H, int n, double hmax)
             for (j = 0; j < n; ++j) {
                 const int bc = (i / m) * nb + j / m;
                 const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
-                const double tol = 2.0 * u * (fabs((double)c->kron_a[bc]) + fabs((double)c->kron_b[bc])) +
-                                   64.0 * DBL_EPSILON * hmax;
+                const double tol = 2.0 * u * (fabs((double)c->kron_a[bc]) + fabs((double)c->kron_b[bc])) + build_tol;
                 if (!(fabs(stored_entry(c, H, n, i, j) - hij) <= tol)) {
                     ok = 0;
                     break;
@@ -338,8 +344,10 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 /* The start of t = A s (tbm_la_gemv adds to a vector). */
 static const tbm_real_t zero_blocks[TBM_MAX_BLOCKS];
 
-/* g = H y + f with H = A (x) 1 1' + B (x) I_m (tbm_qp.h): s_b = sum_k y_(b,k), t = A s, then
- * g_(b,k) = f_(b,k) + t_b + sum_c B_bc y_(c,k) over the band |b - c| <= bw. */
+/* g = H y + f with H = A (x) 1 1' + B (x) I_m (tbm_qp.h): s_b = sum_k y_(b,k), t = A s (the
+ * four-row kernel), then g_(b,k) = f_(b,k) + t_b + sum_c B_bc y_(c,k) over the band |b - c| <= bw.
+ * m = 2 (two own motors per agent, the default layouts) has its own loop: both outputs of a block
+ * share each B_bc load, as pointer walks that -Os keeps in registers. */
 static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f, tbm_real_t *g)
 {
     const int m = c->kron_m;
@@ -348,26 +356,49 @@ static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tb
     tbm_real_t s[TBM_MAX_BLOCKS];
     tbm_real_t t[TBM_MAX_BLOCKS];
     int b = 0, k, j;
-    do { /* nb >= 1 (solve() checks the cache) */
-        const tbm_real_t *yb = y + b * m;
-        tbm_real_t acc = yb[0];
-        for (k = 1; k < m; ++k) {
-            acc += yb[k];
-        }
-        s[b] = acc;
-    } while (++b < nb);
+    if (m == 2) {
+        const tbm_real_t *yp = y;
+        do { /* nb >= 1 (solve() checks the cache) */
+            s[b] = yp[0] + yp[1];
+            yp += 2;
+        } while (++b < nb);
+    } else {
+        do {
+            const tbm_real_t *yb = y + b * m;
+            tbm_real_t acc = yb[0];
+            for (k = 1; k < m; ++k) {
+                acc += yb[k];
+            }
+            s[b] = acc;
+        } while (++b < nb);
+    }
     tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
     for (b = 0; b < nb; ++b) {
         const int lo = b - bw < 0 ? 0 : b - bw;
         const int hi = b + bw >= nb ? nb - 1 : b + bw;
-        const tbm_real_t *brow = c->kron_b + b * nb;
-        for (k = 0; k < m; ++k) {
-            const int i = b * m + k;
-            tbm_real_t acc = f[i] + t[b];
-            for (j = lo; j <= hi; ++j) {
-                acc += brow[j] * y[j * m + k];
+        const tbm_real_t *bp = c->kron_b + b * nb + lo;
+        const tbm_real_t *const be = c->kron_b + b * nb + hi + 1;
+        if (m == 2) {
+            const tbm_real_t *yp = y + 2 * lo;
+            tbm_real_t a0 = f[2 * b] + t[b];
+            tbm_real_t a1 = f[2 * b + 1] + t[b];
+            do {
+                const tbm_real_t w = *bp++;
+                a0 += w * yp[0];
+                a1 += w * yp[1];
+                yp += 2;
+            } while (bp != be);
+            g[2 * b] = a0;
+            g[2 * b + 1] = a1;
+        } else {
+            for (k = 0; k < m; ++k) {
+                const int i = b * m + k;
+                tbm_real_t acc = f[i] + t[b];
+                for (j = lo; j <= hi; ++j) {
+                    acc += c->kron_b[b * nb + j] * y[j * m + k];
+                }
+                g[i] = acc;
             }
-            g[i] = acc;
         }
     }
 }

@@ -115,8 +115,9 @@ typedef struct tbm_agent_work tbm_agent_work_t;
      sizeof(double) +                                                                                     \
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX * TBM_MAX_NX + TBM_MAX_NX * TBM_MAX_MOTORS + 2 * TBM_MAX_NX + \
                                    TBM_MAX_NY * TBM_MAX_NY + TBM_MAX_NZ * TBM_MAX_NP +                     \
-                                   TBM_MAX_NZ * TBM_MAX_NU + 6 * TBM_MAX_MOTORS + 2) +                     \
-     sizeof(int) * (size_t)(13 + TBM_MAX_MOTORS + 2 * TBM_MAX_NU + TBM_MAX_AGENTS + 1 + TBM_MAX_BLOCKS) +  \
+                                   TBM_MAX_NZ * TBM_MAX_NU + TBM_MAX_BLOCKS * TBM_MAX_BLOCKS +            \
+                                   6 * TBM_MAX_MOTORS + 2) +                                              \
+     sizeof(int) * (size_t)(14 + TBM_MAX_MOTORS + 2 * TBM_MAX_NU + TBM_MAX_AGENTS + 1 + TBM_MAX_BLOCKS) +  \
      (size_t)TBM_MAX_MOTORS + 16u)
 
 /** Bytes of an agent's workspace: the model state, the gradient and the QP workspace. */

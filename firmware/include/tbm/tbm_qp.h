@@ -75,9 +75,10 @@
  * and the solve then uses it for every product with H. The factors are stored rounded to
  * tbm_real_t, so the matrix the solver uses is Hs = fl(A) (x) 1 1' + fl(B) (x) I (held, rounded
  * once more on the diagonal, in H as well). The structure is accepted only when every entry of Hs
- * is within 2u (|A_bc| + |B_bc|) + 64 eps_d max|H| of the symmetric part of H (u the unit
- * roundoff of tbm_real_t: the two roundings of the factors; eps_d that of double: the rounding of
- * the sums that built H), so Hs is as close to H as the dense fl(H) up to a factor of a few. The
+ * is within 2u (|A_bc| + |B_bc|) + 1e-11 max|H| of the symmetric part of H (u the unit roundoff
+ * of tbm_real_t: the two roundings of the factors; 1e-11: the rounding of the double sums of up
+ * to a few thousand terms that built H, with a margin; B entries below it count as zeros), so in
+ * the float build Hs is as close to H as the dense fl(H) up to a factor of a few. The
  * certificate (L, mu, the counts) is computed as before, with the perturbation of the stored
  * matrix measured as ||Hs - H||_F instead of ||fl(H) - H||_F: it refers to the matrix used.
  */
