@@ -151,7 +151,7 @@ static const char unit_Ts_s[] = "s";
 static const char help_Ts_s[] = "sample time, s";
 static const char name_horizon[] = "horizon";
 static const char unit_horizon[] = "samples";
-static const char help_horizon[] = "prediction horizon Hp, samples";
+static const char help_horizon[] = "prediction horizon Hp, samples (the blocks, unless set, follow it: tbm_settings_default_blocks)";
 static const char name_block_len[] = "block_len";
 static const char unit_block_len[] = "samples";
 static const char help_block_len[] = "input blocks, samples each, comma-separated (sets the number of blocks N); sum <= horizon";

@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* The controller settings by name, driven by the generated settings table (tbm_schema.c). */
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "tbm/tbm_settings.h"
@@ -65,9 +66,43 @@ int tbm_settings_find(const char *name)
     return -1;
 }
 
+int tbm_settings_default_blocks(int horizon, int *block_len)
+{
+    const tbm_setting_t *d = tbm_schema_setting(tbm_settings_find("block_len"));
+    int n = 0, sum = 0;
+    if (block_len == NULL || horizon < 1 || d == NULL || d->def_count < 1) {
+        return -1;
+    }
+    while (n < d->def_count && sum + d->def_list[n] <= horizon) {
+        block_len[n] = d->def_list[n];
+        sum += block_len[n];
+        ++n;
+    }
+    if (n < d->def_count && sum < horizon) {
+        const int r = horizon - sum;
+        if (n == 0 || 2 * r >= block_len[n - 1]) {
+            block_len[n++] = r; /* a block of its own */
+        } else {
+            block_len[n - 1] += r;
+        }
+    }
+    return n;
+}
+
+/* Setting the horizon: the blocks follow it while they are the default layout of the old one. */
+static void follow_horizon(tbm_agent_settings_t *s, int old_horizon)
+{
+    int old_blocks[TBM_MAX_BLOCKS];
+    const int n_old = tbm_settings_default_blocks(old_horizon, old_blocks);
+    if (n_old == s->n_blocks && memcmp(old_blocks, s->block_len, (size_t)n_old * sizeof(int)) == 0) {
+        s->n_blocks = tbm_settings_default_blocks(s->horizon, s->block_len);
+    }
+}
+
 tbm_err_t tbm_settings_set(tbm_agent_settings_t *s, int index, double value)
 {
     const tbm_setting_t *d = tbm_schema_setting(index);
+    const int old_horizon = s == NULL ? 0 : s->horizon;
     if (s == NULL) {
         return TBM_ERR_NULL;
     }
@@ -81,6 +116,9 @@ tbm_err_t tbm_settings_set(tbm_agent_settings_t *s, int index, double value)
         *dfield(s, d) = value;
     } else {
         *ifield(s, d->offset) = (int)value; /* integral and within an int range (checked) */
+    }
+    if (d->offset == offsetof(tbm_agent_settings_t, horizon)) {
+        follow_horizon(s, old_horizon);
     }
     return TBM_OK;
 }

@@ -50,7 +50,7 @@ static void test_structure_is_not_a_setting(void)
     TEST_ASSERT_EQUAL_INT(-1, tbm_settings_find("n_blocks")); /* block_len sets it */
 }
 
-/* Setting r_du by name writes s.r_du and nothing else. */
+/* Setting r_du by name writes s.r_du and nothing else (the horizon: also the default blocks). */
 static void test_set_changes_only_its_field(void)
 {
     const tbm_agent_settings_t before = defaults();
@@ -62,7 +62,8 @@ static void test_set_changes_only_its_field(void)
     s = before;
     expect = before;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set(&s, tbm_settings_find("horizon"), 250.0));
-    expect.horizon = 250;
+    expect.horizon = 250; /* and the default blocks follow it (test_blocks_follow_horizon) */
+    expect.n_blocks = tbm_settings_default_blocks(250, expect.block_len);
     TEST_ASSERT_EQUAL_MEMORY(&expect, &s, sizeof(s));
 
     s = before;
@@ -196,6 +197,71 @@ static void test_defaults_and_reset(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_check(&s, NULL));
 }
 
+/*
+ * The blocks follow the horizon (tbm_settings_default_blocks): the documented rule for several
+ * horizons, the default itself at Hp = 300 and above; setting the horizon alone gives a layout
+ * tbm_agent_settings_check accepts (Hp = 100 was refused before: the default blocks sum to 300),
+ * in either order with block_len; blocks set by the caller stay.
+ */
+static void test_blocks_follow_horizon(void)
+{
+    static const int def[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
+    static const int h100[] = {1, 2, 4, 8, 16, 32, 37};
+    static const int h50[] = {1, 2, 4, 8, 16, 19};
+    static const int h70[] = {1, 2, 4, 8, 16, 39}; /* remainder 7 < 32 / 2: the last block lengthens */
+    static const int mine[] = {5, 5, 5};
+    int b[TBM_MAX_BLOCKS];
+    const int ih = tbm_settings_find("horizon"), ib = tbm_settings_find("block_len");
+    tbm_agent_settings_t s = defaults();
+    int hp;
+    TEST_ASSERT_EQUAL_INT(10, tbm_settings_default_blocks(300, b));
+    TEST_ASSERT_EQUAL_INT_ARRAY(def, b, 10);
+    TEST_ASSERT_EQUAL_INT(10, tbm_settings_default_blocks(1000, b));
+    TEST_ASSERT_EQUAL_INT_ARRAY(def, b, 10);
+    TEST_ASSERT_EQUAL_INT(7, tbm_settings_default_blocks(100, b));
+    TEST_ASSERT_EQUAL_INT_ARRAY(h100, b, 7);
+    TEST_ASSERT_EQUAL_INT(6, tbm_settings_default_blocks(50, b));
+    TEST_ASSERT_EQUAL_INT_ARRAY(h50, b, 6);
+    TEST_ASSERT_EQUAL_INT(6, tbm_settings_default_blocks(70, b));
+    TEST_ASSERT_EQUAL_INT_ARRAY(h70, b, 6);
+    TEST_ASSERT_EQUAL_INT(1, tbm_settings_default_blocks(1, b));
+    TEST_ASSERT_EQUAL_INT(1, b[0]);
+    TEST_ASSERT_EQUAL_INT(-1, tbm_settings_default_blocks(0, b));
+    TEST_ASSERT_EQUAL_INT(-1, tbm_settings_default_blocks(10, NULL));
+    /* every horizon: blocks >= 1 that sum to Hp (or the default, whose sum is 300, for Hp >= 300) */
+    for (hp = 1; hp <= TBM_MAX_HORIZON; ++hp) {
+        const int n = tbm_settings_default_blocks(hp, b);
+        int i, sum = 0;
+        TEST_ASSERT_TRUE(n >= 1 && n <= 10);
+        for (i = 0; i < n; ++i) {
+            TEST_ASSERT_TRUE(b[i] >= 1);
+            sum += b[i];
+        }
+        TEST_ASSERT_EQUAL_INT(hp < 300 ? hp : 300, sum);
+    }
+    /* the horizon alone */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set(&s, ih, 100.0));
+    TEST_ASSERT_EQUAL_INT(7, s.n_blocks);
+    TEST_ASSERT_EQUAL_INT_ARRAY(h100, s.block_len, 7);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_check(&s, 4));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set(&s, ih, 1000.0));
+    TEST_ASSERT_EQUAL_INT(10, s.n_blocks);
+    TEST_ASSERT_EQUAL_INT_ARRAY(def, s.block_len, 10);
+    /* blocks set by the caller stay, before or after the horizon */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set_list(&s, ib, mine, 3));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set(&s, ih, 100.0));
+    TEST_ASSERT_EQUAL_INT(3, s.n_blocks);
+    TEST_ASSERT_EQUAL_INT_ARRAY(mine, s.block_len, 3);
+    s = defaults();
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set(&s, ih, 100.0));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_settings_set_list(&s, ib, mine, 3));
+    TEST_ASSERT_EQUAL_INT_ARRAY(mine, s.block_len, 3);
+    /* a refused horizon changes nothing */
+    s = defaults();
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_HORIZON, tbm_settings_set(&s, ih, 0.0));
+    TEST_ASSERT_EQUAL_INT(10, s.n_blocks);
+}
+
 /* Every setting of the table has a name, a help line and a range that holds its default. */
 static void test_table_is_complete(void)
 {
@@ -278,6 +344,7 @@ int main(void)
     RUN_TEST(test_range_edges);
     RUN_TEST(test_check_names_the_offender);
     RUN_TEST(test_defaults_and_reset);
+    RUN_TEST(test_blocks_follow_horizon);
     RUN_TEST(test_table_is_complete);
     RUN_TEST(test_abi_member_table);
     RUN_TEST(test_messages);

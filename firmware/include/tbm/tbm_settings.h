@@ -25,13 +25,25 @@ extern "C" {
 int tbm_settings_find(const char *name);
 
 /**
- * Set scalar setting `index` (INT, BOOL, DOUBLE) of s to value. TBM_OK; the setting's error
+ * Set scalar setting `index` (INT, BOOL, DOUBLE) of s to value. Setting `horizon` also sets the
+ * blocks to tbm_settings_default_blocks() of the new horizon when they are that of the old one
+ * (i.e. not set otherwise), so that a horizon alone works in either order with block_len. TBM_OK; the setting's error
  * (tbm_setting_t.error, e.g. TBM_ERR_WEIGHT) if value is not finite, outside the range or, for INT
  * and BOOL, not an integer; TBM_ERR_SETTING for a LIST or an unknown index; TBM_ERR_NULL. s is
  * unchanged unless TBM_OK.
  */
 tbm_err_t tbm_settings_set(tbm_agent_settings_t *s, int index, double value);
 
+/**
+ * The default input-block layout for the horizon Hp (samples), into block_len (TBM_MAX_BLOCKS
+ * entries); returns the number of blocks N, or -1 for Hp < 1 or block_len NULL. The rule: the
+ * schema's default blocks (1, 2, 4, ..., for Hp = 300) in order while their sum stays <= Hp; a
+ * remainder r = Hp - sum that is at least half the last block taken becomes a block of its own,
+ * a shorter one lengthens that block. For Hp at or above the default's sum this is the default
+ * itself (its last block extends to Hp, as every layout's does). E.g. Hp = 100: 1, 2, 4, 8, 16,
+ * 32, 37.
+ */
+int tbm_settings_default_blocks(int horizon, int *block_len);
 /** Set LIST setting `index` to count entries (its count field too): TBM_OK; the setting's error for
  *  count outside 1..max_count or an entry outside the range; TBM_ERR_SETTING if not a LIST. */
 tbm_err_t tbm_settings_set_list(tbm_agent_settings_t *s, int index, const int *values, int count);

@@ -252,7 +252,7 @@ SETTINGS: tuple[Setting, ...] = (
     Setting('horizon', 'int', default=300.0,
             min=1.0, max=1000.0, min_open=False, max_open=False, bus_max=1000.0, max_limit='max_horizon',
             unit='samples', range='1..1000',
-            help='prediction horizon Hp, samples'),
+            help='prediction horizon Hp, samples (the blocks, unless set, follow it: tbm_settings_default_blocks)'),
     Setting('block_len', 'list', default=(1, 2, 4, 8, 16, 32, 48, 64, 64, 61),
             min=1.0, max=1000.0, min_open=False, max_open=False, bus_max=1000.0, max_limit='max_horizon',
             unit='samples', range='1..1000',
