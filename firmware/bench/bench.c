@@ -32,6 +32,7 @@
 #include "tbm/tbm_agent.h"
 #include "tbm/tbm_model.h"
 #include "tbm/tbm_qp.h"
+#include "tbm/tbm_settings.h"
 
 #define N_MOTORS 4
 #define N_AGENTS 2
@@ -43,9 +44,13 @@
 #define ITER_HIST 1001   /* QP iteration counts 0..1000 */
 
 /* Settings other than the defaults, for what-if counts: make count BENCH_DEFS='-DBENCH_QP_ACCURACY=1e-6'
- * (the certificate's eps), -DBENCH_QP_ITERATIONS=47 (a fixed count instead of the certified one). */
+ * (the certificate's eps), -DBENCH_QP_ITERATIONS=47 (a fixed count instead of the certified one),
+ * -DBENCH_HORIZON=100 (Hp; the blocks follow it, tbm_settings_default_blocks). */
 #ifndef BENCH_QP_ACCURACY
 #define BENCH_QP_ACCURACY 0.0 /* 0: the default */
+#endif
+#ifndef BENCH_HORIZON
+#define BENCH_HORIZON 0 /* 0: the default; else Hp, samples (the default blocks follow it) */
 #endif
 #ifndef BENCH_QP_ITERATIONS
 #define BENCH_QP_ITERATIONS -1 /* -1: the default */
@@ -532,6 +537,12 @@ int main(void)
     }
     if (BENCH_QP_ITERATIONS >= 0) {
         settings.qp_iterations = BENCH_QP_ITERATIONS;
+    }
+    if (BENCH_HORIZON > 0) {
+        err = tbm_settings_set(&settings, tbm_settings_find("horizon"), (double)BENCH_HORIZON);
+        if (err != TBM_OK) {
+            fail("horizon", (int)err);
+        }
     }
     run_config("default settings (the a-priori count every solve)", &settings);
     if (settings.qp_iterations == 0) {
