@@ -400,6 +400,55 @@ static void test_init_and_coord_init_errors(void)
 
 /* ---- call order and non-finite data ----------------------------------------------------------- */
 
+/*
+ * Hc U through the block sums (tbm_agent.c, hc_kron): with equal motors (the default) the coupling
+ * map depends only on the blocks, for agents 0 and 1 of n = 4, M = 2, sequential and parallel; the
+ * gradient f of the QP equals the dense Hc U of the same (stored) map up to the rounding of the two
+ * sums (float 1e-4 of max |f|, double 1e-10); unequal motors (one k_t off by 1 %) fall back to dense.
+ * The own Hessian is structured as well (tbm_qp.h: kron_m = the own motors per block).
+ */
+static void test_coupling_through_block_sums(void)
+{
+    static tbm_real_t f1[TBM_MAX_NZ], f2[TBM_MAX_NZ];
+    const double tol = TBM_USE_DOUBLE ? 1e-10 : 1e-4;
+    tbm_agent_settings_t s;
+    tbm_meas_t m[2];
+    int mode, id, i;
+    meas_set(m);
+    for (mode = 0; mode < 2; ++mode) {
+        for (id = 0; id < 2; ++id) {
+            tbm_agent_t *a = &pool[0];
+            tbm_agent_cache_t *c;
+            double fmax = 0.0, e = 0.0;
+            settings(&s, 2, mode == 0 ? TBM_MODE_SEQUENTIAL : TBM_MODE_PARALLEL);
+            TEST_ASSERT_EQUAL_INT(TBM_OK, init_agent(a, id, &s));
+            c = (tbm_agent_cache_t *)(void *)cache_of(a)->bytes;
+            TEST_ASSERT_EQUAL_INT(1, c->hc_kron);
+            TEST_ASSERT_EQUAL_INT(2, c->qp.kron_m);
+            TEST_ASSERT_EQUAL_INT(1, c->qp.kron_bw);
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(a, &m[0]));
+            for (i = 0; i < c->n_u; ++i) {
+                Ubuf[i] = (tbm_real_t)(0.3 + 0.05 * (double)(i % 7));
+            }
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(a, Ubuf, Uout));
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_qp(a, NULL, f1, NULL, NULL));
+            c->hc_kron = 0; /* the dense product of the same map */
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(a, Ubuf, Uout));
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_qp(a, NULL, f2, NULL, NULL));
+            for (i = 0; i < c->n_z; ++i) {
+                fmax = fabs((double)f2[i]) > fmax ? fabs((double)f2[i]) : fmax;
+                e = fabs((double)f1[i] - (double)f2[i]) > e ? fabs((double)f1[i] - (double)f2[i]) : e;
+            }
+            TEST_ASSERT_TRUE(fmax > 0.0);
+            TEST_ASSERT_TRUE_MESSAGE(e <= tol * fmax, td_msg("mode %d agent %d: |f_kron - f_dense| = %.3g", mode, id, e));
+        }
+    }
+    params.motor[3].k_t *= 1.01;
+    settings(&s, 2, TBM_MODE_SEQUENTIAL);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, init_agent(&pool[0], 0, &s));
+    TEST_ASSERT_EQUAL_INT(0, ((tbm_agent_cache_t *)(void *)cache_of(&pool[0])->bytes)->hc_kron);
+}
+
 static void test_out_of_order_calls(void)
 {
     tbm_agent_settings_t s;
@@ -1375,6 +1424,7 @@ int main(void)
     RUN_TEST(test_settings_nz_too_large);
     RUN_TEST(test_init_and_coord_init_errors);
     RUN_TEST(test_out_of_order_calls);
+    RUN_TEST(test_coupling_through_block_sums);
     RUN_TEST(test_nonfinite_measurement);
     RUN_TEST(test_warm_start_shift);
     RUN_TEST(test_reset_is_bumpless);
