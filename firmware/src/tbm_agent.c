@@ -642,7 +642,8 @@ static void detect_hc_kron(tbm_agent_cache_t *c)
     const int N = c->n_blocks, nu = c->n_u, nz = c->n_z, m = c->n_own;
     const double u = sizeof(tbm_real_t) == sizeof(double) ? DBL_EPSILON / 2.0 : (double)FLT_EPSILON / 2.0;
     double hmax = 0.0;
-    int r, j, ok = 1, seen[TBM_MAX_BLOCKS];
+    int r, j, ok = 1;
+    int seen[TBM_MAX_BLOCKS];
     c->hc_kron = 0;
     memset(c->Hc_a, 0, sizeof(c->Hc_a));
     if (nz == nu || m * N != nz) {
@@ -1134,23 +1135,24 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
      * after the own block). */
     if (a->settings.mode != TBM_MODE_DECENTRALIZED && c->hc_kron) {
         /* Hc U = (Hc_a S) (x) 1, S the other agents' inputs summed per block */
-        tbm_real_t S[TBM_MAX_BLOCKS], t[TBM_MAX_BLOCKS];
-        const int N = c->n_blocks, m = c->n_own;
+        tbm_real_t S[TBM_MAX_BLOCKS];
+        tbm_real_t t[TBM_MAX_BLOCKS];
+        const int N = c->n_blocks;
+        const int m = c->n_own;
         int b, k;
         memset(S, 0, sizeof(S));
-        for (r = 0; r < nu; ++r) {
-            if (r == lo) {
-                r = hi; /* skip the own block */
-                if (r >= nu) {
-                    break;
-                }
-            }
+        for (r = 0; r < lo; ++r) {
+            S[c->u_block[r]] += U[r];
+        }
+        for (r = hi; r < nu; ++r) {
             S[c->u_block[r]] += U[r];
         }
         tbm_la_gemv(c->Hc_a, N, N, N, S, zero_nz, t);
-        for (b = 0, r = 0; b < N; ++b) {
-            for (k = 0; k < m; ++k, ++r) {
+        r = 0;
+        for (b = 0; b < N; ++b) {
+            for (k = 0; k < m; ++k) {
                 w->f[r] = w->f0[r] + t[b];
+                ++r;
             }
         }
     } else if (a->settings.mode != TBM_MODE_DECENTRALIZED) {

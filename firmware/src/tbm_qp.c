@@ -360,7 +360,7 @@ static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tb
         const tbm_real_t *yp = y;
         do { /* nb >= 1 (solve() checks the cache) */
             s[b] = yp[0] + yp[1];
-            yp += 2;
+            yp = &yp[2];
         } while (++b < nb);
     } else {
         do {
@@ -386,7 +386,7 @@ static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tb
                 const tbm_real_t w = *bp++;
                 a0 += w * yp[0];
                 a1 += w * yp[1];
-                yp += 2;
+                yp = &yp[2];
             } while (bp != be);
             g[2 * b] = a0;
             g[2 * b + 1] = a1;

@@ -81,7 +81,8 @@ int tbm_settings_default_blocks(int horizon, int *block_len)
     if (n < d->def_count && sum < horizon) {
         const int r = horizon - sum;
         if (n == 0 || 2 * r >= block_len[n - 1]) {
-            block_len[n++] = r; /* a block of its own */
+            block_len[n] = r; /* a block of its own */
+            ++n;
         } else {
             block_len[n - 1] += r;
         }
@@ -117,7 +118,7 @@ tbm_err_t tbm_settings_set(tbm_agent_settings_t *s, int index, double value)
     } else {
         *ifield(s, d->offset) = (int)value; /* integral and within an int range (checked) */
     }
-    if (d->offset == offsetof(tbm_agent_settings_t, horizon)) {
+    if (d->offset == (size_t)offsetof(tbm_agent_settings_t, horizon)) {
         follow_horizon(s, old_horizon);
     }
     return TBM_OK;
