@@ -100,6 +100,15 @@ def test_print_config_defaults() -> None:
     assert c["partition"] == "1,1,2,2" and c["fd"] == "no"
 
 
+def test_horizon_alone_sets_its_default_blocks() -> None:
+    # the library's rule (tbm_settings_default_blocks): the default blocks while they fit, the
+    # remainder 37 >= 32 / 2 a block of its own
+    r = run(*BASE, "--set", "horizon=100", "--print-config")
+    assert r.returncode == EXIT_CLEAN, r.stderr
+    c = parse_config(r.stdout)
+    assert c["horizon"] == "100" and c["block_len"] == "1,2,4,8,16,32,37"
+
+
 def test_config_file_then_command_line_wins(tmp_path: Path) -> None:
     cfg = tmp_path / "agent.conf"
     cfg.write_text("# a controller of 6 motors\n"
@@ -162,7 +171,7 @@ BAD_OPTIONS: list[tuple[list[str], str]] = [
     ([*BASE, "--mode", "anarchic"], "unknown mode 'anarchic'"),
     ([*BASE, "--mode", "centralized"], "does not match the partition"),
     ([*BASE, "--mode", "centralized", "--agents", "2"], "centralized runs one agent"),
-    ([*BASE, "--set", "horizon=100"], "more than the horizon 100"),
+    ([*BASE, "--set", "block_len=1,2,4,8,16,32,64", "--set", "horizon=100"], "more than the horizon 100"),
     ([*BASE, "--fd=1"], "takes no value"),
     (["--id", "1", "--motors", "1,2"], "missing --bus"),
     (["--id", "1", "--bus", VCAN], "missing --motors"),
