@@ -204,3 +204,24 @@ def test_a_bus_node_takes_at_most_the_seq_frames_iterations(drive4: native.Drive
     assert s.max_iterations == p_max + 1
     with pytest.raises(native.TbmError, match="tbm_coord_init"):
         native.Coordinator(drive4, max_iterations=p_max + 1)                   # a bus node does not
+
+
+def test_run_time_limits_through_the_binding(drive4: native.DriveParams) -> None:
+    """A drive's limit set to 0 (tbm_agent_set_limits on every agent): its setpoint is 0 from the
+    next step on, the others within their limits; a limit above T_max is refused (the others
+    taking over in a closed loop: tests/test_faults.py)."""
+    c = native.Coordinator(drive4, agents=2, coordination="sequential")
+    wp = 4.0 * drive4.plant.i_m
+    c.step(wp, 4.0, 90e3, 4.0)
+    lim = drive4.T_max_Nm.copy()
+    lim[2] = 0.0
+    c.set_limits(lim)
+    assert all(np.array_equal(a.limits(), lim.astype(np.float32 if not a.lib.double else np.float64)) for a in c.agents)
+    for _ in range(20):
+        u1, _ = c.step(wp, 4.0, 90e3, 4.0)
+        assert u1[2] == 0.0
+    assert np.all(u1 <= drive4.T_max_Nm) and np.all(u1 >= 0.0)
+    bad = drive4.T_max_Nm.copy()
+    bad[0] += 1.0
+    with pytest.raises(native.TbmError, match="limits"):
+        c.set_limits(bad)

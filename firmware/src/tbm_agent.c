@@ -632,6 +632,14 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
 
 /* ---- initialisation ------------------------------------------------------------------------ */
 
+/* The run-time limits at their start: T_now = T_max, the QP box the cache's. */
+static void limits_reset(const tbm_agent_cache_t *c, tbm_agent_work_t *w)
+{
+    memcpy(w->T_lim_Nm, c->T_max_Nm, sizeof(w->T_lim_Nm));
+    memcpy(w->lb, c->qp.lb, sizeof(w->lb));
+    memcpy(w->ub, c->qp.ub, sizeof(w->ub));
+}
+
 tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, const tbm_params_t *p,
                          const tbm_agent_settings_t *s, tbm_agent_build_t *scratch)
 {
@@ -789,6 +797,7 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
     c->condition = c->qp.lambda_max / c->qp.lambda_min;
     c->layout = tbm_agent_cache_layout();
     a->cache = c;
+    limits_reset(c, w);
     w->state = TBM_AGENT_BUILT;
     return TBM_OK;
 }
@@ -882,6 +891,7 @@ tbm_err_t tbm_agent_attach(tbm_agent_t *a, const tbm_agent_cache_t *cache)
     }
     a->settings = cache->settings;
     a->cache = cache;
+    limits_reset(cache, work_of(a));
     work_of(a)->state = TBM_AGENT_BUILT;
     return TBM_OK;
 }
@@ -921,9 +931,19 @@ static int meas_finite(const tbm_meas_t *m, int n)
     return tbm_meas_check(m, n) == TBM_OK;
 }
 
-static tbm_real_t clamp_torque(const tbm_agent_cache_t *c, int motor, tbm_real_t t)
+/* The lower limit in force: T_min, or T_now where a run-time limit lies below T_min. */
+static tbm_real_t low_limit(const tbm_agent_cache_t *c, const tbm_agent_work_t *w, int motor)
 {
-    return t < c->T_min_Nm[motor] ? c->T_min_Nm[motor] : (t > c->T_max_Nm[motor] ? c->T_max_Nm[motor] : t);
+    return c->T_min_Nm[motor] < w->T_lim_Nm[motor] ? c->T_min_Nm[motor] : w->T_lim_Nm[motor];
+}
+
+/* Into [low_limit, T_now]. Written so that a NaN (every comparison false) maps to the lower limit,
+ * the least torque, instead of passing through. */
+static tbm_real_t clamp_torque(const tbm_agent_cache_t *c, const tbm_agent_work_t *w, int motor, tbm_real_t t)
+{
+    const tbm_real_t lo = low_limit(c, w, motor);
+    const tbm_real_t hi = w->T_lim_Nm[motor];
+    return t > lo ? (t < hi ? t : hi) : lo;
 }
 
 tbm_err_t tbm_agent_reset(tbm_agent_t *a, const tbm_meas_t *m)
@@ -956,14 +976,15 @@ tbm_err_t tbm_agent_reset(tbm_agent_t *a, const tbm_meas_t *m)
      * a DECENTRALIZED agent's model sees only its own motors and so rests at a lower speed. In
      * tbm_real_t: the reset runs on the MCU, and its rounding is far below the QP's. */
     u = (c->ss_den * m->omega_m_rad_s + m->load_Nm) / torque_gain(c, 1);
-    u = u < u_lo ? u_lo : (u > u_hi ? u_hi : u);
+    u = u > u_lo ? (u < u_hi ? u : u_hi) : u_lo; /* a NaN (0/0, inf - inf) maps to u_lo */
     equilibrium(c, u, m->load_Nm, w->x_pred);
     for (i = 0; i < n; ++i) {
-        w->u_prev_Nm[i] = u;
+        w->u_prev_Nm[i] = clamp_torque(c, w, i, u); /* a failed drive (T_now = 0) rests at 0 */
     }
     w->load_Nm = m->load_Nm; /* tbm_agent_skip right after a reset integrates with it */
     for (r = 0; r < c->n_z; ++r) {
-        a->sol.z[r] = u / c->T_max_Nm[c->u_motor[c->offset + r]];
+        const int mot = c->u_motor[c->offset + r];
+        a->sol.z[r] = w->u_prev_Nm[mot] / c->T_max_Nm[mot];
     }
     w->state = TBM_AGENT_READY;
     return TBM_OK;
@@ -1076,9 +1097,8 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
     }
     /* qp_online: stop at the count the warm start certifies (at most c->qp_iterations); else
      * exactly c->qp_iterations. */
-    err = a->settings.qp_iterations == 0 && a->settings.qp_online
-              ? tbm_qp_solve_certified(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol)
-              : tbm_qp_solve(&c->qp, w->f, a->sol.z, c->qp_iterations, &w->qp, &w->qp_sol);
+    err = tbm_qp_solve_box(&c->qp, w->lb, w->ub, w->f, a->sol.z, c->qp_iterations,
+                           a->settings.qp_iterations == 0 && a->settings.qp_online, &w->qp, &w->qp_sol);
     if (err != TBM_OK) {
         return err;
     }
@@ -1137,24 +1157,100 @@ static tbm_err_t advance_model(tbm_agent_t *a, const tbm_real_t *torques_Nm)
 
 tbm_err_t tbm_agent_commit(tbm_agent_t *a, const tbm_real_t *torques_Nm)
 {
+    const tbm_agent_cache_t *c;
+    int i;
     if (a == NULL || torques_Nm == NULL) {
         return TBM_ERR_NULL;
     }
     if (!built(a) || cwork_of(a)->state != TBM_AGENT_IN_SAMPLE) {
         return TBM_ERR_STATE;
     }
+    c = a->cache;
+    /* Reject (not clamp) a torque outside the limits: see tbm_agent.h. Non-finite first, so a
+     * NaN is reported as such. */
+    for (i = 0; i < c->n_motors; ++i) {
+        const tbm_real_t t = torques_Nm[i];
+        if (!isfinite(t)) {
+            return TBM_ERR_NUMERIC;
+        }
+        if (t < low_limit(c, cwork_of(a), i) || t > c->T_max_Nm[i]) {
+            return TBM_ERR_LIMITS;
+        }
+    }
     return advance_model(a, torques_Nm);
 }
 
 tbm_err_t tbm_agent_skip(tbm_agent_t *a, const tbm_real_t *torques_Nm)
 {
+    const tbm_agent_cache_t *c;
+    tbm_real_t t[TBM_MAX_MOTORS];
+    int i;
     if (a == NULL || torques_Nm == NULL) {
         return TBM_ERR_NULL;
     }
     if (!built(a) || cwork_of(a)->state == TBM_AGENT_BUILT) {
         return TBM_ERR_STATE;
     }
-    return advance_model(a, torques_Nm);
+    c = a->cache;
+    /* Into [low_limit, T_max]; advance_model rejects a non-finite torque before using any. */
+    for (i = 0; i < c->n_motors; ++i) {
+        const tbm_real_t lo = low_limit(c, cwork_of(a), i);
+        t[i] = torques_Nm[i] < lo ? lo : (torques_Nm[i] > c->T_max_Nm[i] ? c->T_max_Nm[i] : torques_Nm[i]);
+    }
+    return advance_model(a, t);
+}
+
+tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm)
+{
+    const tbm_agent_cache_t *c;
+    tbm_agent_work_t *w;
+    int i, r;
+    if (a == NULL || T_max_now_Nm == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if (!built(a)) {
+        return TBM_ERR_STATE;
+    }
+    c = a->cache;
+    w = work_of(a);
+    for (i = 0; i < c->n_motors; ++i) {
+        if (!isfinite(T_max_now_Nm[i])) {
+            return TBM_ERR_NUMERIC;
+        }
+        if (!(T_max_now_Nm[i] >= (tbm_real_t)0 && T_max_now_Nm[i] <= c->T_max_Nm[i])) {
+            return TBM_ERR_LIMITS;
+        }
+    }
+    memcpy(w->T_lim_Nm, T_max_now_Nm, (size_t)c->n_motors * sizeof(tbm_real_t));
+    /* Own variable r: [min(T_min, T_now), T_now] / T_max, never wider than the cache's box (its
+     * width T_now - T_min <= T_max - T_min, or 0), as tbm_qp_solve_box requires. */
+    for (r = 0; r < c->n_z; ++r) {
+        const int mot = c->u_motor[c->offset + r];
+        const tbm_real_t now = T_max_now_Nm[mot];
+        if (now == c->T_max_Nm[mot]) {
+            w->ub[r] = c->qp.ub[r];
+            w->lb[r] = c->qp.lb[r];
+        } else {
+            w->ub[r] = now / c->T_max_Nm[mot];
+            w->lb[r] = now < c->T_min_Nm[mot] ? w->ub[r] : c->qp.lb[r];
+            if (w->ub[r] < w->lb[r]) {
+                w->ub[r] = w->lb[r]; /* T_now just above T_min: the quotient may round below lb */
+            }
+        }
+    }
+    return TBM_OK;
+}
+
+tbm_err_t tbm_agent_limits(const tbm_agent_t *a, tbm_real_t *T_max_now_Nm)
+{
+    if (a == NULL || T_max_now_Nm == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if (!built(a)) {
+        return TBM_ERR_STATE;
+    }
+    memcpy(T_max_now_Nm, cwork_of(a)->T_lim_Nm, (size_t)a->cache->n_motors * sizeof(tbm_real_t));
+    return TBM_OK;
 }
 
 static int ready(const tbm_agent_t *a)
@@ -1176,7 +1272,7 @@ tbm_err_t tbm_agent_first_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm)
     for (i = 0; i < c->n_own; ++i) {
         const int m = c->own_motor[i];
         /* z = T_min / T_max times T_max may round just below T_min */
-        torques_Nm[i] = clamp_torque(c, m, a->sol.z[i] * c->T_max_Nm[m]);
+        torques_Nm[i] = clamp_torque(c, cwork_of(a), m, a->sol.z[i] * c->T_max_Nm[m]);
     }
     return TBM_OK;
 }
@@ -1201,7 +1297,7 @@ tbm_err_t tbm_agent_applied_torques(const tbm_agent_t *a, const tbm_real_t *U, t
         const int own_j = (c->agent_offset[j + 1] - off) / c->n_blocks;
         for (i = 0; i < own_j; ++i) {
             const int mot = c->u_motor[off + i];
-            torques_Nm[mot] = clamp_torque(c, mot, U[off + i] * c->T_max_Nm[mot]);
+            torques_Nm[mot] = clamp_torque(c, cwork_of(a), mot, U[off + i] * c->T_max_Nm[mot]);
         }
     }
     for (i = 0; i < c->n_own; ++i) {
@@ -1312,10 +1408,10 @@ tbm_err_t tbm_agent_last_qp(const tbm_agent_t *a, tbm_real_t *H, tbm_real_t *f, 
         memcpy(f, cwork_of(a)->f, nz * sizeof(tbm_real_t));
     }
     if (lb != NULL) {
-        memcpy(lb, c->qp.lb, nz * sizeof(tbm_real_t));
+        memcpy(lb, cwork_of(a)->lb, nz * sizeof(tbm_real_t));
     }
     if (ub != NULL) {
-        memcpy(ub, c->qp.ub, nz * sizeof(tbm_real_t));
+        memcpy(ub, cwork_of(a)->ub, nz * sizeof(tbm_real_t));
     }
     return TBM_OK;
 }

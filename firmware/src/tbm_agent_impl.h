@@ -62,6 +62,9 @@ struct tbm_agent_work {
     tbm_real_t f[TBM_MAX_NZ];        /**< f0 + Hc U */
     tbm_real_t u_prev_Nm[TBM_MAX_MOTORS];
     tbm_real_t load_Nm;              /**< T_L of this sample (for the model update) */
+    tbm_real_t T_lim_Nm[TBM_MAX_MOTORS]; /**< run-time torque limit of every motor (tbm_agent_set_limits), N m */
+    tbm_real_t lb[TBM_MAX_NZ];       /**< the QP box of the next solves: the cache's, narrowed by T_lim_Nm */
+    tbm_real_t ub[TBM_MAX_NZ];
     tbm_agent_state_t state;
 };
 

@@ -260,6 +260,8 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     return TBM_OK;
 }
 
+/* NaN-safe in the sense that matters here: a NaN v maps to hi (the comparisons are false), never
+ * out of the box. */
 static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -274,12 +276,12 @@ static void gradient(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_rea
 /* One projected step and the momentum, element by element: z = P(y - step g),
  * y = z + beta (z - z_prev), z_prev = z. Pointer walk with a do-while, so that -Os keeps the loop
  * in registers (n >= 1). */
-static void fgm_update(const tbm_qp_cache_t *c, tbm_real_t beta, const tbm_real_t *g, tbm_real_t *y,
-                       tbm_real_t *z_prev)
+static void fgm_update(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, tbm_real_t beta,
+                       const tbm_real_t *g, tbm_real_t *y, tbm_real_t *z_prev)
 {
     const tbm_real_t *st = c->step;
-    const tbm_real_t *lo = c->lb;
-    const tbm_real_t *hi = c->ub;
+    const tbm_real_t *lo = lb;
+    const tbm_real_t *hi = ub;
     tbm_real_t *const end = y + c->n;
     do {
         const tbm_real_t z = clamp(*y - *st++ * *g++, *lo++, *hi++);
@@ -301,9 +303,11 @@ static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
     return k;
 }
 
-/* The solve; online: iterations is a cap and the warm start's certified count is run. */
-static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
-                       int online, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
+/* The solve on the box [lb, ub] (the cache's, or a run-time one no wider, tbm_qp_solve_box);
+ * online: iterations is a cap and the warm start's certified count is run. */
+static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, const tbm_real_t *f,
+                       const tbm_real_t *z0, int iterations, int online, tbm_qp_work_t *work,
+                       tbm_qp_solution_t *sol)
 {
     int i, k, n, need = 0;
     tbm_real_t beta, res;
@@ -329,14 +333,14 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
 
     /* Warm start clamped into the box (the certificate needs it feasible). */
     for (i = 0; i < n; ++i) {
-        const tbm_real_t mid = (tbm_real_t)0.5 * (c->lb[i] + c->ub[i]);
+        const tbm_real_t mid = (tbm_real_t)0.5 * (lb[i] + ub[i]);
         const tbm_real_t v = (z0 != NULL && isfinite(z0[i])) ? z0[i] : mid;
-        sol->z[i] = clamp(v, c->lb[i], c->ub[i]);
+        sol->z[i] = clamp(v, lb[i], ub[i]);
     }
     /* Initial projected gradient step: z_0 = P(y0 - S^2 g / L). */
     gradient(c, sol->z, f, work->g);
     for (i = 0; i < n; ++i) {
-        const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], c->lb[i], c->ub[i]);
+        const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], lb[i], ub[i]);
         const tbm_real_t d = sol->z[i] - z;
         d2 += c->metric[i] * d * d;
         work->z_prev[i] = z;
@@ -350,7 +354,7 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
     /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
     for (k = 0; k < iterations; ++k) {
         gradient(c, work->y, f, work->g);
-        fgm_update(c, beta, work->g, work->y, work->z_prev);
+        fgm_update(c, lb, ub, beta, work->g, work->y, work->z_prev);
     }
     for (i = 0; i < n; ++i) {
         if (!isfinite(work->z_prev[i])) {
@@ -369,7 +373,7 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
     gradient(c, sol->z, f, work->g);
     res = (tbm_real_t)0;
     for (i = 0; i < n; ++i) {
-        tbm_real_t r = sol->z[i] - clamp(sol->z[i] - work->g[i], c->lb[i], c->ub[i]);
+        tbm_real_t r = sol->z[i] - clamp(sol->z[i] - work->g[i], lb[i], ub[i]);
         if (r < (tbm_real_t)0) {
             r = -r;
         }
@@ -391,11 +395,41 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
 tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0, int iterations,
                        tbm_qp_work_t *work, tbm_qp_solution_t *sol)
 {
-    return solve(c, f, z0, iterations, 0, work, sol);
+    if (c == NULL) {
+        return TBM_ERR_NULL;
+    }
+    return solve(c, c->lb, c->ub, f, z0, iterations, 0, work, sol);
 }
 
 tbm_err_t tbm_qp_solve_certified(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0,
                                  int max_iterations, tbm_qp_work_t *work, tbm_qp_solution_t *sol)
 {
-    return solve(c, f, z0, max_iterations, 1, work, sol);
+    if (c == NULL) {
+        return TBM_ERR_NULL;
+    }
+    return solve(c, c->lb, c->ub, f, z0, max_iterations, 1, work, sol);
+}
+
+tbm_err_t tbm_qp_solve_box(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, const tbm_real_t *f,
+                           const tbm_real_t *z0, int iterations, int online, tbm_qp_work_t *work,
+                           tbm_qp_solution_t *sol)
+{
+    int i;
+    if (c == NULL || lb == NULL || ub == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if (c->n < 1 || c->n > TBM_MAX_NZ) {
+        return TBM_ERR_STATE;
+    }
+    /* The certificate needs every width within the cache's (tbm_qp.h); the negated comparisons
+     * also reject a NaN bound. */
+    for (i = 0; i < c->n; ++i) {
+        if (!(isfinite(lb[i]) && isfinite(ub[i]))) {
+            return TBM_ERR_NUMERIC;
+        }
+        if (!(lb[i] <= ub[i]) || !(ub[i] - lb[i] <= c->ub[i] - c->lb[i])) {
+            return TBM_ERR_LIMITS;
+        }
+    }
+    return solve(c, lb, ub, f, z0, iterations, online != 0, work, sol);
 }

@@ -13,6 +13,7 @@
 
 #include "unity.h"
 #include "linear_plant.h"
+#include "tbm_test_data.h"
 #include "tbm/tbm.h"
 
 #define N_MOT 4
@@ -25,6 +26,11 @@ static tbm_qp_cache_t qp;
 static tbm_qp_setup_work_t qp_setup;
 static tbm_qp_work_t qp_work;
 static tbm_qp_solution_t qp_sol;
+static tbm_agent_t pair[2];
+static tbm_agent_cache_mem_t pair_cache[2];
+static tbm_coord_t engine;
+static tbm_model_t plant;
+static tbm_model_work_t plant_work;
 
 void setUp(void)
 {
@@ -239,6 +245,181 @@ static void test_reset_torque_within_every_motors_limits(void)
     }
 }
 
+/* ---- agent: NaN, commit and skip ------------------------------------------------------------ */
+
+/* A NaN torque from the bus (another agent's sequence) maps to the lower limit, never through. */
+static void test_applied_torques_map_nan_to_the_lower_limit(void)
+{
+    tbm_real_t U[TBM_MAX_NU], T[TBM_MAX_MOTORS];
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    int i;
+    params.motor[2].T_min_Nm = 40.0;
+    make_agent(0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    meas(4.0, 90e3, 4.0, &m);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_reset(&agent, &m));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_rest_sequences(&agent, U));
+    for (i = info.agent_offset[1]; i < info.agent_offset[2]; ++i) {
+        U[i] = (tbm_real_t)NAN;
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_applied_torques(&agent, U, T));
+    TEST_ASSERT_TRUE(T[2] == (tbm_real_t)40.0);
+    TEST_ASSERT_TRUE(T[3] == (tbm_real_t)0.0);
+}
+
+/* commit rejects a torque outside [T_min, T_max] (and a NaN) and leaves the sample open; skip
+ * clamps it and ends the sample. */
+static void test_commit_rejects_and_skip_clamps_out_of_limits(void)
+{
+    tbm_real_t T[TBM_MAX_MOTORS], last[TBM_MAX_MOTORS];
+    tbm_meas_t m;
+    int i, bad;
+    params.motor[1].T_min_Nm = 100.0;
+    make_agent(0);
+    meas(4.0, 90e3, 4.0, &m);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+    for (bad = 0; bad < 3; ++bad) {
+        for (i = 0; i < N_MOT; ++i) {
+            T[i] = (tbm_real_t)700.0;
+        }
+        T[1] = bad == 0 ? (tbm_real_t)1500.5 : (bad == 1 ? (tbm_real_t)99.5 : (tbm_real_t)-1.0);
+        TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_agent_commit(&agent, T));
+        TEST_ASSERT_EQUAL_INT(TBM_AGENT_IN_SAMPLE, tbm_agent_state(&agent));
+    }
+    T[1] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_agent_commit(&agent, T));
+    /* the limits themselves are accepted */
+    T[1] = (tbm_real_t)1500.0;
+    T[2] = (tbm_real_t)0.0;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_commit(&agent, T));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+    T[1] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_agent_skip(&agent, T));
+    T[1] = (tbm_real_t)1e6;
+    T[2] = (tbm_real_t)-5.0;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_skip(&agent, T));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agent, last));
+    TEST_ASSERT_TRUE(last[1] == (tbm_real_t)1500.0);
+    TEST_ASSERT_TRUE(last[2] == (tbm_real_t)0.0);
+    TEST_ASSERT_TRUE(last[0] == (tbm_real_t)700.0);
+}
+
+/* ---- agent: run-time torque limits ---------------------------------------------------------- */
+
+static void test_set_limits_validates_and_narrows_the_box(void)
+{
+    tbm_real_t lim[TBM_MAX_MOTORS], got[TBM_MAX_MOTORS], lb[TBM_MAX_NZ], ub[TBM_MAX_NZ];
+    tbm_agent_info_t info;
+    int i, r;
+    params.motor[0].T_min_Nm = 100.0;
+    make_agent(0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agent, got));
+    for (i = 0; i < N_MOT; ++i) {
+        TEST_ASSERT_TRUE(got[i] == info.T_max_Nm[i]);
+        lim[i] = info.T_max_Nm[i];
+    }
+    lim[1] = info.T_max_Nm[1] + (tbm_real_t)1.0;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_agent_set_limits(&agent, lim));
+    lim[1] = (tbm_real_t)-1.0;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_agent_set_limits(&agent, lim));
+    lim[1] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_agent_set_limits(&agent, lim));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agent, got));
+    TEST_ASSERT_TRUE(got[1] == info.T_max_Nm[1]); /* nothing changed on an error */
+    lim[0] = (tbm_real_t)0.0;    /* below T_min: the box is the point 0 */
+    lim[1] = (tbm_real_t)750.0;  /* half */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&agent, lim));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_qp(&agent, NULL, NULL, lb, ub));
+    for (r = 0; r < info.n_z; ++r) {
+        const int mot = info.own_motor[r % info.n_own];
+        if (mot == 0) {
+            TEST_ASSERT_TRUE(lb[r] == (tbm_real_t)0.0 && ub[r] == (tbm_real_t)0.0);
+        } else {
+            TEST_ASSERT_TRUE(lb[r] == (tbm_real_t)0.0 && ub[r] == (tbm_real_t)750.0 / info.T_max_Nm[1]);
+        }
+    }
+}
+
+static void test_qp_solve_box_refuses_a_wider_box(void)
+{
+    const tbm_real_t f[2] = {(tbm_real_t)-10.0, (tbm_real_t)10.0};
+    tbm_real_t lb[2] = {(tbm_real_t)-1.0, (tbm_real_t)-0.5};
+    tbm_real_t ub[2] = {(tbm_real_t)1.0, (tbm_real_t)0.5};
+    setup_box_qp();
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_box(&qp, lb, ub, f, NULL, 50, 0, &qp_work, &qp_sol));
+    TEST_ASSERT_TRUE(qp_sol.z[1] >= (tbm_real_t)-0.5 && qp_sol.z[1] <= (tbm_real_t)0.5);
+    TEST_ASSERT_TRUE(qp_sol.z[1] == (tbm_real_t)-0.5); /* the optimum presses on the narrowed bound */
+    ub[0] = (tbm_real_t)1.25;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_qp_solve_box(&qp, lb, ub, f, NULL, 50, 0, &qp_work, &qp_sol));
+    ub[0] = (tbm_real_t)-1.5;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_qp_solve_box(&qp, lb, ub, f, NULL, 50, 0, &qp_work, &qp_sol));
+    ub[0] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NUMERIC, tbm_qp_solve_box(&qp, lb, ub, f, NULL, 50, 0, &qp_work, &qp_sol));
+    /* a shifted box of the same width is fine */
+    lb[0] = (tbm_real_t)0.5;
+    ub[0] = (tbm_real_t)2.5;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_qp_solve_box(&qp, lb, ub, f, NULL, 50, 1, &qp_work, &qp_sol));
+    TEST_ASSERT_TRUE(qp_sol.z[0] >= (tbm_real_t)0.5);
+}
+
+/* A drive fails (its limit set to 0 on every agent): its torque goes to 0 at once, the other
+ * motors' sum rises to carry the load within their limits, and the speed returns to the
+ * reference. Closed loop: the two-agent sequential controller (tbm_coord) on the linear plant. */
+static void test_failed_drive_is_taken_over_by_the_others(void)
+{
+    tbm_agent_settings_t s;
+    tbm_agent_t *ptr[2] = {&pair[0], &pair[1]};
+    tbm_real_t T[TBM_MAX_MOTORS], lim[TBM_MAX_MOTORS];
+    tbm_meas_t m;
+    double x[TBM_MAX_NX];
+    const double load = 60e3, w0 = 4.0;
+    double sum_before = 0.0, sum_after = 0.0;
+    int i, k;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, 2, TBM_MODE_SEQUENTIAL));
+    for (i = 0; i < 2; ++i) {
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&pair[i], &pair_cache[i], i, &params, &s, &build));
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_init(&engine, ptr, 2, TBM_BUS_CLASSIC));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_model_build(&plant, &params, s.Ts_s, &plant_work));
+    (void)lp_equilibrium(&params, w0, load, x);
+    for (k = 0; k < 1500; ++k) {
+        if (k == 100) {
+            for (i = 0; i < N_MOT; ++i) {
+                lim[i] = (tbm_real_t)params.motor[i].T_max_Nm;
+            }
+            lim[1] = (tbm_real_t)0.0;
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&pair[0], lim));
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&pair[1], lim));
+        }
+        lp_measure(N_MOT, x, load, w0, &m);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_step(&engine, &m, T, NULL));
+        if (k == 99) {
+            for (i = 0; i < N_MOT; ++i) {
+                sum_before += (double)T[i];
+            }
+        }
+        if (k >= 100) {
+            TEST_ASSERT_TRUE_MESSAGE(T[1] == (tbm_real_t)0.0, td_msg("k=%d T1=%g", k, (double)T[1]));
+        }
+        for (i = 0; i < N_MOT; ++i) {
+            TEST_ASSERT_TRUE(T[i] >= (tbm_real_t)0.0 && T[i] <= (tbm_real_t)params.motor[i].T_max_Nm);
+        }
+        lp_step(&plant, x, T, load);
+    }
+    for (i = 0; i < N_MOT; ++i) {
+        sum_after += i == 1 ? 0.0 : (double)T[i];
+    }
+    /* the three left carry nearly what the four carried (their own share was 3/4 of it); the rest
+     * is the speed offset of the sharing term, which still counts the failed motor (w_share) */
+    TEST_ASSERT_TRUE_MESSAGE(sum_after > 0.95 * sum_before,
+                             td_msg("sum before %g after %g, w %g", sum_before, sum_after, x[TBM_X_OMEGA_M(N_MOT)]));
+    TEST_ASSERT_TRUE(T[0] > (tbm_real_t)(sum_before / N_MOT) * (tbm_real_t)1.2);
+    TEST_ASSERT_TRUE_MESSAGE(fabs(x[TBM_X_OMEGA_M(N_MOT)] - w0) < 0.05 * w0,
+                             td_msg("omega_m %g", x[TBM_X_OMEGA_M(N_MOT)]));
+}
+
 int main(void)
 {
     UNITY_BEGIN();
@@ -248,5 +429,10 @@ int main(void)
     RUN_TEST(test_first_torques_never_below_t_min_after_rounding);
     RUN_TEST(test_applied_torques_clamp_the_others_and_keep_the_own);
     RUN_TEST(test_reset_torque_within_every_motors_limits);
+    RUN_TEST(test_applied_torques_map_nan_to_the_lower_limit);
+    RUN_TEST(test_commit_rejects_and_skip_clamps_out_of_limits);
+    RUN_TEST(test_set_limits_validates_and_narrows_the_box);
+    RUN_TEST(test_qp_solve_box_refuses_a_wider_box);
+    RUN_TEST(test_failed_drive_is_taken_over_by_the_others);
     return UNITY_END();
 }

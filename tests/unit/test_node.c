@@ -406,6 +406,8 @@ static void test_clamped_values_are_counted_and_reported(void)
     for (i = 0; i < c->n_own; ++i) {
         c->T_max_Nm[c->own_motor[i]] = (tbm_real_t)5000.0;
     }
+    /* the run-time limits start at the T_max of the build: raise them to the poked ones */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&agents[0], c->T_max_Nm));
     for (k = 0; k < TBM_PROTO_STATUS_PAGES; ++k) {
         int guard;
         start_sample_ref((uint16_t)k, 0, 7.0);

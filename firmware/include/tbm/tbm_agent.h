@@ -122,7 +122,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
 /** Bytes of an agent's workspace: the model state, the gradient and the QP workspace. */
 #define TBM_AGENT_WORK_BYTES                                                                      \
     (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) +                                          \
-     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 2 * TBM_MAX_NZ + TBM_MAX_MOTORS + 1) + \
+     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 4 * TBM_MAX_NZ + 2 * TBM_MAX_MOTORS + 1) + \
      sizeof(int) * 2u + 16u)
 
 /** Storage of one agent's cache (caller-owned; contents private). */
@@ -266,18 +266,26 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
 
 /**
  * End a sample: torques_Nm holds the torque applied to every motor (n values, N m). Advances the
- * model state with them and with this sample's load, and keeps them as u(k-1).
+ * model state with them and with this sample's load, and keeps them as u(k-1). A torque outside
+ * motor m's limits [min(T_min, T_now), T_max] (T_now: tbm_agent_set_limits) is rejected with
+ * TBM_ERR_LIMITS, a non-finite one with TBM_ERR_NUMERIC: the torques come from the agents
+ * (tbm_agent_applied_torques, always within), so one outside is a caller's error, and a model fed
+ * with it would predict a machine that cannot exist. On an error nothing changes and the sample
+ * stays open (commit valid torques, or tbm_agent_skip).
  */
 tbm_err_t tbm_agent_commit(tbm_agent_t *a, const tbm_real_t *torques_Nm);
 
 /**
  * A sample without a solve (measurements missing, or the sample abandoned): advance the model by
  * one sample with the torques the drives kept applying (n values, N m) and the last load. Valid
- * after tbm_agent_reset or tbm_agent_begin; ends the sample like tbm_agent_commit.
+ * after tbm_agent_reset or tbm_agent_begin; ends the sample like tbm_agent_commit. Unlike commit it
+ * clamps a torque outside the limits into them (a sample without a solve must always end); a
+ * non-finite torque is still TBM_ERR_NUMERIC.
  */
 tbm_err_t tbm_agent_skip(tbm_agent_t *a, const tbm_real_t *torques_Nm);
 
-/** The first torque of each own motor, N m (n_own values, in own_motor order), within its limits. */
+/** The first torque of each own motor, N m (n_own values, in own_motor order), within its limits
+ *  (the run-time ones of tbm_agent_set_limits; a NaN maps to the lower limit). */
 tbm_err_t tbm_agent_first_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
 
 /**
@@ -286,6 +294,21 @@ tbm_err_t tbm_agent_first_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
  * within its limits. This is what the agent commits when it only knows the others' sequences.
  */
 tbm_err_t tbm_agent_applied_torques(const tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *torques_Nm);
+
+/**
+ * Run-time torque limits: T_max_now_Nm[m] (n values, N m, within [0, T_max_m] of the parameters;
+ * 0 for a failed drive) bounds motor m's torque from the next tbm_agent_iterate on: the QP box of
+ * each own variable becomes [min(T_min, T_now), T_now] / T_max, and every torque the agent hands
+ * out (first, applied, reset) is clamped to it, the others' motors too, so the coordination sees
+ * the new torques and the remaining motors take over within their limits. The QP's certificate
+ * stays valid (a box no wider than the cache's, tbm_qp_solve_box). TBM_ERR_LIMITS for a limit out
+ * of [0, T_max], TBM_ERR_NUMERIC for a non-finite one; on an error nothing changes. Callable in any
+ * state after init; tbm_agent_init and tbm_agent_attach start with T_now = T_max.
+ */
+tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm);
+
+/** The run-time torque limits in force (n values, N m; tbm_agent_set_limits). */
+tbm_err_t tbm_agent_limits(const tbm_agent_t *a, tbm_real_t *T_max_now_Nm);
 
 /** u(k-1): the torques committed last (or set by the reset), every motor, N m (n values). */
 tbm_err_t tbm_agent_last_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
@@ -302,7 +325,8 @@ tbm_err_t tbm_agent_shift(const tbm_agent_t *a, tbm_real_t *z, int n_own);
 tbm_err_t tbm_agent_rest_sequences(const tbm_agent_t *a, tbm_real_t *U);
 
 /** For analysis tools: the QP of the last tbm_agent_iterate as the solver saw it: H (n_z x n_z,
- *  row-major), f (n_z), lb, ub (n_z, scaled torques); any pointer may be NULL. */
+ *  row-major), f (n_z), lb, ub (n_z, scaled torques: the box of the run-time limits); any pointer
+ *  may be NULL. */
 tbm_err_t tbm_agent_last_qp(const tbm_agent_t *a, tbm_real_t *H, tbm_real_t *f, tbm_real_t *lb, tbm_real_t *ub);
 
 /** For analysis tools: the gradient maps f = F p + Hc U + H z of (38): Hc (n_z x n_u), F (n_z x n_p) with

@@ -149,6 +149,22 @@ tbm_err_t tbm_qp_solve(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_r
 tbm_err_t tbm_qp_solve_certified(const tbm_qp_cache_t *c, const tbm_real_t *f, const tbm_real_t *z0,
                                  int max_iterations, tbm_qp_work_t *work, tbm_qp_solution_t *sol);
 
+/**
+ * tbm_qp_solve() (online = 0) or tbm_qp_solve_certified() (online = 1, iterations the cap) on a
+ * run-time box [lb, ub] (n values each) instead of the cache's: e.g. a motor's torque limit lowered
+ * at run time (tbm_agent_set_limits). Every width ub_i - lb_i must be within the cache's width
+ * (TBM_ERR_LIMITS otherwise, also for lb_i > ub_i; TBM_ERR_NUMERIC for a non-finite bound).
+ *
+ * Why the certificate stays valid: H, hence L, mu, the step and beta, does not depend on the box;
+ * the bound f(z_k) - f* <= (1 - sqrt(mu/L))^k L/2 D'^2 holds on any box with squared scaled
+ * diameter D'^2, and D'^2 <= D^2 when no width grows, so the a-priori count and the online count
+ * (T_k computed with the cache's D^2; (4) does not involve the box) still certify
+ * f(z_k) - f* <= eps L/2 D^2, the same absolute accuracy as on the cache's box.
+ */
+tbm_err_t tbm_qp_solve_box(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, const tbm_real_t *f,
+                           const tbm_real_t *z0, int iterations, int online, tbm_qp_work_t *work,
+                           tbm_qp_solution_t *sol);
+
 #ifdef __cplusplus
 }
 #endif

@@ -137,6 +137,8 @@ class Lib:
             "tbm_agent_commit": (i32, [P(self.Agent), real_p]),
             "tbm_agent_skip": (i32, [P(self.Agent), real_p]),
             "tbm_agent_first_torques": (i32, [P(self.Agent), real_p]),
+            "tbm_agent_set_limits": (i32, [P(self.Agent), real_p]),
+            "tbm_agent_limits": (i32, [P(self.Agent), real_p]),
             "tbm_agent_info": (i32, [P(self.Agent), P(self.AgentInfo)]),
             "tbm_coord_init": (i32, [P(self.Coord), P(P(self.Agent)), i32, i32]),
             "tbm_coord_reset": (i32, [P(self.Coord)]),
@@ -572,6 +574,18 @@ class Agent:
         t = self.lib.real_array(torques_Nm, self.n)
         self.lib.check(self.lib.dll.tbm_agent_skip(C.byref(self.c), self.lib.ptr(t)), "tbm_agent_skip")
 
+    def set_limits(self, T_max_now_Nm: ArrayLike) -> None:
+        """Run-time torque limits of every motor (n values, N m, within [0, T_max]; 0 for a failed
+        drive): the QP box of the next solves (tbm_agent_set_limits)."""
+        t = self.lib.real_array(T_max_now_Nm, self.n)
+        self.lib.check(self.lib.dll.tbm_agent_set_limits(C.byref(self.c), self.lib.ptr(t)), "tbm_agent_set_limits")
+
+    def limits(self) -> FloatArray:
+        """The run-time torque limits in force (tbm_agent_limits), N m."""
+        t = np.zeros(self.lib.limits["max_motors"], dtype=self.lib.np_real)
+        self.lib.check(self.lib.dll.tbm_agent_limits(C.byref(self.c), self.lib.ptr(t)), "tbm_agent_limits")
+        return t[: self.n].astype(np.float64)
+
     def first_torques(self) -> FloatArray:
         self.lib.check(self.lib.dll.tbm_agent_first_torques(C.byref(self.c), self.lib.ptr(self._torque)),
                        "tbm_agent_first_torques")
@@ -669,6 +683,12 @@ class Coordinator:
                 StepInfo(int(i.iterations_used), bool(i.converged), float(i.conv_residual_Nm),
                          float(i.qp_residual), QP_STATUS[i.qp_status], int(i.frames), int(i.faults),
                          int(i.meas_saturated)))
+
+    def set_limits(self, T_max_now_Nm: ArrayLike) -> None:
+        """Run-time torque limits (N m per motor; 0 for a failed drive) on every agent, from the
+        next step on: the others take over within their limits (tbm_agent_set_limits)."""
+        for a in self.agents:
+            a.set_limits(T_max_now_Nm)
 
     def facts(self) -> list[AgentFacts]:
         return [a.facts() for a in self.agents]
