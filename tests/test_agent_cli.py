@@ -169,6 +169,7 @@ BAD_OPTIONS: list[tuple[list[str], str]] = [
     (["--motors", "1,2", "--bus", VCAN], "missing --id"),
     ([*BASE, "--iterations"], "needs a value"),
     (["--id", "1", "--motors", "1,2", "--bus", "a_very_long_interface_name"], "interface name"),
+    (["--id", "1", "--motors", "2,1", "--bus", VCAN], "ascending order (motor 1 after motor 2)"),
 ]
 
 
@@ -185,6 +186,22 @@ def test_unreadable_config_file(tmp_path: Path) -> None:
     assert r.returncode == EXIT_CONFIG
     line = one_line_error(r)
     assert "missing.conf" in line and os.strerror(errno.ENOENT) in line
+
+
+@pytest.mark.parametrize("kind", ["fifo", "directory", "device"])
+def test_config_that_is_not_a_regular_file(tmp_path: Path, kind: str) -> None:
+    """A FIFO (no writer: opening it would block for ever), a directory or a device is refused at
+    once with one line (the timeout of run() turns a hang into a failure)."""
+    path = tmp_path / "cfg"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "directory":
+        path.mkdir()
+    else:
+        path = Path("/dev/null")
+    r = run(*BASE, "--config", str(path), timeout=20.0)
+    assert r.returncode == EXIT_CONFIG, r.stderr
+    assert "is not a regular file" in one_line_error(r)
 
 
 @pytest.mark.parametrize("text,lineno,expected", [

@@ -349,3 +349,62 @@ def test_bus_controller_realtime_misses_keep_last_setpoint() -> None:
     assert t.torque_set[8, 2:].tolist() == t.torque_set[7, 2:].tolist()
     assert s["late_frames"]["setpoint"] == 1 and s["late_frames"]["total"] >= 1
     json.dumps(s)    # plain JSON
+
+
+# ---- output paths (issue 9, section 7) -----------------------------------------------------------
+
+def _bad_output_cases(tmp: Path) -> list[tuple[list[str], str]]:
+    (tmp / "adir").mkdir()
+    (tmp / "afile").write_text("x")
+    return [
+        (["--summary", str(tmp / "adir")], "is a directory"),
+        (["--csv", str(tmp / "adir")], "is a directory"),
+        (["--summary", "/dev/full"], "not a regular file"),
+        (["--plot", str(tmp / "afile" / "p.png")], "is not a directory"),
+        (["--rrd", str(tmp / "afile" / "sub" / "t.rrd")], "is not a directory"),
+        (["--summary", str(tmp / "same"), "--csv", str(tmp / "same")], "the same file"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(6))
+@pytest.mark.parametrize("command", ["sim", "run"])
+def test_bad_output_paths_fail_before_the_run(cli: Any, tmp_path: Path, case: int, command: str) -> None:
+    """A path that cannot become a regular file: one line, exit 1, no traceback, and nothing written
+    (the other outputs of the same command line neither: the check runs before the run)."""
+    args, expected = _bad_output_cases(tmp_path)[case]
+    good = [str(tmp_path / "s.json"), str(tmp_path / "t.csv")]
+    extra = ["--csv", good[1]] if "--csv" not in args else []
+    extra += ["--summary", good[0]] if "--summary" not in args else []
+    r = cli(command, "--duration", "0.2", "--quiet", "--no-vm" if command == "run" else "--quiet", *args, *extra)
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not any(Path(g).exists() for g in good)
+    assert not list(tmp_path.glob(".*.tmp*"))
+
+
+def test_outputs_are_written_atomically(tmp_path: Path) -> None:
+    """A failing output removes every temporary file and leaves the earlier outputs untouched (none
+    renamed into place), and an existing target is replaced only whole."""
+    from tbmhil.output.atomic import AtomicOutputs
+    old = tmp_path / "s.json"
+    old.write_text("old\n")
+    with pytest.raises(OSError), AtomicOutputs() as out:
+        out.temp(old).write_text("new\n")
+        out.temp(tmp_path / "t.csv").write_text("a,b\n")
+        raise OSError(28, "No space left on device")
+    assert old.read_text() == "old\n" and not (tmp_path / "t.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+    with AtomicOutputs() as out:
+        t = out.temp(old)
+        assert t.parent == old.parent and t.suffix == ".json"
+        t.write_text("new\n")
+    assert old.read_text() == "new\n" and sorted(p.name for p in tmp_path.iterdir()) == ["s.json"]
+
+
+def test_sim_outputs_land_whole(cli: Any, tmp_path: Path) -> None:
+    r = cli("sim", "--duration", "0.2", "--quiet", "--summary", str(tmp_path / "o" / "s.json"),
+            "--csv", str(tmp_path / "o" / "t.csv"))
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "o" / "s.json").read_text())["steps"] == 20
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["s.json", "t.csv"]

@@ -340,6 +340,20 @@ static void test_set_limits_validates_and_narrows_the_box(void)
             TEST_ASSERT_TRUE(lb[r] == (tbm_real_t)0.0 && ub[r] == (tbm_real_t)750.0 / info.T_max_Nm[1]);
         }
     }
+    /* the solver works in that box: the sequence the others receive holds it, even where the
+     * optimum lies beyond (far below the reference, a load the drives cannot hold) */
+    {
+        tbm_real_t U[TBM_MAX_NU];
+        tbm_meas_t m;
+        meas(1.0, 2e5, 6.0, &m);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_rest_sequences(&agent, U));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(&agent, U, U + info.offset));
+        for (r = 0; r < info.n_z; ++r) {
+            TEST_ASSERT_TRUE_MESSAGE(U[info.offset + r] >= lb[r] && U[info.offset + r] <= ub[r],
+                                     td_msg("r=%d z=%g", r, (double)U[info.offset + r]));
+        }
+    }
 }
 
 static void test_qp_solve_box_refuses_a_wider_box(void)

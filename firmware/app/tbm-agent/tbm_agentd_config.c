@@ -7,12 +7,15 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #define PROG TBM_AGENTD_PROG
 #define MAX_STR TBM_AGENTD_MAX_STR
@@ -550,10 +553,26 @@ static int read_config(const char *path)
     size_t n;
     char *line;
     int lineno = 0;
+    int fd;
+    struct stat st;
 
-    f = fopen(path, "r");
+    /* O_NONBLOCK: opening a FIFO without a writer would block for ever; the fstat of what was
+     * opened (not a stat before it, which a rename could race) then refuses all but a regular
+     * file (a FIFO, a device, a directory). */
+    fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY);
+    if (fd < 0) {
+        tbm_agentd_msg("cannot read config file '%s': %s", path, strerror(errno));
+        return TBM_AGENTD_EXIT_CONFIG;
+    }
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        tbm_agentd_msg("config file '%s' is not a regular file", path);
+        close(fd);
+        return TBM_AGENTD_EXIT_CONFIG;
+    }
+    f = fdopen(fd, "r");
     if (f == NULL) {
         tbm_agentd_msg("cannot read config file '%s': %s", path, strerror(errno));
+        close(fd);
         return TBM_AGENTD_EXIT_CONFIG;
     }
     n = fread(g_config_buf, 1u, CONFIG_MAX_BYTES + 1u, f);
@@ -942,6 +961,13 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
             }
             if (seen[m]) {
                 tbm_agentd_msg("--motors: motor %d is listed twice", m + 1);
+                return TBM_AGENTD_EXIT_CONFIG;
+            }
+            if (i > 0 && o->motors[i] < o->motors[i - 1]) {
+                /* the SETPOINT frame carries the own motors ascending: another order would be a
+                 * silent permutation of what the operator meant */
+                tbm_agentd_msg("--motors: list the motors in ascending order (motor %d after motor %d)",
+                               o->motors[i], o->motors[i - 1]);
                 return TBM_AGENTD_EXIT_CONFIG;
             }
             seen[m] = 1;

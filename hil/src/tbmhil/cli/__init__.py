@@ -20,7 +20,7 @@ import argparse
 import sys
 from typing import Sequence
 
-from .common import EXIT_FAILURE, EXIT_USAGE, UsageError
+from .common import EXIT_FAILURE, EXIT_USAGE, OutputError, UsageError
 
 __all__ = ["build_parser", "main", "version_text"]
 
@@ -72,8 +72,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as e:
         print(f"tbm-hil: error: {e}", file=sys.stderr)
         return EXIT_USAGE
-    except (ValueError, FileNotFoundError, RuntimeError) as e:  # native.TbmError is a RuntimeError
+    except (ValueError, RuntimeError, OutputError) as e:  # native.TbmError is a RuntimeError
         print(f"tbm-hil: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
+    except OSError as e:   # every OS error (a full disk, a permission, ...): one line, exit 1
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"tbm-hil: error: {where}{e.strerror or e}", file=sys.stderr)
         return EXIT_FAILURE
     except KeyboardInterrupt:
         print("tbm-hil: interrupted", file=sys.stderr)

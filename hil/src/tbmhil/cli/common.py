@@ -25,6 +25,43 @@ class UsageError(Exception):
     """Bad input found before a run starts (exit 2); failures during a run exit 1."""
 
 
+class OutputError(Exception):
+    """An output path that cannot be written (exit 1, one line, checked before the run)."""
+
+
+OUTPUT_OPTIONS = ("summary", "csv", "rrd", "plot", "candump")
+
+
+def check_output_paths(args: argparse.Namespace) -> None:
+    """Refuse, before the run, every output path that cannot become a regular file: an existing
+    directory or non-regular file (a device such as /dev/full, a FIFO), a parent that is a file,
+    a directory to create under a place not writable, or one path given for two outputs."""
+    seen: dict[Path, str] = {}
+    for opt in OUTPUT_OPTIONS:
+        value = getattr(args, opt, None)
+        if not value:
+            continue
+        p = Path(value)
+        where = f"--{opt} {value}"
+        if p.is_dir():
+            raise OutputError(f"{where}: is a directory")
+        if p.exists() and not p.is_file():
+            raise OutputError(f"{where}: not a regular file")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise OutputError(f"{where}: not writable")
+        parent = p.parent
+        while not parent.exists():
+            parent = parent.parent
+        if not parent.is_dir():
+            raise OutputError(f"{where}: {parent} is not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputError(f"{where}: directory {parent} is not writable")
+        key = p.resolve()
+        if key in seen:
+            raise OutputError(f"{where}: the same file as --{seen[key]}")
+        seen[key] = opt
+
+
 def checked(fn: Any, *a: Any) -> Any:
     """fn(*a), with a rejected option, file or setting reported as a usage error."""
     try:
@@ -141,19 +178,22 @@ def sim_config(args: argparse.Namespace) -> Any:
 
 
 def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any]) -> None:
+    """Every output atomically: each is written to a temporary file beside it, and only when all
+    are written are they renamed into place, so a failure leaves none of them behind (partial or
+    complete) and an existing file is never half-overwritten."""
     from ..output import trace as tr
-    if args.summary:
-        tr.write_summary(summary, args.summary)
-    if args.csv:
-        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-        tr.write_csv(trace, args.csv)
-    if args.rrd:
-        Path(args.rrd).parent.mkdir(parents=True, exist_ok=True)
-        tr.write_rrd(trace, args.rrd, progress=not args.quiet)
-    if args.plot:
-        from ..output.plots import plot_trace
-        Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-        plot_trace(trace, args.plot)
+    from ..output.atomic import AtomicOutputs
+
+    with AtomicOutputs() as out:
+        if args.summary:
+            tr.write_summary(summary, out.temp(args.summary))
+        if args.csv:
+            tr.write_csv(trace, out.temp(args.csv))
+        if args.rrd:
+            tr.write_rrd(trace, out.temp(args.rrd), progress=not args.quiet)
+        if args.plot:
+            from ..output.plots import plot_trace
+            plot_trace(trace, out.temp(args.plot))
 
 
 def print_summary(summary: dict[str, Any]) -> None:

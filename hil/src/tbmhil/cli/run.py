@@ -13,6 +13,7 @@ from .common import (
     EXIT_OK,
     add_scenario_options,
     bus_or_vm,
+    check_output_paths,
     checked,
     positive_float,
     print_summary,
@@ -83,6 +84,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = sim_config(args)
     bc = bus_config(args)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
+    check_output_paths(args)
     rc = bus_or_vm(args, bc.iface, output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
     if rc is not None:
         return rc

@@ -6,7 +6,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .common import EXIT_OK, add_scenario_options, checked, print_summary, sim_config, write_outputs
+from .common import (
+    EXIT_OK,
+    add_scenario_options,
+    check_output_paths,
+    checked,
+    print_summary,
+    sim_config,
+    write_outputs,
+)
 
 
 def add_parser(sub: Any) -> None:
@@ -20,6 +28,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from ..output.trace import summarize
     from ..simulation.loop import build_sim, run_loop
     cfg = sim_config(args)
+    check_output_paths(args)            # before the run: a bad path fails in a second, not after it
     trace = run_loop(cfg, *checked(build_sim, cfg))
     summary = summarize(trace)
     write_outputs(trace, args, summary)
