@@ -22,6 +22,9 @@ size_t tbm_abi_sizeof(tbm_abi_struct_t which)
     case TBM_ABI_AGENT_SOLUTION: return sizeof(tbm_agent_solution_t);
     case TBM_ABI_AGENT: return sizeof(tbm_agent_t);
     case TBM_ABI_AGENT_BUILD: return sizeof(tbm_agent_build_t);
+    case TBM_ABI_PLAUS: return sizeof(tbm_plaus_t);
+    case TBM_ABI_SUPERV_CONFIG: return sizeof(tbm_superv_config_t);
+    case TBM_ABI_SUPERV: return sizeof(tbm_superv_t);
     case TBM_ABI_AGENT_INFO: return sizeof(tbm_agent_info_t);
     case TBM_ABI_AGENT_CACHE_MEM: return sizeof(tbm_agent_cache_mem_t);
     case TBM_ABI_COORD: return sizeof(tbm_coord_t);
@@ -51,6 +54,7 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_MAX_NY: return TBM_MAX_NY;
     case TBM_ABI_MAX_NU: return TBM_MAX_NU;
     case TBM_ABI_MAX_NP: return TBM_MAX_NP;
+    case TBM_ABI_PLAUS_MAX_SIGNALS: return TBM_PLAUS_MAX_SIGNALS;
     case TBM_ABI_MODEL_AUG_MAX: return TBM_MODEL_AUG_MAX;
     case TBM_ABI_VERSION: return TBM_VERSION_MAJOR * 10000L + TBM_VERSION_MINOR * 100L + TBM_VERSION_PATCH;
     case TBM_ABI_PROTO_VALUES_CLASSIC: return TBM_PROTO_VALUES_CLASSIC;
@@ -71,6 +75,7 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_MSG_TYPE_COUNT: return TBM_MSG_TYPE_COUNT_;
     case TBM_ABI_RX_CLASS_COUNT: return TBM_RX_CLASS_COUNT_;
     case TBM_ABI_FAULT_CODE_COUNT: return TBM_FAULT_CODE_COUNT_;
+    case TBM_ABI_TRIP_CAUSE_COUNT: return TBM_TRIP_CAUSE_COUNT_;
     case TBM_ABI_BUS_STATE_COUNT: return TBM_BUS_STATE_COUNT_;
     case TBM_ABI_BUS_CONFIG_COUNT: return TBM_BUS_CONFIG_COUNT_;
     case TBM_ABI_SETTING_TYPE_COUNT: return TBM_SETTING_TYPE_COUNT_;
@@ -186,6 +191,12 @@ static const abi_field_t agent_settings_fields[] = {
     ABI_FIELD(tbm_agent_settings_t, qp_online),
     ABI_FIELD(tbm_agent_settings_t, max_iterations),
     ABI_FIELD(tbm_agent_settings_t, conv_tol_Nm),
+    ABI_FIELD(tbm_agent_settings_t, plaus_samples),
+    ABI_FIELD(tbm_agent_settings_t, plaus_omega_m_max_rad_s),
+    ABI_FIELD(tbm_agent_settings_t, plaus_load_max_Nm),
+    ABI_FIELD(tbm_agent_settings_t, plaus_rate_factor),
+    ABI_FIELD(tbm_agent_settings_t, plaus_load_rise_s),
+    ABI_FIELD(tbm_agent_settings_t, plaus_cross_tol_rad_s),
 };
 
 static const abi_field_t meas_fields[] = {
@@ -209,6 +220,41 @@ static const abi_field_t agent_fields[] = {
     ABI_FIELD(tbm_agent_t, sol),
     ABI_FIELD(tbm_agent_t, cache),
     ABI_FIELD(tbm_agent_t, work),
+};
+
+static const abi_field_t plaus_fields[] = {
+    ABI_FIELD(tbm_plaus_t, last),
+    ABI_FIELD(tbm_plaus_t, cand),
+    ABI_FIELD(tbm_plaus_t, held),
+    ABI_FIELD(tbm_plaus_t, cand_ok),
+    ABI_FIELD(tbm_plaus_t, last_cause),
+    ABI_FIELD(tbm_plaus_t, rejected),
+    ABI_FIELD(tbm_plaus_t, rejected_total),
+    ABI_FIELD(tbm_plaus_t, fault_events),
+    ABI_FIELD(tbm_plaus_t, fault),
+    ABI_FIELD(tbm_plaus_t, fault_signal),
+    ABI_FIELD(tbm_plaus_t, started),
+};
+
+static const abi_field_t superv_config_fields[] = {
+    ABI_FIELD(tbm_superv_config_t, n_motors),
+    ABI_FIELD(tbm_superv_config_t, T_N_Nm),
+    ABI_FIELD(tbm_superv_config_t, T_max_Nm),
+    ABI_FIELD(tbm_superv_config_t, overload_Nm),
+    ABI_FIELD(tbm_superv_config_t, overload_time_s),
+    ABI_FIELD(tbm_superv_config_t, omega_min_rad_s),
+    ABI_FIELD(tbm_superv_config_t, omega_max_rad_s),
+    ABI_FIELD(tbm_superv_config_t, overspeed_margin_rad_s),
+};
+
+static const abi_field_t superv_fields[] = {
+    ABI_FIELD(tbm_superv_t, cause),
+    ABI_FIELD(tbm_superv_t, at_s),
+    ABI_FIELD(tbm_superv_t, over_s),
+    ABI_FIELD(tbm_superv_t, tripped),
+    ABI_FIELD(tbm_superv_t, trips),
+    ABI_FIELD(tbm_superv_t, ref_clamped),
+    ABI_FIELD(tbm_superv_t, violations),
 };
 
 static const abi_field_t agent_info_fields[] = {
@@ -322,6 +368,9 @@ static const struct {
     {agent_solution_fields, (int)(sizeof(agent_solution_fields) / sizeof(agent_solution_fields[0]))},
     {agent_fields, (int)(sizeof(agent_fields) / sizeof(agent_fields[0]))},
     {NULL, 0},
+    {plaus_fields, (int)(sizeof(plaus_fields) / sizeof(plaus_fields[0]))},
+    {superv_config_fields, (int)(sizeof(superv_config_fields) / sizeof(superv_config_fields[0]))},
+    {superv_fields, (int)(sizeof(superv_fields) / sizeof(superv_fields[0]))},
     {agent_info_fields, (int)(sizeof(agent_info_fields) / sizeof(agent_info_fields[0]))},
     {NULL, 0},
     {NULL, 0},

@@ -635,6 +635,7 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
 /* The run-time limits at their start: T_now = T_max, the QP box the cache's. */
 static void limits_reset(const tbm_agent_cache_t *c, tbm_agent_work_t *w)
 {
+    tbm_plaus_init(&w->plaus);
     memcpy(w->T_lim_Nm, c->T_max_Nm, sizeof(w->T_lim_Nm));
     memcpy(w->lb, c->qp.lb, sizeof(w->lb));
     memcpy(w->ub, c->qp.ub, sizeof(w->ub));
@@ -756,6 +757,20 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
         c->ss_den = (tbm_real_t)den;
     }
     c->conv_tol_Nm = (tbm_real_t)s->conv_tol_Nm;
+    {
+        tbm_plaus_settings_t ps;
+        ps.Ts_s = s->Ts_s;
+        ps.samples = s->plaus_samples;
+        ps.omega_m_max_rad_s = s->plaus_omega_m_max_rad_s;
+        ps.load_max_Nm = s->plaus_load_max_Nm;
+        ps.rate_factor = s->plaus_rate_factor;
+        ps.load_rise_s = s->plaus_load_rise_s;
+        ps.cross_tol_rad_s = s->plaus_cross_tol_rad_s;
+        err = tbm_plaus_config_from(&c->plaus, p, &ps);
+        if (err != TBM_OK) {
+            return err;
+        }
+    }
 
     err = build_cost(c, s, scratch);
     if (err != TBM_OK) {
@@ -828,6 +843,7 @@ uint32_t tbm_agent_cache_layout(void)
     LAYOUT_QP(bound_iterations);
     LAYOUT_FIELD(qp);
     LAYOUT_FIELD(settings);
+    LAYOUT_FIELD(plaus);
     LAYOUT_FIELD(i_m);
     LAYOUT_FIELD(ss_num);
     LAYOUT_FIELD(ss_den);
@@ -931,6 +947,14 @@ static int meas_finite(const tbm_meas_t *m, int n)
     return tbm_meas_check(m, n) == TBM_OK;
 }
 
+/* The measured signals of m in the order of tbm_plaus.h: omega_p,1..n, omega_m, T_L. */
+static void meas_signals(const tbm_meas_t *m, int n, tbm_real_t *x)
+{
+    memcpy(x, m->omega_p_rad_s, (size_t)n * sizeof(tbm_real_t));
+    x[TBM_PLAUS_OMEGA_M(n)] = m->omega_m_rad_s;
+    x[TBM_PLAUS_LOAD(n)] = m->load_Nm;
+}
+
 /* The lower limit in force: T_min, or T_now where a run-time limit lies below T_min. */
 static tbm_real_t low_limit(const tbm_agent_cache_t *c, const tbm_agent_work_t *w, int motor)
 {
@@ -975,6 +999,11 @@ tbm_err_t tbm_agent_reset(tbm_agent_t *a, const tbm_meas_t *m)
      * (what the drive is applying at a steady start), and this agent's model at rest with it:
      * a DECENTRALIZED agent's model sees only its own motors and so rests at a lower speed. In
      * tbm_real_t: the reset runs on the MCU, and its rounding is far below the QP's. */
+    {
+        tbm_real_t x[TBM_PLAUS_MAX_SIGNALS];
+        meas_signals(m, n, x);
+        (void)tbm_plaus_start(&w->plaus, &c->plaus, x); /* cannot fail: the cache's config, x given */
+    }
     u = (c->ss_den * m->omega_m_rad_s + m->load_Nm) / torque_gain(c, 1);
     u = u > u_lo ? (u < u_hi ? u : u_hi) : u_lo; /* a NaN (0/0, inf - inf) maps to u_lo */
     equilibrium(c, u, m->load_Nm, w->x_pred);
@@ -1002,16 +1031,19 @@ static void shift_blocks(const tbm_agent_cache_t *c, tbm_real_t *z, int n_own)
     }
 }
 
-tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
+tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m_in)
 {
     const tbm_agent_cache_t *c;
     tbm_agent_work_t *w;
     tbm_real_t *e;
     tbm_real_t th;
+    tbm_real_t sig[TBM_PLAUS_MAX_SIGNALS];
+    tbm_meas_t mf;
+    const tbm_meas_t *m = &mf;
     int n, nx, ny, i, j;
     tbm_err_t err;
 
-    if (a == NULL || m == NULL) {
+    if (a == NULL || m_in == NULL) {
         return TBM_ERR_NULL;
     }
     if (!built(a) || cwork_of(a)->state == TBM_AGENT_IN_SAMPLE) {
@@ -1022,15 +1054,23 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m)
     n = c->n_motors;
     nx = c->n_x;
     ny = n + 1;
-    if (!meas_finite(m, n)) {
+    if (!meas_finite(m_in, n)) {
         return TBM_ERR_NUMERIC;
     }
     if (w->state == TBM_AGENT_BUILT) {
-        err = tbm_agent_reset(a, m);
+        err = tbm_agent_reset(a, m_in);
         if (err != TBM_OK) {
             return err;
         }
     }
+    /* Plausibility: from here on only m, the measurements with every implausible signal
+     * replaced by its last good value, reaches the prediction. */
+    mf = *m_in;
+    meas_signals(m_in, n, sig);
+    (void)tbm_plaus_filter(&w->plaus, &c->plaus, sig, sig); /* cannot fail: the cache's config */
+    memcpy(mf.omega_p_rad_s, sig, (size_t)n * sizeof(tbm_real_t));
+    mf.omega_m_rad_s = sig[TBM_PLAUS_OMEGA_M(n)];
+    mf.load_Nm = sig[TBM_PLAUS_LOAD(n)];
     /* Re-reference the common rotation (A v = v, C v = 0) so that theta_m = 0 and the twists
      * keep full precision however long the machine runs. */
     th = w->x_pred[TBM_X_THETA_M(n)];
@@ -1238,6 +1278,31 @@ tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm)
             }
         }
     }
+    return TBM_OK;
+}
+
+tbm_err_t tbm_agent_plaus(const tbm_agent_t *a, tbm_plaus_t *st)
+{
+    if (a == NULL || st == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if (!built(a)) {
+        return TBM_ERR_STATE;
+    }
+    *st = cwork_of(a)->plaus;
+    return TBM_OK;
+}
+
+tbm_err_t tbm_agent_plaus_fault(const tbm_agent_t *a, uint32_t *events, int *signal)
+{
+    if (a == NULL || events == NULL || signal == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if (!built(a)) {
+        return TBM_ERR_STATE;
+    }
+    *events = cwork_of(a)->plaus.fault_events;
+    *signal = cwork_of(a)->plaus.fault ? cwork_of(a)->plaus.fault_signal : -1;
     return TBM_OK;
 }
 

@@ -14,6 +14,7 @@
 struct tbm_agent_cache {
     tbm_qp_cache_t qp;                        /**< own Hessian, box, step, momentum, bound */
     tbm_agent_settings_t settings;            /**< the settings it was built with */
+    tbm_plaus_config_t plaus;                 /**< limits of the measurements' plausibility checks */
     double condition;                         /**< lambda_max / lambda_min of the own Hessian */
     /* Online data in tbm_real_t (no double arithmetic on a single-precision MCU): */
     tbm_real_t i_m[TBM_MAX_MOTORS];           /**< gear ratios pinion -> cutterhead */
@@ -56,6 +57,7 @@ struct tbm_agent_cache {
 struct tbm_agent_work {
     tbm_qp_work_t qp;
     tbm_qp_solution_t qp_sol;
+    tbm_plaus_t plaus;               /**< plausibility checks of the measurements */
     tbm_real_t x_pred[TBM_MAX_NX];   /**< model state x(k|k-1) */
     tbm_real_t p[TBM_MAX_NP];        /**< parameters of this sample */
     tbm_real_t f0[TBM_MAX_NZ];       /**< F p */

@@ -351,6 +351,16 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     if (err != TBM_OK) {
         return err;
     }
+    {
+        /* A signal held k samples in a row by the agent's plausibility checks: one FAULT per
+         * raise, the detail names the signal (tbm_plaus.h order). */
+        uint32_t events;
+        int signal;
+        if (tbm_agent_plaus_fault(a, &events, &signal) == TBM_OK && events != n->plaus_faults) {
+            n->plaus_faults = events;
+            send_fault(n, TBM_FAULT_PLAUSIBILITY, (uint16_t)signal);
+        }
+    }
     memcpy(n->U + n->info.offset, a->sol.z, (size_t)n->info.n_z * sizeof(tbm_real_t));
     /* Sequences of this sample that arrived while this node still collected its measurements
      * (another node may hold them first) replace the shifted ones now. */

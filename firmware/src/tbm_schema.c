@@ -126,6 +126,7 @@ static const char msg_fault_4[] = "CAN bus error";
 static const char msg_fault_5[] = "frames rejected by the E2E checks";
 static const char msg_fault_6[] = "configuration mismatch between nodes";
 static const char msg_fault_7[] = "stop requested by the supervisor";
+static const char msg_fault_8[] = "implausible measurements";
 static const char msg_fault_unknown[] = "unknown fault";
 static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_0,
@@ -136,6 +137,7 @@ static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_5,
     msg_fault_6,
     msg_fault_7,
+    msg_fault_8,
 };
 
 const char *tbm_fault_str(tbm_fault_t fault)
@@ -144,6 +146,26 @@ const char *tbm_fault_str(tbm_fault_t fault)
         return msg_fault_unknown;
     }
     return fault_msg[fault];
+}
+
+static const char msg_trip_cause_0[] = "not tripped";
+static const char msg_trip_cause_1[] = "torque above 0.8 T_N for too long";
+static const char msg_trip_cause_2[] = "torque above T_N";
+static const char msg_trip_cause_3[] = "cutterhead overspeed";
+static const char msg_trip_cause_unknown[] = "unknown trip cause";
+static const char *const trip_cause_msg[TBM_TRIP_CAUSE_COUNT_] = {
+    msg_trip_cause_0,
+    msg_trip_cause_1,
+    msg_trip_cause_2,
+    msg_trip_cause_3,
+};
+
+const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause)
+{
+    if ((unsigned)trip_cause >= (unsigned)TBM_TRIP_CAUSE_COUNT_) {
+        return msg_trip_cause_unknown;
+    }
+    return trip_cause_msg[trip_cause];
 }
 
 static const char name_Ts_s[] = "Ts_s";
@@ -194,6 +216,24 @@ static const char help_max_iterations[] = "p_max, coordination iterations (same 
 static const char name_conv_tol_Nm[] = "conv_tol_Nm";
 static const char unit_conv_tol_Nm[] = "N m";
 static const char help_conv_tol_Nm[] = "convergence tolerance eps, N m";
+static const char name_plaus_samples[] = "plaus_samples";
+static const char unit_plaus_samples[] = "samples";
+static const char help_plaus_samples[] = "implausible samples of one signal in a row that raise the plausibility fault (k)";
+static const char name_plaus_omega_m_max_rad_s[] = "plaus_omega_m_max_rad_s";
+static const char unit_plaus_omega_m_max_rad_s[] = "rad/s";
+static const char help_plaus_omega_m_max_rad_s[] = "range of omega_m, |omega_m| <= this (omega_p,i: i_m,i times it); default twice the design's 7 rad/s";
+static const char name_plaus_load_max_Nm[] = "plaus_load_max_Nm";
+static const char unit_plaus_load_max_Nm[] = "N m";
+static const char help_plaus_load_max_Nm[] = "range of the load, |T_L| <= this; 0: twice the load all drives hold at T_max";
+static const char name_plaus_rate_factor[] = "plaus_rate_factor";
+static const char unit_plaus_rate_factor[] = "";
+static const char help_plaus_rate_factor[] = "margin on the speeds' rate bound (full torque against the largest load on the rigid machine)";
+static const char name_plaus_load_rise_s[] = "plaus_load_rise_s";
+static const char unit_plaus_load_rise_s[] = "s";
+static const char help_plaus_load_rise_s[] = "the fastest a load can sweep its whole range (its rate bound: plaus_load_max over this)";
+static const char name_plaus_cross_tol_rad_s[] = "plaus_cross_tol_rad_s";
+static const char unit_plaus_cross_tol_rad_s[] = "rad/s";
+static const char help_plaus_cross_tol_rad_s[] = "|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple";
 static const int block_len_default[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
 
 #if TBM_MAX_HORIZON < 300
@@ -463,6 +503,102 @@ static const tbm_setting_t settings[TBM_SETTING_COUNT] = {
         .def_count = 0,
         .error = TBM_ERR_SETTING,
     },
+    {
+        .name = name_plaus_samples,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, plaus_samples),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = 1000.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 1000.0,
+        .def = 3.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_plaus_omega_m_max_rad_s,
+        .type = TBM_SETTING_DOUBLE,
+        .offset = offsetof(tbm_agent_settings_t, plaus_omega_m_max_rad_s),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = HUGE_VAL,
+        .min_open = 1,
+        .max_open = 0,
+        .bus_max = HUGE_VAL,
+        .def = 14.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_plaus_load_max_Nm,
+        .type = TBM_SETTING_DOUBLE,
+        .offset = offsetof(tbm_agent_settings_t, plaus_load_max_Nm),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = HUGE_VAL,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = HUGE_VAL,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_plaus_rate_factor,
+        .type = TBM_SETTING_DOUBLE,
+        .offset = offsetof(tbm_agent_settings_t, plaus_rate_factor),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = HUGE_VAL,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = HUGE_VAL,
+        .def = 4.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_plaus_load_rise_s,
+        .type = TBM_SETTING_DOUBLE,
+        .offset = offsetof(tbm_agent_settings_t, plaus_load_rise_s),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = HUGE_VAL,
+        .min_open = 1,
+        .max_open = 0,
+        .bus_max = HUGE_VAL,
+        .def = 0.05,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_plaus_cross_tol_rad_s,
+        .type = TBM_SETTING_DOUBLE,
+        .offset = offsetof(tbm_agent_settings_t, plaus_cross_tol_rad_s),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = HUGE_VAL,
+        .min_open = 1,
+        .max_open = 0,
+        .bus_max = HUGE_VAL,
+        .def = 1.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
 };
 
 static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
@@ -482,6 +618,12 @@ static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
     {unit_qp_online, help_qp_online},
     {unit_max_iterations, help_max_iterations},
     {unit_conv_tol_Nm, help_conv_tol_Nm},
+    {unit_plaus_samples, help_plaus_samples},
+    {unit_plaus_omega_m_max_rad_s, help_plaus_omega_m_max_rad_s},
+    {unit_plaus_load_max_Nm, help_plaus_load_max_Nm},
+    {unit_plaus_rate_factor, help_plaus_rate_factor},
+    {unit_plaus_load_rise_s, help_plaus_load_rise_s},
+    {unit_plaus_cross_tol_rad_s, help_plaus_cross_tol_rad_s},
 };
 
 const tbm_setting_t *tbm_schema_setting(int index)

@@ -11,6 +11,8 @@
 #include "tbm/tbm_types.h"
 #include "tbm/tbm_model.h"
 #include "tbm/tbm_qp.h"
+#include "tbm/tbm_plaus.h"
+#include "tbm/tbm_superv.h"
 #include "tbm/tbm_agent.h"
 #include "tbm/tbm_settings.h"
 #include "tbm/tbm_coord.h"

@@ -43,6 +43,7 @@
 #include <stdint.h>
 
 #include "tbm/tbm_model.h"
+#include "tbm/tbm_plaus.h"
 #include "tbm/tbm_qp.h"
 
 #ifdef __cplusplus
@@ -77,6 +78,12 @@ typedef struct {
                                                 (tbm_qp_solve_certified); 0: always the a-priori bound */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
+    int plaus_samples;                     /**< k: implausible samples in a row that raise the fault (tbm_plaus.h) */
+    double plaus_omega_m_max_rad_s;        /**< range of omega_m, rad/s (omega_p,i: i_m,i times it) */
+    double plaus_load_max_Nm;              /**< range of the load, N m; 0: twice what the drives hold at T_max */
+    double plaus_rate_factor;              /**< margin on the speeds' rigid-body rate bound */
+    double plaus_load_rise_s;              /**< fastest sweep of the load's whole range, s */
+    double plaus_cross_tol_rad_s;          /**< |omega_m - mean omega_p,i / i_m,i| allowed, rad/s */
 } tbm_agent_settings_t;
 
 /** One sample's measurements and reference. */
@@ -111,7 +118,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
  *  8, so that the storage (a union with a double) has no padding after its bytes. */
 #define TBM_AGENT_CACHE_BYTES (((TBM_AGENT_CACHE_BYTES_ + 7u) / 8u) * 8u)
 #define TBM_AGENT_CACHE_BYTES_                                                                            \
-    (sizeof(tbm_qp_cache_t) + sizeof(tbm_agent_settings_t) +                                              \
+    (sizeof(tbm_qp_cache_t) + sizeof(tbm_agent_settings_t) + sizeof(tbm_plaus_config_t) +                 \
      sizeof(double) +                                                                                     \
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX * TBM_MAX_NX + TBM_MAX_NX * TBM_MAX_MOTORS + 2 * TBM_MAX_NX + \
                                    TBM_MAX_NY * TBM_MAX_NY + TBM_MAX_NZ * TBM_MAX_NP +                     \
@@ -121,7 +128,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
 
 /** Bytes of an agent's workspace: the model state, the gradient and the QP workspace. */
 #define TBM_AGENT_WORK_BYTES                                                                      \
-    (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) +                                          \
+    (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) + sizeof(tbm_plaus_t) +                    \
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 4 * TBM_MAX_NZ + 2 * TBM_MAX_MOTORS + 1) + \
      sizeof(int) * 2u + 16u)
 
@@ -251,9 +258,12 @@ tbm_agent_state_t tbm_agent_state(const tbm_agent_t *a);
 tbm_err_t tbm_agent_reset(tbm_agent_t *a, const tbm_meas_t *m);
 
 /**
- * Start a sample: output-error correction (31), gradient parameters, f0 = F p, and the warm start
- * (the previous solution shifted by one sample, tbm_agent_shift). Call once per sample before
- * iterating.
+ * Start a sample: the plausibility checks of the measurements (tbm_plaus.h, limits from the
+ * parameters and the plaus_* settings: a signal that fails is replaced by its last good value, so
+ * no implausible sample reaches the prediction; tbm_agent_plaus tells the verdict), output-error
+ * correction (31), gradient parameters, f0 = F p, and the warm start (the previous solution
+ * shifted by one sample, tbm_agent_shift). Call once per sample before iterating. A non-finite
+ * measurement is refused (TBM_ERR_NUMERIC), not held: the caller skips the sample.
  */
 tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m);
 
@@ -309,6 +319,14 @@ tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm);
 
 /** The run-time torque limits in force (n values, N m; tbm_agent_set_limits). */
 tbm_err_t tbm_agent_limits(const tbm_agent_t *a, tbm_real_t *T_max_now_Nm);
+
+/** The state of the agent's plausibility checks (counters, runs, fault; tbm_plaus.h), copied to st.
+ *  tbm_agent_reset restarts the checks from its measurement (counters kept). */
+tbm_err_t tbm_agent_plaus(const tbm_agent_t *a, tbm_plaus_t *st);
+
+/** The plausibility fault in brief (for a node, without the whole state): events = fault raises so
+ *  far (tbm_plaus_t.fault_events), signal = the signal in fault now (-1: none). */
+tbm_err_t tbm_agent_plaus_fault(const tbm_agent_t *a, uint32_t *events, int *signal);
 
 /** u(k-1): the torques committed last (or set by the reset), every motor, N m (n values). */
 tbm_err_t tbm_agent_last_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);

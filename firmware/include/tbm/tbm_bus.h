@@ -83,6 +83,7 @@ typedef struct {
     uint16_t sample;                         /**< current sample number (from SYNC) */
     int have_sync;                           /**< 1 once a SYNC was seen */
     uint8_t need_reset;                      /**< SYNC asked for a reset: done at the sample start */
+    uint32_t plaus_faults;                   /**< the agent's plausibility fault raises already reported */
     int p;                                   /**< current iteration (1-based) */
     tbm_meas_asm_t meas;
     tbm_meas_t m;                            /**< measurements of the current sample */

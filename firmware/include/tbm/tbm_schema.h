@@ -157,8 +157,18 @@ typedef enum {
     TBM_FAULT_REJECTS,          /**< frames rejected by the E2E checks */
     TBM_FAULT_CONFIG,           /**< configuration mismatch between nodes */
     TBM_FAULT_SUPERVISOR,       /**< stop requested by the supervisor */
+    TBM_FAULT_PLAUSIBILITY,     /**< a measured signal failed its plausibility checks k samples in a row (detail: the signal, tbm_plaus.h) */
     TBM_FAULT_CODE_COUNT_       /**< number of fault codes (not a code) */
 } tbm_fault_t;
+
+/** Why the supervisor (tbm_superv.h) tripped a motor. */
+typedef enum {
+    TBM_TRIP_NONE = 0,    /**< not tripped */
+    TBM_TRIP_OVERLOAD,    /**< measured torque above overload_fraction T_N for longer than overload_time_s */
+    TBM_TRIP_PEAK,        /**< measured torque above T_N (or not finite) */
+    TBM_TRIP_OVERSPEED,   /**< omega_m above the output limit plus the overspeed margin (every motor trips) */
+    TBM_TRIP_CAUSE_COUNT_ /**< number of causes (not a cause) */
+} tbm_trip_cause_t;
 
 /** Where a node is within the sample. */
 typedef enum {
@@ -201,6 +211,9 @@ typedef enum {
     TBM_ABI_AGENT_SOLUTION,   /**< tbm_agent_solution_t */
     TBM_ABI_AGENT,            /**< tbm_agent_t */
     TBM_ABI_AGENT_BUILD,      /**< tbm_agent_build_t (opaque: size only) */
+    TBM_ABI_PLAUS,            /**< tbm_plaus_t */
+    TBM_ABI_SUPERV_CONFIG,    /**< tbm_superv_config_t */
+    TBM_ABI_SUPERV,           /**< tbm_superv_t */
     TBM_ABI_AGENT_INFO,       /**< tbm_agent_info_t */
     TBM_ABI_AGENT_CACHE_MEM,  /**< tbm_agent_cache_mem_t (opaque: size only) */
     TBM_ABI_COORD,            /**< tbm_coord_t (opaque: size only) */
@@ -227,6 +240,7 @@ typedef enum {
     TBM_ABI_MAX_NY,               /**< TBM_MAX_NY */
     TBM_ABI_MAX_NU,               /**< TBM_MAX_NU */
     TBM_ABI_MAX_NP,               /**< TBM_MAX_NP */
+    TBM_ABI_PLAUS_MAX_SIGNALS,    /**< TBM_PLAUS_MAX_SIGNALS */
     TBM_ABI_MODEL_AUG_MAX,        /**< TBM_MODEL_AUG_MAX */
     TBM_ABI_VERSION,              /**< major * 10000 + minor * 100 + patch */
     TBM_ABI_PROTO_VALUES_CLASSIC, /**< TBM_PROTO_VALUES_CLASSIC */
@@ -247,6 +261,7 @@ typedef enum {
     TBM_ABI_MSG_TYPE_COUNT,       /**< values of tbm_msg_type_t */
     TBM_ABI_RX_CLASS_COUNT,       /**< values of tbm_rx_class_t */
     TBM_ABI_FAULT_CODE_COUNT,     /**< values of tbm_fault_t */
+    TBM_ABI_TRIP_CAUSE_COUNT,     /**< values of tbm_trip_cause_t */
     TBM_ABI_BUS_STATE_COUNT,      /**< values of tbm_bus_state_t */
     TBM_ABI_BUS_CONFIG_COUNT,     /**< values of tbm_bus_config_t */
     TBM_ABI_SETTING_TYPE_COUNT,   /**< values of tbm_setting_type_t */
@@ -266,7 +281,7 @@ typedef enum {
 /* ---- settings table (tbm_settings.h) ------------------------------------------------------ */
 
 /** Settings of tbm_agent_settings_t settable by name (tbm_schema_setting()). */
-#define TBM_SETTING_COUNT 16
+#define TBM_SETTING_COUNT 22
 
 /** One setting of tbm_agent_settings_t: where it is, its range, its default and its text. */
 typedef struct {
@@ -314,6 +329,9 @@ const char *tbm_rx_class_str(tbm_rx_class_t rx_class);
 
 /** Message for a fault code; never NULL. */
 const char *tbm_fault_str(tbm_fault_t fault);
+
+/** Message for a trip cause; never NULL. */
+const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause);
 
 #ifdef __cplusplus
 }

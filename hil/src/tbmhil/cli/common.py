@@ -199,7 +199,8 @@ def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any])
 def print_summary(summary: dict[str, Any]) -> None:
     keys = ("scenario", "coordination", "iterations", "motors", "agents", "plant", "steps", "rmse_omega_m",
             "rmse_omega_motor_side", "max_abs_err_omega_m_final20", "torque_min", "torque_max",
-            "constraint_violations", "torque_spread_max", "mean_iterations_used", "omega_m_final", "solve_time_us")
+            "constraint_violations", "violations", "trips", "ref_clamped", "torque_spread_max",
+            "mean_iterations_used", "omega_m_final", "solve_time_us")
     shown = {k: summary[k] for k in keys if k in summary}
     for k in summary:
         if k in ("frames_tx", "frames_rx", "frames_rejected", "bus_load_pct", "bus_load_bitrate", "deadline_misses",

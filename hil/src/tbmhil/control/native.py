@@ -139,6 +139,14 @@ class Lib:
             "tbm_agent_first_torques": (i32, [P(self.Agent), real_p]),
             "tbm_agent_set_limits": (i32, [P(self.Agent), real_p]),
             "tbm_agent_limits": (i32, [P(self.Agent), real_p]),
+            "tbm_agent_plaus": (i32, [P(self.Agent), P(self.Plaus)]),
+            "tbm_superv_config_default": (i32, [P(self.SupervConfig), P(self.Params)]),
+            "tbm_superv_set_rated": (i32, [P(self.SupervConfig), i32, dbl]),
+            "tbm_superv_init": (None, [P(self.Superv)]),
+            "tbm_superv_step": (i32, [P(self.Superv), P(self.SupervConfig), dbl, dbl, real_p, real]),
+            "tbm_superv_ref": (real, [P(self.Superv), P(self.SupervConfig), real]),
+            "tbm_superv_check_setpoints": (i32, [P(self.Superv), P(self.SupervConfig), real_p]),
+            "tbm_trip_cause_str": (C.c_char_p, [i32]),
             "tbm_agent_info": (i32, [P(self.Agent), P(self.AgentInfo)]),
             "tbm_coord_init": (i32, [P(self.Coord), P(P(self.Agent)), i32, i32]),
             "tbm_coord_reset": (i32, [P(self.Coord)]),
@@ -586,6 +594,16 @@ class Agent:
         self.lib.check(self.lib.dll.tbm_agent_limits(C.byref(self.c), self.lib.ptr(t)), "tbm_agent_limits")
         return t[: self.n].astype(np.float64)
 
+    def plaus(self) -> dict[str, Any]:
+        """The agent's plausibility checks (tbm_agent_plaus): samples rejected per signal (omega_p_1..n,
+        omega_m, load) and in total, fault raises, and whether a signal is in fault now."""
+        st = self.lib.Plaus()
+        self.lib.check(self.lib.dll.tbm_agent_plaus(C.byref(self.c), C.byref(st)), "tbm_agent_plaus")
+        names = [f"omega_p_{i + 1}" for i in range(self.n)] + ["omega_m", "load"]
+        return {"rejected": {nm: int(st.rejected[i]) for i, nm in enumerate(names)},
+                "rejected_total": int(st.rejected_total), "fault_events": int(st.fault_events),
+                "fault": bool(st.fault), "fault_signal": names[st.fault_signal] if st.fault else None}
+
     def first_torques(self) -> FloatArray:
         self.lib.check(self.lib.dll.tbm_agent_first_torques(C.byref(self.c), self.lib.ptr(self._torque)),
                        "tbm_agent_first_torques")
@@ -692,6 +710,53 @@ class Coordinator:
 
     def facts(self) -> list[AgentFacts]:
         return [a.facts() for a in self.agents]
+
+
+class Supervisor:
+    """The machine's supervisor (tbm_superv.h) as the harness runs it: the trip rule on the drives'
+    measured torques and omega_m, the output limit on the reference, the setpoint violations."""
+
+    def __init__(self, params: DriveParams, lib: Lib | None = None, T_N_Nm: ArrayLike | None = None) -> None:
+        self.lib = lib = lib or load()
+        self.n = params.n
+        self._cparams = to_c_params(params, lib)
+        self.cfg = lib.SupervConfig()
+        lib.check(lib.dll.tbm_superv_config_default(C.byref(self.cfg), C.byref(self._cparams)),
+                  "tbm_superv_config_default")
+        if T_N_Nm is not None:
+            for i, v in enumerate(np.asarray(T_N_Nm, dtype=np.float64).ravel()[: self.n]):
+                lib.check(lib.dll.tbm_superv_set_rated(C.byref(self.cfg), i, float(v)), "tbm_superv_set_rated")
+        self.st = lib.Superv()
+        lib.dll.tbm_superv_init(C.byref(self.st))
+        self.trips: list[dict[str, Any]] = []
+
+    def ref(self, ref_rad_s: float) -> float:
+        """The reference within the output limit (clamps counted)."""
+        return float(self.lib.dll.tbm_superv_ref(C.byref(self.st), C.byref(self.cfg), ref_rad_s))
+
+    def step(self, t_s: float, dt_s: float, torque_meas_Nm: ArrayLike, omega_m: float) -> None:
+        before = [int(self.st.cause[i]) for i in range(self.n)]
+        t = self.lib.real_array(torque_meas_Nm, self.n)
+        if self.lib.dll.tbm_superv_step(C.byref(self.st), C.byref(self.cfg), t_s, dt_s, self.lib.ptr(t),
+                                        omega_m) < 0:
+            raise ValueError("tbm_superv_step: bad arguments")
+        for i in range(self.n):
+            c = int(self.st.cause[i])
+            if c != before[i] and c != 0:
+                self.trips.append({"motor": i + 1, "cause": str(self.lib.dll.tbm_trip_cause_str(c).decode()),
+                                   "at_s": float(self.st.at_s[i])})
+
+    def check_setpoints(self, setpoint_Nm: ArrayLike) -> int:
+        t = self.lib.real_array(setpoint_Nm, self.n)
+        return int(self.lib.dll.tbm_superv_check_setpoints(C.byref(self.st), C.byref(self.cfg), self.lib.ptr(t)))
+
+    @property
+    def violations(self) -> int:
+        return int(self.st.violations)
+
+    @property
+    def ref_clamped(self) -> int:
+        return int(self.st.ref_clamped)
 
 
 def limits(lib: Lib | None = None) -> dict[str, int]:

@@ -51,8 +51,22 @@ class SimConfig:
     fd: bool = False            # CAN FD frames between the agents (sim: the in-process nodes' frames too)
     controller: dict[str, Any] = field(default_factory=dict)  # overrides of tbm_agent_settings_t fields
     progress: bool = False
+    # One-sample measurement glitches (signal, value, t_s): at the sample at t_s the controller
+    # reads `value` instead of the measurement; signal is "omega_m", "load" or "omega_p_<i>" (1-based).
+    glitches: list[tuple[str, float, float]] = field(default_factory=list)
+    # Drive failures (motor 1-based, t_s): from t_s on that motor's run-time torque limit is 0
+    # (tbm_agent_set_limits on every agent; the in-process controller only).
+    drive_fail: list[tuple[int, float]] = field(default_factory=list)
+    rated_torque_Nm: float | None = None   # T_N of every motor for the supervisor (None: 1875 N m)
 
     def validate(self) -> None:
+        for sig, _, _ in self.glitches:
+            if not (sig in ("omega_m", "load") or (sig.startswith("omega_p_") and sig[8:].isdigit()
+                                                   and 1 <= int(sig[8:]) <= self.motors)):
+                raise ValueError(f"unknown glitch signal {sig!r}: omega_m, load or omega_p_1..{self.motors}")
+        for motor, _ in self.drive_fail:
+            if not 1 <= motor <= self.motors:
+                raise ValueError(f"drive-fail motor must be within 1..{self.motors}, got {motor}")
         if self.scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {self.scenario!r}; choose from {', '.join(SCENARIOS)}")
         if self.coordination not in native.COORDINATIONS:
@@ -111,6 +125,10 @@ class InProcessController:
     def reset(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> None:
         self.c.reset()   # the next step's SYNC carries Reset: every agent restarts from its measurement
 
+    def set_limits(self, T_max_now_Nm: ArrayLike) -> None:
+        """Run-time torque limits of every motor (0: a failed drive), from the next step on."""
+        self.c.set_limits(T_max_now_Nm)
+
     def step(self, k: int, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> StepResult:
         u, info = self.c.step(omega_p, omega_m, load_Nm, ref)
         return StepResult(u, info.iterations_used, info.qp_residual, {"conv_residual_Nm": info.conv_residual_Nm})
@@ -163,6 +181,17 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
     elif open_loop_torque is None:
         raise ValueError(f"scenario {cfg.scenario!r} has no open-loop torques: it needs a controller")
     progress = Progress(K, f"{label} {cfg.scenario}", enabled=cfg.progress)
+    glitch_at: dict[int, list[tuple[str, float]]] = {}
+    for sig, value, t_s in cfg.glitches:
+        glitch_at.setdefault(int(round(t_s / cfg.Ts_s)), []).append((sig, value))
+    fail_at: dict[int, list[int]] = {}
+    for motor, t_s in cfg.drive_fail:
+        fail_at.setdefault(int(round(t_s / cfg.Ts_s)), []).append(motor - 1)
+    limits = np.array(drive.T_max_Nm, dtype=np.float64)
+    # The machine's supervisor (tbm_superv.h, in C): trips on the drives' measured torques and
+    # omega_m, the output limit on the reference, the setpoints outside [0, T_max] counted.
+    superv = native.Supervisor(drive, native.load(cfg.double),
+                               None if cfg.rated_torque_Nm is None else [cfg.rated_torque_Nm] * n)
     for k in range(K):
         wp = plant.omega_p
         wm = plant.omega_m
@@ -173,8 +202,23 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
             assert open_loop_torque is not None
             u = open_loop_torque[k]
         else:
+            if k in fail_at:
+                limits[fail_at[k]] = 0.0
+                set_limits = getattr(ctrl, "set_limits", None)
+                if set_limits is None:
+                    raise ValueError("drive failures need the in-process controller")
+                set_limits(limits)
+            wl = float(load[k])
+            for sig, value in glitch_at.get(k, []):   # what the controller reads, not the plant's state
+                wp = np.array(wp, dtype=np.float64)
+                if sig == "omega_m":
+                    wm = value
+                elif sig == "load":
+                    wl = value
+                else:
+                    wp[int(sig[8:]) - 1] = value
             t0 = time.perf_counter()
-            r = ctrl.step(k, wp, wm, float(load[k]), float(ref[k]))
+            r = ctrl.step(k, wp, wm, wl, superv.ref(float(ref[k])))
             solve_us[k] = (time.perf_counter() - t0) * 1e6
             u = r.torque_Nm
             iters[k] = r.iterations_used
@@ -182,9 +226,13 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
             for name, value in r.extra.items():
                 extra.setdefault(name, np.zeros(K))[k] = value
         torque_set[k] = u
+        if ctrl is not None:
+            superv.check_setpoints(u)
         plant.step(u, float(load[k]))
+        superv.step((k + 1) * cfg.Ts_s, cfg.Ts_s, plant.torque_drive, plant.omega_m)
         progress.update(k + 1)
     progress.close()
+    meta.update(trips=superv.trips, violations=superv.violations, ref_clamped=superv.ref_clamped)
 
     return Trace(meta=meta, t_s=scen.time_s, omega_m_ref=ref, omega_m=omega_m, omega_p=omega_p,
                  i_m=drive.plant.i_m, torque_set=torque_set, torque_drive=torque_drive,

@@ -1,0 +1,154 @@
+/* SPDX-License-Identifier: Apache-2.0 */
+/* Unit tests of the supervisor's trip rule and output limit (tbm_superv.h). */
+#include <math.h>
+#include <string.h>
+
+#include "unity.h"
+#include "tbm/tbm.h"
+
+#define N_MOT 4
+#define TS 0.01
+
+static tbm_params_t params;
+static tbm_superv_config_t cfg;
+static tbm_superv_t st;
+
+void setUp(void)
+{
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_superv_config_default(&cfg, &params));
+    tbm_superv_init(&st);
+}
+void tearDown(void) {}
+
+static void fill(tbm_real_t *T, double v)
+{
+    int i;
+    for (i = 0; i < N_MOT; ++i) {
+        T[i] = (tbm_real_t)v;
+    }
+}
+
+static void test_defaults_are_the_designs(void)
+{
+    TEST_ASSERT_TRUE(cfg.T_N_Nm[2] == (tbm_real_t)1875.0);
+    TEST_ASSERT_TRUE(cfg.overload_Nm[2] == (tbm_real_t)1500.0);
+    TEST_ASSERT_TRUE(cfg.T_max_Nm[2] == (tbm_real_t)1500.0);
+    TEST_ASSERT_TRUE(cfg.omega_max_rad_s == (tbm_real_t)7.0 && cfg.omega_min_rad_s == (tbm_real_t)0.0);
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_superv_set_rated(&cfg, 0, -1.0));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SIZE, tbm_superv_set_rated(&cfg, N_MOT, 1000.0));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_superv_set_rated(&cfg, 1, 1000.0));
+    TEST_ASSERT_TRUE(cfg.overload_Nm[1] == (tbm_real_t)800.0);
+}
+
+/* At T_max = 0.8 T_N exactly for a minute: no trip (the rule is "exceeds"). */
+static void test_full_torque_never_trips(void)
+{
+    tbm_real_t T[N_MOT];
+    int k;
+    fill(T, 1500.0);
+    for (k = 0; k < 6000; ++k) {
+        TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, k * TS, TS, T, (tbm_real_t)4.0));
+    }
+    TEST_ASSERT_EQUAL_INT(0, st.tripped);
+}
+
+/* Above 0.8 T_N: trips once the time above exceeds 5 s, not before; a sample at or below
+ * restarts the count. */
+static void test_overload_trips_after_five_seconds(void)
+{
+    tbm_real_t T[N_MOT];
+    int k, tripped_at = -1;
+    fill(T, 1000.0);
+    T[2] = (tbm_real_t)1600.0;
+    for (k = 0; k < 400; ++k) { /* 4 s above */
+        TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, k * TS, TS, T, (tbm_real_t)4.0));
+    }
+    T[2] = (tbm_real_t)1500.0; /* one sample at the threshold: the count restarts */
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, 4.0, TS, T, (tbm_real_t)4.0));
+    T[2] = (tbm_real_t)1600.0;
+    for (k = 0; k < 600 && tripped_at < 0; ++k) {
+        const int n = tbm_superv_step(&st, &cfg, 4.01 + k * TS, TS, T, (tbm_real_t)4.0);
+        if (n > 0) {
+            TEST_ASSERT_EQUAL_INT(1, n);
+            tripped_at = k;
+        }
+    }
+    /* the 501st sample above makes the time 5.01 s > 5 s (rounding: 500 or 501) */
+    TEST_ASSERT_TRUE(tripped_at >= 499 && tripped_at <= 500);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_OVERLOAD, st.cause[2]);
+    TEST_ASSERT_EQUAL_INT(1, st.tripped);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, st.cause[1]);
+    /* latched: no second trip, even after the torque drops */
+    fill(T, 0.0);
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, 10.0, TS, T, (tbm_real_t)4.0));
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_OVERLOAD, st.cause[2]);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_superv_reset_trip(&st, &cfg, 2));
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, st.cause[2]);
+    TEST_ASSERT_EQUAL_INT(0, st.tripped);
+    TEST_ASSERT_EQUAL_UINT32(1u, st.trips);
+}
+
+/* Above T_N at all (or NaN): trips at that sample. */
+static void test_peak_trips_at_once(void)
+{
+    tbm_real_t T[N_MOT];
+    fill(T, 1000.0);
+    T[0] = (tbm_real_t)1875.5;
+    T[3] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(2, tbm_superv_step(&st, &cfg, 1.25, TS, T, (tbm_real_t)4.0));
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_PEAK, st.cause[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_PEAK, st.cause[3]);
+    TEST_ASSERT_TRUE(st.at_s[0] == 1.25);
+    fill(T, 1875.0); /* exactly T_N: no peak trip */
+    tbm_superv_init(&st);
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, 0.0, TS, T, (tbm_real_t)4.0));
+}
+
+static void test_overspeed_trips_every_motor(void)
+{
+    tbm_real_t T[N_MOT];
+    fill(T, 500.0);
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_step(&st, &cfg, 0.0, TS, T, (tbm_real_t)8.0)); /* within the margin */
+    TEST_ASSERT_EQUAL_INT(N_MOT, tbm_superv_step(&st, &cfg, 0.01, TS, T, (tbm_real_t)8.01));
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_OVERSPEED, st.cause[1]);
+    TEST_ASSERT_EQUAL_INT(-1, tbm_superv_step(&st, &cfg, 0.0, -1.0, T, (tbm_real_t)4.0));
+    TEST_ASSERT_EQUAL_INT(-1, tbm_superv_step(NULL, &cfg, 0.0, TS, T, (tbm_real_t)4.0));
+}
+
+static void test_reference_clamped_and_counted(void)
+{
+    TEST_ASSERT_TRUE(tbm_superv_ref(&st, &cfg, (tbm_real_t)4.0) == (tbm_real_t)4.0);
+    TEST_ASSERT_EQUAL_UINT32(0u, st.ref_clamped);
+    TEST_ASSERT_TRUE(tbm_superv_ref(&st, &cfg, (tbm_real_t)9.0) == (tbm_real_t)7.0);
+    TEST_ASSERT_TRUE(tbm_superv_ref(&st, &cfg, (tbm_real_t)-1.0) == (tbm_real_t)0.0);
+    TEST_ASSERT_TRUE(tbm_superv_ref(&st, &cfg, (tbm_real_t)NAN) == (tbm_real_t)0.0);
+    TEST_ASSERT_TRUE(tbm_superv_ref(&st, &cfg, (tbm_real_t)7.0) == (tbm_real_t)7.0);
+    TEST_ASSERT_EQUAL_UINT32(3u, st.ref_clamped);
+}
+
+static void test_setpoint_violations_are_counted(void)
+{
+    tbm_real_t T[N_MOT];
+    fill(T, 1500.0);
+    T[1] = (tbm_real_t)0.0;
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_check_setpoints(&st, &cfg, T));
+    T[0] = (tbm_real_t)1500.5;
+    T[1] = (tbm_real_t)-0.1;
+    T[2] = (tbm_real_t)NAN;
+    TEST_ASSERT_EQUAL_INT(3, tbm_superv_check_setpoints(&st, &cfg, T));
+    TEST_ASSERT_EQUAL_UINT32(3u, st.violations);
+}
+
+int main(void)
+{
+    UNITY_BEGIN();
+    RUN_TEST(test_defaults_are_the_designs);
+    RUN_TEST(test_full_torque_never_trips);
+    RUN_TEST(test_overload_trips_after_five_seconds);
+    RUN_TEST(test_peak_trips_at_once);
+    RUN_TEST(test_overspeed_trips_every_motor);
+    RUN_TEST(test_reference_clamped_and_counted);
+    RUN_TEST(test_setpoint_violations_are_counted);
+    return UNITY_END();
+}
