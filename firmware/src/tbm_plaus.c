@@ -63,7 +63,7 @@ void tbm_plaus_init(tbm_plaus_t *st)
     }
 }
 
-static int config_ok(const tbm_plaus_config_t *cfg)
+static int plaus_config_ok(const tbm_plaus_config_t *cfg)
 {
     return cfg->n_motors >= 1 && cfg->n_motors <= TBM_MAX_MOTORS && cfg->k_fault >= 1;
 }
@@ -79,7 +79,7 @@ tbm_err_t tbm_plaus_start(tbm_plaus_t *st, const tbm_plaus_config_t *cfg, const 
     if (st == NULL || cfg == NULL || x == NULL) {
         return TBM_ERR_NULL;
     }
-    if (!config_ok(cfg)) {
+    if (!plaus_config_ok(cfg)) {
         return TBM_ERR_SIZE;
     }
     for (i = 0; i < cfg->n_motors + 2; ++i) {
@@ -125,7 +125,7 @@ static tbm_real_t book(tbm_plaus_t *st, int i, tbm_real_t v, unsigned cause)
     st->rejected_total++;
     st->last_cause[i] = (unsigned char)cause;
     /* only a value that failed the rate check alone may be a real step to confirm */
-    st->cand_ok[i] = (unsigned char)(cause == TBM_PLAUS_RATE);
+    st->cand_ok[i] = cause == TBM_PLAUS_RATE ? 1u : 0u;
     st->cand[i] = v;
     return st->last[i];
 }
@@ -141,7 +141,7 @@ tbm_err_t tbm_plaus_filter(tbm_plaus_t *st, const tbm_plaus_config_t *cfg, const
     if (st == NULL || cfg == NULL || x == NULL || y == NULL) {
         return TBM_ERR_NULL;
     }
-    if (!config_ok(cfg)) {
+    if (!plaus_config_ok(cfg)) {
         return TBM_ERR_SIZE;
     }
     n = cfg->n_motors;

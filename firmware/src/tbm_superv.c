@@ -59,7 +59,7 @@ void tbm_superv_init(tbm_superv_t *st)
     }
 }
 
-static int config_ok(const tbm_superv_config_t *cfg)
+static int superv_config_ok(const tbm_superv_config_t *cfg)
 {
     return cfg->n_motors >= 1 && cfg->n_motors <= TBM_MAX_MOTORS;
 }
@@ -81,7 +81,7 @@ int tbm_superv_step(tbm_superv_t *st, const tbm_superv_config_t *cfg, double t_s
                     const tbm_real_t *torque_meas_Nm, tbm_real_t omega_m_rad_s)
 {
     int i, count = 0;
-    if (st == NULL || cfg == NULL || torque_meas_Nm == NULL || !config_ok(cfg) || !(dt_s >= 0.0) ||
+    if (st == NULL || cfg == NULL || torque_meas_Nm == NULL || !superv_config_ok(cfg) || !(dt_s >= 0.0) ||
         !isfinite(dt_s)) {
         return -1;
     }
@@ -127,7 +127,7 @@ tbm_real_t tbm_superv_ref(tbm_superv_t *st, const tbm_superv_config_t *cfg, tbm_
 int tbm_superv_check_setpoints(tbm_superv_t *st, const tbm_superv_config_t *cfg, const tbm_real_t *setpoint_Nm)
 {
     int i, count = 0;
-    if (st == NULL || cfg == NULL || setpoint_Nm == NULL || !config_ok(cfg)) {
+    if (st == NULL || cfg == NULL || setpoint_Nm == NULL || !superv_config_ok(cfg)) {
         return -1;
     }
     for (i = 0; i < cfg->n_motors; ++i) {
@@ -144,7 +144,7 @@ tbm_err_t tbm_superv_reset_trip(tbm_superv_t *st, const tbm_superv_config_t *cfg
     if (st == NULL || cfg == NULL) {
         return TBM_ERR_NULL;
     }
-    if (motor < 0 || motor >= cfg->n_motors || !config_ok(cfg)) {
+    if (motor < 0 || motor >= cfg->n_motors || !superv_config_ok(cfg)) {
         return TBM_ERR_SIZE;
     }
     if (st->cause[motor] != TBM_TRIP_NONE) {
