@@ -43,6 +43,7 @@
 #include <stdint.h>
 
 #include "tbm/tbm_model.h"
+#include "tbm/tbm_plaus.h"
 #include "tbm/tbm_qp.h"
 
 #ifdef __cplusplus
@@ -77,6 +78,12 @@ typedef struct {
                                                 (tbm_qp_solve_certified); 0: always the a-priori bound */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
+    int plaus_samples;                     /**< k: implausible samples in a row that raise the fault (tbm_plaus.h) */
+    double plaus_omega_m_max_rad_s;        /**< range of omega_m, rad/s (omega_p,i: i_m,i times it) */
+    double plaus_load_max_Nm;              /**< range of the load, N m; 0: twice what the drives hold at T_max */
+    double plaus_rate_factor;              /**< margin on the speeds' rigid-body rate bound */
+    double plaus_load_rise_s;              /**< fastest sweep of the load's whole range, s */
+    double plaus_cross_tol_rad_s;          /**< |omega_m - mean omega_p,i / i_m,i| allowed, rad/s */
 } tbm_agent_settings_t;
 
 /** One sample's measurements and reference. */
@@ -111,7 +118,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
  *  8, so that the storage (a union with a double) has no padding after its bytes. */
 #define TBM_AGENT_CACHE_BYTES (((TBM_AGENT_CACHE_BYTES_ + 7u) / 8u) * 8u)
 #define TBM_AGENT_CACHE_BYTES_                                                                            \
-    (sizeof(tbm_qp_cache_t) + sizeof(tbm_agent_settings_t) +                                              \
+    (sizeof(tbm_qp_cache_t) + sizeof(tbm_agent_settings_t) + sizeof(tbm_plaus_config_t) +                 \
      sizeof(double) +                                                                                     \
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX * TBM_MAX_NX + TBM_MAX_NX * TBM_MAX_MOTORS + 2 * TBM_MAX_NX + \
                                    TBM_MAX_NY * TBM_MAX_NY + TBM_MAX_NZ * TBM_MAX_NP +                     \
@@ -122,8 +129,8 @@ typedef struct tbm_agent_work tbm_agent_work_t;
 
 /** Bytes of an agent's workspace: the model state, the gradient and the QP workspace. */
 #define TBM_AGENT_WORK_BYTES                                                                      \
-    (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) +                                          \
-     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 2 * TBM_MAX_NZ + TBM_MAX_MOTORS + 1) + \
+    (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) + sizeof(tbm_plaus_t) +                    \
+     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 4 * TBM_MAX_NZ + 2 * TBM_MAX_MOTORS + 1) + \
      sizeof(int) * 2u + 16u)
 
 /** Storage of one agent's cache (caller-owned; contents private). */
@@ -252,9 +259,12 @@ tbm_agent_state_t tbm_agent_state(const tbm_agent_t *a);
 tbm_err_t tbm_agent_reset(tbm_agent_t *a, const tbm_meas_t *m);
 
 /**
- * Start a sample: output-error correction (31), gradient parameters, f0 = F p, and the warm start
- * (the previous solution shifted by one sample, tbm_agent_shift). Call once per sample before
- * iterating.
+ * Start a sample: the plausibility checks of the measurements (tbm_plaus.h, limits from the
+ * parameters and the plaus_* settings: a signal that fails is replaced by its last good value, so
+ * no implausible sample reaches the prediction; tbm_agent_plaus tells the verdict), output-error
+ * correction (31), gradient parameters, f0 = F p, and the warm start (the previous solution
+ * shifted by one sample, tbm_agent_shift). Call once per sample before iterating. A non-finite
+ * measurement is refused (TBM_ERR_NUMERIC), not held: the caller skips the sample.
  */
 tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m);
 
@@ -267,18 +277,26 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
 
 /**
  * End a sample: torques_Nm holds the torque applied to every motor (n values, N m). Advances the
- * model state with them and with this sample's load, and keeps them as u(k-1).
+ * model state with them and with this sample's load, and keeps them as u(k-1). A torque outside
+ * motor m's limits [min(T_min, T_now), T_max] (T_now: tbm_agent_set_limits) is rejected with
+ * TBM_ERR_LIMITS, a non-finite one with TBM_ERR_NUMERIC: the torques come from the agents
+ * (tbm_agent_applied_torques, always within), so one outside is a caller's error, and a model fed
+ * with it would predict a machine that cannot exist. On an error nothing changes and the sample
+ * stays open (commit valid torques, or tbm_agent_skip).
  */
 tbm_err_t tbm_agent_commit(tbm_agent_t *a, const tbm_real_t *torques_Nm);
 
 /**
  * A sample without a solve (measurements missing, or the sample abandoned): advance the model by
  * one sample with the torques the drives kept applying (n values, N m) and the last load. Valid
- * after tbm_agent_reset or tbm_agent_begin; ends the sample like tbm_agent_commit.
+ * after tbm_agent_reset or tbm_agent_begin; ends the sample like tbm_agent_commit. Unlike commit it
+ * clamps a torque outside the limits into them (a sample without a solve must always end); a
+ * non-finite torque is still TBM_ERR_NUMERIC.
  */
 tbm_err_t tbm_agent_skip(tbm_agent_t *a, const tbm_real_t *torques_Nm);
 
-/** The first torque of each own motor, N m (n_own values, in own_motor order), within its limits. */
+/** The first torque of each own motor, N m (n_own values, in own_motor order), within its limits
+ *  (the run-time ones of tbm_agent_set_limits; a NaN maps to the lower limit). */
 tbm_err_t tbm_agent_first_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
 
 /**
@@ -287,6 +305,29 @@ tbm_err_t tbm_agent_first_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
  * within its limits. This is what the agent commits when it only knows the others' sequences.
  */
 tbm_err_t tbm_agent_applied_torques(const tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *torques_Nm);
+
+/**
+ * Run-time torque limits: T_max_now_Nm[m] (n values, N m, within [0, T_max_m] of the parameters;
+ * 0 for a failed drive) bounds motor m's torque from the next tbm_agent_iterate on: the QP box of
+ * each own variable becomes [min(T_min, T_now), T_now] / T_max, and every torque the agent hands
+ * out (first, applied, reset) is clamped to it, the others' motors too, so the coordination sees
+ * the new torques and the remaining motors take over within their limits. The QP's certificate
+ * stays valid (a box no wider than the cache's, tbm_qp_solve_box). TBM_ERR_LIMITS for a limit out
+ * of [0, T_max], TBM_ERR_NUMERIC for a non-finite one; on an error nothing changes. Callable in any
+ * state after init; tbm_agent_init and tbm_agent_attach start with T_now = T_max.
+ */
+tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm);
+
+/** The run-time torque limits in force (n values, N m; tbm_agent_set_limits). */
+tbm_err_t tbm_agent_limits(const tbm_agent_t *a, tbm_real_t *T_max_now_Nm);
+
+/** The state of the agent's plausibility checks (counters, runs, fault; tbm_plaus.h), copied to st.
+ *  tbm_agent_reset restarts the checks from its measurement (counters kept). */
+tbm_err_t tbm_agent_plaus(const tbm_agent_t *a, tbm_plaus_t *st);
+
+/** The plausibility fault in brief (for a node, without the whole state): events = fault raises so
+ *  far (tbm_plaus_t.fault_events), signal = the signal in fault now (-1: none). */
+tbm_err_t tbm_agent_plaus_fault(const tbm_agent_t *a, uint32_t *events, int *signal);
 
 /** u(k-1): the torques committed last (or set by the reset), every motor, N m (n values). */
 tbm_err_t tbm_agent_last_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
@@ -303,7 +344,8 @@ tbm_err_t tbm_agent_shift(const tbm_agent_t *a, tbm_real_t *z, int n_own);
 tbm_err_t tbm_agent_rest_sequences(const tbm_agent_t *a, tbm_real_t *U);
 
 /** For analysis tools: the QP of the last tbm_agent_iterate as the solver saw it: H (n_z x n_z,
- *  row-major), f (n_z), lb, ub (n_z, scaled torques); any pointer may be NULL. */
+ *  row-major), f (n_z), lb, ub (n_z, scaled torques: the box of the run-time limits); any pointer
+ *  may be NULL. */
 tbm_err_t tbm_agent_last_qp(const tbm_agent_t *a, tbm_real_t *H, tbm_real_t *f, tbm_real_t *lb, tbm_real_t *ub);
 
 /** For analysis tools: the gradient maps f = F p + Hc U + H z of (38): Hc (n_z x n_u), F (n_z x n_p) with

@@ -14,6 +14,7 @@ from .common import (
     UsageError,
     add_scenario_options,
     bus_or_vm,
+    check_output_paths,
     checked,
     positive_float,
     print_summary,
@@ -104,6 +105,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.pil:
         return cmd_pil(args, cfg, bc)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
+    check_output_paths(args)
     if not bc.loopback:
         rc = bus_or_vm(args, bc.iface,
                        output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))

@@ -196,9 +196,10 @@ def summarize(trace: Trace) -> dict[str, Any]:
         "torque_max": float(np.max(T)),
         "constraint_violations": violations,
         "violations": violations_0_tmax,
-        "trips": [{"motor": int(f.get("detail", 0)), "cause": str(f.get("code", "")),
-                   "at_s": float(f.get("sample", 0)) * float(meta.get("Ts_s", 0.01)), "source": f.get("source")}
-                  for f in meta.get("fault_list", []) if f.get("type") == "trip"],
+        "trips": list(meta.get("supervisor_trips", [])) + [
+            {"motor": int(f.get("detail", 0)), "cause": str(f.get("code", "")),
+             "at_s": float(f.get("sample", 0)) * float(meta.get("Ts_s", 0.01)), "source": f.get("source")}
+            for f in meta.get("fault_list", []) if f.get("type") == "trip"],
         "omega_m_final": float(trace.omega_m[-1]),
         "omega_m_ref_final": float(trace.omega_m_ref[-1]),
         "omega_p_final": [float(v) for v in trace.omega_p[-1, :]],
