@@ -65,6 +65,7 @@ SETPOINT_FACTOR = _factor("setpoint")
 
 # Value tables: the C enums, in their order (tbm_fault_t, tbm_mode_t)
 FAULT_CODES = [v.name for v in SCHEMA.enum("fault").values]
+RESET_REASONS = [v.name for v in SCHEMA.enum("reset_reason").values]
 MODES = [v.name for v in SCHEMA.enum("mode").values]
 SEVERITY = list(PROTO["severity"])
 
@@ -169,6 +170,14 @@ def fault_signals() -> list[Sig]:
     ]
 
 
+def reset_signals() -> list[Sig]:
+    return head() + [
+        Sig("Reason", 24, 8, comment=("Why the trip is cleared (tbm_reset_reason_t); 0 (no reason) is ignored: "
+                                      "a latched trip is only cleared with a reason."), choices=tuple(RESET_REASONS)),
+        Sig("Detail", 32, 16, comment="Reason-specific detail (e.g. the operator's id), logged by the agents."),
+    ]
+
+
 def meas_signals(fd: bool) -> list[Sig]:
     chunks = (3 + MAX_MOTORS + VALUES_FD - 1) // VALUES_FD if fd else 2 + MAX_MOTORS // 2
     chunk = Sig("Chunk", 24, 8, multiplexer=True, raw_max=chunks - 1,
@@ -241,7 +250,7 @@ def status_signals() -> list[Sig]:
 # -- messages (identifier plan: lower = higher priority = more critical) ---------------------------
 
 _LAYOUTS = {"fault": lambda fd: fault_signals(), "config": lambda fd: config_signals(),
-            "sync": lambda fd: sync_signals(), "meas": meas_signals, "seq": seq_signals,
+            "sync": lambda fd: sync_signals(), "reset": lambda fd: reset_signals(), "meas": meas_signals, "seq": seq_signals,
             "setpoint": setpoint_signals, "status": lambda fd: status_signals()}
 
 

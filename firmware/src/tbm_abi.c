@@ -71,7 +71,9 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_MSG_TYPE_COUNT: return TBM_MSG_TYPE_COUNT_;
     case TBM_ABI_RX_CLASS_COUNT: return TBM_RX_CLASS_COUNT_;
     case TBM_ABI_FAULT_CODE_COUNT: return TBM_FAULT_CODE_COUNT_;
+    case TBM_ABI_RESET_REASON_COUNT: return TBM_RESET_REASON_COUNT_;
     case TBM_ABI_BUS_STATE_COUNT: return TBM_BUS_STATE_COUNT_;
+    case TBM_ABI_BUS_STOP_COUNT: return TBM_BUS_STOP_COUNT_;
     case TBM_ABI_BUS_CONFIG_COUNT: return TBM_BUS_CONFIG_COUNT_;
     case TBM_ABI_SETTING_TYPE_COUNT: return TBM_SETTING_TYPE_COUNT_;
     case TBM_ABI_LIMIT_COUNT_:
@@ -294,6 +296,9 @@ static const abi_field_t proto_tx_fields[] = {
 static const abi_field_t proto_rx_fields[] = {
     ABI_FIELD(tbm_proto_rx_t, last_counter),
     ABI_FIELD(tbm_proto_rx_t, rejects),
+    ABI_FIELD(tbm_proto_rx_t, sync_any),
+    ABI_FIELD(tbm_proto_rx_t, sync_confirm),
+    ABI_FIELD(tbm_proto_rx_t, sync_candidate),
 };
 
 static const abi_field_t meas_asm_fields[] = {

@@ -69,13 +69,55 @@ void tbm_bus_settings_default(tbm_bus_settings_t *s)
         return;
     }
     s->kind = TBM_BUS_CLASSIC;
-    s->meas_timeout_us = 20000u;
-    s->step_timeout_us = 20000u;
+    s->meas_timeout_us = 0u;
+    s->step_timeout_us = 0u;
+    s->sync_period_us = 0u;
+    s->sync_watchdog = TBM_BUS_SYNC_WATCHDOG_DEFAULT;
+    s->stop_time_us = TBM_BUS_STOP_TIME_DEFAULT_US;
+}
+
+/* The settings with every 0 resolved (tbm_bus.h, "Timing"); TBM_ERR_SETTING for a value out of
+ * range, TBM_ERR_TIMING for timeouts that cannot end a sample before the next SYNC. Integer us:
+ * the node does no double arithmetic at run time (Ts is converted once, here). */
+static tbm_err_t resolve_timing(const tbm_agent_t *agent, const tbm_agent_info_t *info, const tbm_bus_settings_t *s,
+                                tbm_bus_settings_t *out)
+{
+    const uint32_t p_max = (uint32_t)agent->settings.max_iterations;
+    const uint32_t m = (uint32_t)info->n_agents;
+    const int exch = agent->settings.mode != TBM_MODE_DECENTRALIZED && info->n_agents > 1;
+    uint32_t period = s->sync_period_us;
+    uint64_t need;
+    *out = *s;
+    if (period == 0u) {
+        const double ts_us = agent->settings.Ts_s * 1e6 + 0.5;
+        period = ts_us >= 1.0 && ts_us <= (double)TBM_BUS_TIMEOUT_MAX_US ? (uint32_t)ts_us : 0u;
+    }
+    if (period < TBM_BUS_TIMEOUT_MIN_US || period > TBM_BUS_TIMEOUT_MAX_US ||
+        s->meas_timeout_us > TBM_BUS_TIMEOUT_MAX_US || s->step_timeout_us > TBM_BUS_TIMEOUT_MAX_US ||
+        s->sync_watchdog < 1u || s->sync_watchdog > TBM_BUS_SYNC_WATCHDOG_MAX ||
+        s->stop_time_us < TBM_BUS_TIMEOUT_MIN_US || s->stop_time_us > TBM_BUS_TIMEOUT_MAX_US ||
+        (uint64_t)s->sync_watchdog * period > 0x7FFFFFFFu) {
+        return TBM_ERR_SETTING;
+    }
+    out->sync_period_us = period;
+    if (out->meas_timeout_us == 0u) {
+        out->meas_timeout_us = period / 4u > 0u ? period / 4u : 1u;
+    }
+    if (out->step_timeout_us == 0u) {
+        const uint32_t st = period / (2u * p_max * m);
+        out->step_timeout_us = st > 0u ? st : 1u;
+    }
+    need = (uint64_t)out->meas_timeout_us + (exch ? 2u * (uint64_t)p_max * out->step_timeout_us : 0u);
+    if (need > (uint64_t)period) {
+        return TBM_ERR_TIMING;
+    }
+    return TBM_OK;
 }
 
 tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_settings_t *s)
 {
     tbm_agent_info_t info;
+    tbm_bus_settings_t set;
     tbm_err_t err;
     if (node == NULL || agent == NULL || s == NULL) {
         return TBM_ERR_NULL;
@@ -92,10 +134,12 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     if (agent->settings.max_iterations > TBM_PROTO_MAX_ITERATIONS) {
         return TBM_ERR_SETTING;
     }
-    if ((unsigned)s->kind > (unsigned)TBM_BUS_FD || s->step_timeout_us < TBM_BUS_TIMEOUT_MIN_US ||
-        s->step_timeout_us > TBM_BUS_TIMEOUT_MAX_US || s->meas_timeout_us < TBM_BUS_TIMEOUT_MIN_US ||
-        s->meas_timeout_us > TBM_BUS_TIMEOUT_MAX_US) {
+    if ((unsigned)s->kind > (unsigned)TBM_BUS_FD) {
         return TBM_ERR_SETTING;
+    }
+    err = resolve_timing(agent, &info, s, &set);
+    if (err != TBM_OK) {
+        return err;
     }
     {
         /* every agent's sequence must fit the SEQ chunks of this bus kind */
@@ -124,7 +168,8 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     node->info = info;
     node->config_hash = tbm_proto_config_hash(info.config_hash);
     node->config = TBM_BUS_CONFIG_UNKNOWN;
-    node->set = *s;
+    node->set = set;
+    node->watchdog_us = set.sync_watchdog * set.sync_period_us;
     tbm_proto_tx_init(&node->tx);
     tbm_proto_rx_init(&node->rx);
     node->state = TBM_BUS_IDLE;
@@ -142,8 +187,8 @@ static int ready_to_solve(const tbm_bus_node_t *n)
     }
     for (j = 0; j < n_agents(n); ++j) {
         int need;
-        if (j == me) {
-            continue;
+        if (j == me || n->absent[j]) {
+            continue; /* a silent agent is not waited for */
         }
         if (n->agent->settings.mode == TBM_MODE_SEQUENTIAL && j < me) {
             need = n->p;         /* upstream: this iteration */
@@ -164,7 +209,7 @@ static int round_complete(const tbm_bus_node_t *n)
         return 1;
     }
     for (j = 0; j < n_agents(n); ++j) {
-        if ((int)n->seq_iter[j] < n->p) {
+        if ((int)n->seq_iter[j] < n->p && !n->absent[j]) {
             return 0;
         }
     }
@@ -178,7 +223,7 @@ static int all_converged(const tbm_bus_node_t *n)
         return n->own_conv;
     }
     for (j = 0; j < n_agents(n); ++j) {
-        if (!n->seq_conv[j]) {
+        if (!n->seq_conv[j] && !n->absent[j]) {
             return 0;
         }
     }
@@ -230,6 +275,53 @@ static tbm_err_t solve_and_send(tbm_bus_node_t *n, uint32_t now_us)
     return TBM_OK;
 }
 
+/* Setpoints of a stop: the own setpoints when it began, ramped linearly to 0 within stop_time_us,
+ * then 0; one SETPOINT group, sent now. */
+static void send_stop_setpoints(tbm_bus_node_t *n, uint32_t now_us)
+{
+    tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
+    const uint32_t t = elapsed(now_us, n->stop_start_us);
+    const tbm_real_t left = t >= n->set.stop_time_us
+                                ? (tbm_real_t)0
+                                : (tbm_real_t)1 - (tbm_real_t)t / (tbm_real_t)n->set.stop_time_us;
+    int i, count;
+    for (i = 0; i < n->info.n_own; ++i) {
+        const tbm_real_t v = n->stop_from_Nm[i] * left;
+        n->last_setpoint_Nm[i] = v > (tbm_real_t)0 ? v : (tbm_real_t)0;
+    }
+    count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, n->last_setpoint_Nm, n->info.n_own,
+                                    frames, TBM_PROTO_MAX_FRAMES);
+    if (count > 0) {
+        queue(n, frames, count);
+    }
+    n->stop_sent_us = now_us;
+    n->ev.stop_setpoints = 1;
+}
+
+static void drop_sample(tbm_bus_node_t *n);
+
+/* Begin a stop (or turn a safe stop into a latched trip, which keeps the ramp going). */
+static void enter_stop(tbm_bus_node_t *n, tbm_bus_stop_t why, uint32_t now_us)
+{
+    int i;
+    if (n->stop != (uint8_t)TBM_BUS_STOP_NONE) {
+        if (why == TBM_BUS_STOP_TRIP) {
+            n->stop = (uint8_t)TBM_BUS_STOP_TRIP;
+        }
+        return;
+    }
+    if (n->state != TBM_BUS_IDLE) {
+        drop_sample(n);
+    }
+    n->stop = (uint8_t)why;
+    n->ev.stop_started = (int)why;
+    for (i = 0; i < n->info.n_own; ++i) {
+        n->stop_from_Nm[i] = n->last_setpoint_Nm[i];
+    }
+    n->stop_start_us = now_us;
+    send_stop_setpoints(n, now_us);
+}
+
 static tbm_err_t finish_sample(tbm_bus_node_t *n)
 {
     tbm_agent_t *a = n->agent;
@@ -275,6 +367,18 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
         n->status.rejects[i] = sat8(n->rx.rejects[i]);
     }
     n->status.saturated = sat8(n->tx.saturated);
+    {
+        /* never silent about rejected frames: one FAULT per sample that had any */
+        uint32_t total = 0u;
+        for (i = 1; i < (int)TBM_RX_CLASS_COUNT_; ++i) {
+            total += n->rx.rejects[i];
+        }
+        if (total != n->rejects_reported) {
+            const uint32_t d = total - n->rejects_reported;
+            send_fault(n, TBM_FAULT_REJECTS, d > 0xFFFFu ? (uint16_t)0xFFFFu : (uint16_t)d);
+            n->rejects_reported = total;
+        }
+    }
     /* One status page per sample keeps the bus load of the status at one frame per agent. */
     if (tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, (int)n->status_page, &n->status, frames) == 1) {
         queue(n, frames, 1);
@@ -347,10 +451,17 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     if (err != TBM_OK) {
         return err;
     }
+    for (j = 0; j < n_agents(n); ++j) {
+        if (n->absent[j]) {
+            /* a silent agent's drives drop their stale setpoint: its motors give no torque */
+            memset(n->U + n->info.agent_offset[j], 0, (size_t)slice_len(n, j) * sizeof(tbm_real_t));
+        }
+    }
     err = tbm_agent_begin(a, &n->m);
     if (err != TBM_OK) {
         return err;
     }
+    n->ran = 1u;
     memcpy(n->U + n->info.offset, a->sol.z, (size_t)n->info.n_z * sizeof(tbm_real_t));
     /* Sequences of this sample that arrived while this node still collected its measurements
      * (another node may hold them first) replace the shifted ones now. */
@@ -380,11 +491,72 @@ static void drop_sample(tbm_bus_node_t *n)
     n->state = TBM_BUS_IDLE;
 }
 
-static void start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags, uint32_t now_us)
+/* A SYNC came while the node still iterated: end the sample with what it has. The late agents'
+ * sequences are the last known ones (shifted); if this iteration was not solved yet, solve it
+ * once with them, so that the setpoints are this sample's and not the warm start. */
+static tbm_err_t finish_late(tbm_bus_node_t *n)
 {
-    if (n->state != TBM_BUS_IDLE) {
-        drop_sample(n); /* the previous sample never finished */
+    const int me = own_id(n);
+    int j;
+    for (j = 0; j < n_agents(n); ++j) {
+        if (j != me && !n->absent[j] && (int)n->seq_iter[j] < n->p) {
+            n->seq_iter[j] = (uint8_t)n->p;
+            n->seq_conv[j] = 0u;
+            inc8(&n->status.substituted);
+        }
     }
+    if ((int)n->seq_iter[me] < n->p) {
+        const tbm_err_t err = tbm_agent_iterate(n->agent, n->U, n->U + n->info.offset);
+        if (err != TBM_OK) {
+            return err;
+        }
+        n->ev.solved++;
+        n->seq_iter[me] = (uint8_t)n->p;
+    }
+    n->ev.sample_finished_late = 1;
+    return finish_sample(n);
+}
+
+/* Who spoke in the sample that ends: an agent without a sequence in TBM_BUS_SILENT_SAMPLES
+ * samples in a row is declared silent (once); one that speaks again is a member again. */
+static void count_silence(tbm_bus_node_t *n)
+{
+    int j;
+    if (!exchanges(n)) {
+        return;
+    }
+    for (j = 0; j < n_agents(n); ++j) {
+        if (j == own_id(n)) {
+            continue;
+        }
+        if (n->heard[j]) {
+            n->silent[j] = 0u;
+            n->absent[j] = 0u; /* rejoins at this SYNC */
+        } else if (n->ran) {
+            inc8(&n->silent[j]);
+            if ((int)n->silent[j] >= TBM_BUS_SILENT_SAMPLES && !n->absent[j]) {
+                n->absent[j] = 1u;
+                n->ev.agent_silent = j + 1;
+                send_fault(n, TBM_FAULT_AGENT_SILENT, (uint16_t)j);
+            }
+        }
+        n->heard[j] = 0u;
+    }
+}
+
+static tbm_err_t start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags, uint32_t now_us)
+{
+    if (n->state == TBM_BUS_WAIT_UPSTREAM || n->state == TBM_BUS_WAIT_ROUND) {
+        const tbm_err_t err = finish_late(n);
+        if (err != TBM_OK) {
+            return err;
+        }
+    } else if (n->state != TBM_BUS_IDLE) {
+        drop_sample(n); /* the measurements never completed */
+    }
+    count_silence(n);
+    n->ran = 0u;
+    n->bus_error_reported = 0u;
     n->sample = sample;
     n->have_sync = 1;
     if (flags & TBM_SYNC_FLAG_RESET) {
@@ -398,6 +570,7 @@ static void start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags, uint
     memset(n->staged, 0, sizeof(n->staged));
     n->state = TBM_BUS_MEAS;
     n->wait_start_us = now_us;
+    return TBM_OK;
 }
 
 static void seq_chunk(tbm_bus_node_t *n, const tbm_msg_t *msg)
@@ -434,6 +607,19 @@ static void seq_chunk(tbm_bus_node_t *n, const tbm_msg_t *msg)
     }
 }
 
+/* A FAULT or TRIP of another node: counted and handed to the port (tbm_bus_events). */
+static void on_fault_frame(tbm_bus_node_t *n, const tbm_msg_t *msg)
+{
+    if (n->faults_rx < 0xFFFFFFFFu) {
+        n->faults_rx++;
+    }
+    n->ev.fault_rx = 1;
+    n->ev.fault_source = (int)msg->source;
+    n->ev.fault_trip = msg->type == TBM_MSG_TRIP;
+    n->ev.fault_code = (int)msg->code;
+    n->ev.fault_detail = (int)msg->detail;
+}
+
 /* The supervisor's CONFIG decides whether this node may run: only with the same configuration
  * hash (which covers the protocol version). A mismatch is reported every time it is seen. */
 static void on_config(tbm_bus_node_t *n, const tbm_msg_t *msg)
@@ -462,6 +648,9 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
     memset(&node->ev, 0, sizeof(node->ev));
     /* Before the first SYNC every sample number is new. */
     current = node->have_sync ? node->sample : (uint16_t)0xFFFFu;
+    if (!node->have_sync) {
+        node->rx.sync_any = 1u;
+    }
     verdict = tbm_proto_decode(&node->rx, f, current, &msg);
     if (verdict != TBM_RX_OK) {
         return TBM_OK; /* counted in rx.rejects, reported in STATUS */
@@ -475,8 +664,19 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             node->ev.sync_ignored = 1; /* off the bus until the configuration is confirmed */
             return TBM_OK;
         }
-        start_sample(node, msg.sample, msg.flags, now_us);
-        return TBM_OK;
+        node->last_sync_us = now_us;
+        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP) {
+            /* latched: the SYNC only keeps the numbering and paces the stop setpoints */
+            node->sample = msg.sample;
+            node->have_sync = 1;
+            send_stop_setpoints(node, now_us);
+            return TBM_OK;
+        }
+        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
+            node->stop = (uint8_t)TBM_BUS_STOP_NONE; /* a valid SYNC again: bumpless restart */
+            node->need_reset = 1u;
+        }
+        return start_sample(node, msg.sample, msg.flags, now_us);
     case TBM_MSG_MEAS:
         if (node->state == TBM_BUS_MEAS && tbm_proto_meas_add(&node->meas, &msg)) {
             return begin_sample(node, now_us);
@@ -487,18 +687,34 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
              node->state == TBM_BUS_WAIT_ROUND) &&
             (int)msg.source < n_agents(node) && (int)msg.source != own_id(node) &&
             (uint8_t)msg.sample == (uint8_t)(node->sample & 0xFFu)) {
+            node->heard[msg.source] = 1u;
             seq_chunk(node, &msg);
             return advance(node, now_us);
         }
         return TBM_OK;
     case TBM_MSG_TRIP:
-        /* Stop: drop the sample, send nothing until the next SYNC. */
-        if (node->state != TBM_BUS_IDLE) {
-            drop_sample(node);
+        on_fault_frame(node, &msg);
+        if (node->stop != (uint8_t)TBM_BUS_STOP_TRIP) {
+            const int sup = msg.source == (uint8_t)TBM_PROTO_SUPERVISOR;
+            node->trip_code = msg.code;
+            enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
+            send_fault(node, sup ? TBM_FAULT_SUPERVISOR : TBM_FAULT_TRIP_LATCHED,
+                       sup ? msg.code : (uint16_t)(((unsigned)msg.source << 8) | (msg.code & 0xFFu)));
+        }
+        return TBM_OK;
+    case TBM_MSG_FAULT:
+        on_fault_frame(node, &msg);
+        return TBM_OK;
+    case TBM_MSG_RESET:
+        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP && msg.code != (uint16_t)TBM_RESET_NONE &&
+            msg.code < (uint16_t)TBM_RESET_REASON_COUNT_) {
+            node->stop = (uint8_t)TBM_BUS_STOP_NONE;
+            node->need_reset = 1u; /* the model stood still: restart from the next measurements */
+            node->ev.trip_reset = 1;
+            node->ev.reset_reason = (int)msg.code;
         }
         return TBM_OK;
     case TBM_MSG_NONE:
-    case TBM_MSG_FAULT:
     case TBM_MSG_SETPOINT:
     case TBM_MSG_STATUS:
     case TBM_MSG_TYPE_COUNT_:
@@ -514,6 +730,20 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
         return TBM_ERR_NULL;
     }
     memset(&node->ev, 0, sizeof(node->ev));
+    if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
+        /* stopping: a stop setpoint every SYNC period, whether SYNCs come or not */
+        if (elapsed(now_us, node->stop_sent_us) >= node->set.sync_period_us) {
+            send_stop_setpoints(node, now_us);
+        }
+        return TBM_OK;
+    }
+    if (node->have_sync && node->config == TBM_BUS_CONFIG_OK &&
+        elapsed(now_us, node->last_sync_us) >= node->watchdog_us) {
+        /* the SYNC watchdog: the supervisor (or the bus) is gone */
+        send_fault(node, TBM_FAULT_SYNC_TIMEOUT, (uint16_t)node->set.sync_watchdog);
+        enter_stop(node, TBM_BUS_STOP_SYNC_LOSS, now_us);
+        return TBM_OK;
+    }
     switch (node->state) {
     case TBM_BUS_MEAS:
         if (elapsed(now_us, node->wait_start_us) >= node->set.meas_timeout_us) {
@@ -529,7 +759,7 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
             for (j = 0; j < n_agents(node); ++j) {
                 const int need = (node->agent->settings.mode == TBM_MODE_SEQUENTIAL && j < me) ? node->p
                                                                                                : node->p - 1;
-                if (j != me && (int)node->seq_iter[j] < need) {
+                if (j != me && !node->absent[j] && (int)node->seq_iter[j] < need) {
                     node->seq_iter[j] = (uint8_t)need;
                     node->seq_conv[j] = 0u;
                     inc8(&node->status.timeouts);
@@ -543,7 +773,7 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
     case TBM_BUS_WAIT_ROUND:
         if (!round_complete(node) && elapsed(now_us, node->wait_start_us) >= node->set.step_timeout_us) {
             for (j = 0; j < n_agents(node); ++j) {
-                if ((int)node->seq_iter[j] < node->p) {
+                if ((int)node->seq_iter[j] < node->p && !node->absent[j]) {
                     /* the next iteration (if any) goes on with its last known sequence */
                     node->seq_iter[j] = (uint8_t)node->p;
                     node->seq_conv[j] = 0u;
@@ -562,15 +792,32 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
     }
 }
 
+static uint32_t left_of(uint32_t now_us, uint32_t since_us, uint32_t limit_us)
+{
+    const uint32_t used = elapsed(now_us, since_us);
+    return used >= limit_us ? 0u : limit_us - used;
+}
+
 uint32_t tbm_bus_next_deadline(const tbm_bus_node_t *node, uint32_t now_us)
 {
-    uint32_t limit, used;
-    if (node == NULL || node->state == TBM_BUS_IDLE) {
-        return 0xFFFFFFFFu;
+    uint32_t next = 0xFFFFFFFFu;
+    if (node == NULL) {
+        return next;
     }
-    limit = node->state == TBM_BUS_MEAS ? node->set.meas_timeout_us : node->set.step_timeout_us;
-    used = elapsed(now_us, node->wait_start_us);
-    return used >= limit ? 0u : limit - used;
+    if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
+        return left_of(now_us, node->stop_sent_us, node->set.sync_period_us);
+    }
+    if (node->have_sync && node->config == TBM_BUS_CONFIG_OK) {
+        next = left_of(now_us, node->last_sync_us, node->watchdog_us);
+    }
+    if (node->state != TBM_BUS_IDLE) {
+        const uint32_t limit = node->state == TBM_BUS_MEAS ? node->set.meas_timeout_us : node->set.step_timeout_us;
+        const uint32_t left = left_of(now_us, node->wait_start_us, limit);
+        if (left < next) {
+            next = left;
+        }
+    }
+    return next;
 }
 
 int tbm_bus_pop(tbm_bus_node_t *node, tbm_can_frame_t *out)
@@ -595,7 +842,51 @@ void tbm_bus_count_bus_error(tbm_bus_node_t *node)
 {
     if (node != NULL) {
         inc8(&node->status.bus_errors);
+        if (!node->bus_error_reported) {
+            /* once per sample: a bus that keeps failing must not be flooded by the node itself */
+            node->bus_error_reported = 1u;
+            send_fault(node, TBM_FAULT_BUS_ERROR, (uint16_t)node->status.bus_errors);
+        }
     }
+}
+
+tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, uint32_t now_us)
+{
+    tbm_can_frame_t f;
+    if (node == NULL) {
+        return TBM_ERR_NULL;
+    }
+    if ((unsigned)code >= (unsigned)TBM_FAULT_CODE_COUNT_) {
+        return TBM_ERR_SETTING;
+    }
+    memset(&node->ev, 0, sizeof(node->ev));
+    if (tbm_proto_pack_fault(&node->tx, own_id(node), node->sample, 1, code, detail, &f) == 1) {
+        queue(node, &f, 1);
+        inc8(&node->status.faults);
+    }
+    node->trip_code = (uint16_t)code;
+    enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
+    return TBM_OK;
+}
+
+void tbm_bus_fail(tbm_bus_node_t *node, uint16_t detail)
+{
+    if (node != NULL) {
+        send_fault(node, TBM_FAULT_NODE_ERROR, detail);
+    }
+}
+
+tbm_bus_stop_t tbm_bus_stop_state(const tbm_bus_node_t *node)
+{
+    return node == NULL ? TBM_BUS_STOP_NONE : (tbm_bus_stop_t)node->stop;
+}
+
+int tbm_bus_agent_absent(const tbm_bus_node_t *node, int j)
+{
+    if (node == NULL || j < 0 || j >= node->info.n_agents || j >= TBM_BUS_MAX_AGENTS) {
+        return 0;
+    }
+    return node->absent[j] != 0u;
 }
 
 tbm_bus_config_t tbm_bus_config_state(const tbm_bus_node_t *node)
@@ -623,6 +914,7 @@ int tbm_bus_rx_ids(const tbm_bus_node_t *node, uint32_t *ids, int max)
         ++count;               \
     } while (0)
     ADD_ID(tbm_proto_id(TBM_MSG_CONFIG, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(TBM_MSG_RESET, node->set.kind, 0));
     ADD_ID(tbm_proto_id(TBM_MSG_SYNC, node->set.kind, 0));
     ADD_ID(tbm_proto_id(TBM_MSG_MEAS, node->set.kind, 0));
     ADD_ID(tbm_proto_id(TBM_MSG_TRIP, node->set.kind, 0xFF));

@@ -113,6 +113,9 @@ void tbm_proto_rx_init(tbm_proto_rx_t *rx)
     if (rx != NULL) {
         memset(rx->last_counter, NO_COUNTER, sizeof(rx->last_counter));
         memset(rx->rejects, 0, sizeof(rx->rejects));
+        rx->sync_any = 0u;
+        rx->sync_confirm = 0u;
+        rx->sync_candidate = 0u;
     }
 }
 
@@ -138,6 +141,8 @@ uint32_t tbm_proto_id(tbm_msg_type_t type, tbm_bus_kind_t kind, int source)
         return TBM_CODEC_SYNC_ID;
     case TBM_MSG_CONFIG:
         return TBM_CODEC_CONFIG_ID;
+    case TBM_MSG_RESET:
+        return TBM_CODEC_RESET_ID;
     case TBM_MSG_MEAS:
         return fd ? TBM_CODEC_MEAS_FD_ID : TBM_CODEC_MEAS_ID;
     case TBM_MSG_SEQ:
@@ -195,6 +200,7 @@ int tbm_proto_frames_needed(tbm_bus_kind_t kind, tbm_msg_type_t type, int values
     case TBM_MSG_FAULT:
     case TBM_MSG_SYNC:
     case TBM_MSG_CONFIG:
+    case TBM_MSG_RESET:
         return 1;
     case TBM_MSG_STATUS:
         return TBM_PROTO_STATUS_PAGES;
@@ -252,6 +258,21 @@ int tbm_proto_pack_config(tbm_proto_tx_t *tx, uint16_t sample, uint32_t hash, tb
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_CONFIG, TBM_CODEC_CONFIG_SIG_VERSION),
                       (uint32_t)TBM_PROTO_VERSION);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_CONFIG, TBM_CODEC_CONFIG_SIG_HASH), hash);
+    frame_end(out);
+    return 1;
+}
+
+int tbm_proto_pack_reset(tbm_proto_tx_t *tx, uint16_t sample, tbm_reset_reason_t reason, uint16_t detail,
+                         tbm_can_frame_t *out)
+{
+    /* a reset without a reason is not a reset: the receivers ignore it, so it is not sent */
+    if (tx == NULL || out == NULL || (unsigned)reason == (unsigned)TBM_RESET_NONE ||
+        (unsigned)reason >= (unsigned)TBM_RESET_REASON_COUNT_) {
+        return -1;
+    }
+    frame_begin(tx, TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_ID, sample, out);
+    tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_SIG_REASON), (uint32_t)reason);
+    tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_SIG_DETAIL), (uint32_t)detail);
     frame_end(out);
     return 1;
 }
@@ -543,6 +564,11 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
         msg->type = TBM_MSG_SYNC;
         msg->flags = tbm_codec_get_raw(d, sig(lid, TBM_CODEC_SYNC_SIG_RESET)) != 0u ? TBM_SYNC_FLAG_RESET : 0u;
         break;
+    case TBM_CODEC_LAYOUT_RESET:
+        msg->type = TBM_MSG_RESET;
+        msg->code = (uint16_t)tbm_codec_get_raw(d, sig(lid, TBM_CODEC_RESET_SIG_REASON));
+        msg->detail = (uint16_t)tbm_codec_get_raw(d, sig(lid, TBM_CODEC_RESET_SIG_DETAIL));
+        break;
     case TBM_CODEC_LAYOUT_CONFIG:
         msg->type = TBM_MSG_CONFIG;
         msg->version = (uint8_t)tbm_codec_get_raw(d, sig(lid, TBM_CODEC_CONFIG_SIG_VERSION));
@@ -595,6 +621,38 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
     }
 }
 
+/* The SYNC window and the confirmation of a jump (rule 7 of tbm_proto.h). */
+static tbm_rx_class_t check_sync(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, uint16_t current_sample)
+{
+    const tbm_codec_layout_t *l = layout(TBM_CODEC_LAYOUT_SYNC);
+    const uint32_t s = tbm_codec_get_raw(f->data, &l->signals[l->sample]);
+    const uint32_t d = (s - (uint32_t)current_sample) & 0xFFFFu;
+    const int reset = tbm_codec_get_raw(f->data, sig(TBM_CODEC_LAYOUT_SYNC, TBM_CODEC_SYNC_SIG_RESET)) != 0u;
+    if (reset || rx->sync_any != 0u || (d >= 1u && d <= TBM_PROTO_SYNC_MAX_GAP)) {
+        rx->sync_any = 0u;
+        rx->sync_confirm = 0u;
+        return TBM_RX_OK;
+    }
+    if (d == 0u) {
+        return TBM_RX_PAST_SAMPLE; /* the current sample again */
+    }
+    /* Out of the window: one more SYNC of a new numbering if it follows the last rejected one. */
+    {
+        const uint32_t dc = (s - (uint32_t)rx->sync_candidate) & 0xFFFFu;
+        if (rx->sync_confirm > 0u && dc >= 1u && dc <= TBM_PROTO_SYNC_MAX_GAP) {
+            rx->sync_confirm++;
+        } else {
+            rx->sync_confirm = 1u;
+        }
+    }
+    rx->sync_candidate = (uint16_t)s;
+    if (rx->sync_confirm >= TBM_PROTO_SYNC_CONFIRM) {
+        rx->sync_confirm = 0u;
+        return TBM_RX_OK;
+    }
+    return TBM_RX_PAST_SAMPLE; /* outside the window: counted with the past samples */
+}
+
 tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, uint16_t current_sample,
                                 tbm_msg_t *msg)
 {
@@ -632,13 +690,12 @@ tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, ui
         return verdict(rx, c);
     }
     if (lid == TBM_CODEC_LAYOUT_SYNC) {
-        const uint32_t s = tbm_codec_get_raw(f->data, &l->signals[l->sample]);
-        const uint32_t d = (s - (uint32_t)current_sample) & 0xFFFFu;
-        const int reset = tbm_codec_get_raw(f->data, sig(lid, TBM_CODEC_SYNC_SIG_RESET)) != 0u;
-        if (!reset && (d == 0u || d >= 0x8000u)) {
-            return verdict(rx, TBM_RX_PAST_SAMPLE);
+        c = check_sync(rx, f, current_sample);
+        if (c != TBM_RX_OK) {
+            return verdict(rx, c);
         }
-    } else if (lid != TBM_CODEC_LAYOUT_TRIP && lid != TBM_CODEC_LAYOUT_FAULT && lid != TBM_CODEC_LAYOUT_CONFIG) {
+    } else if (lid != TBM_CODEC_LAYOUT_TRIP && lid != TBM_CODEC_LAYOUT_FAULT && lid != TBM_CODEC_LAYOUT_CONFIG &&
+               lid != TBM_CODEC_LAYOUT_RESET) {
         const uint32_t s = tbm_codec_get_raw(f->data, &l->signals[l->sample]);
         const uint32_t d = (s - (uint32_t)current_sample) & 0xFFu;
         if (d >= 0x80u) {

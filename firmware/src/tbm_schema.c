@@ -25,6 +25,7 @@ static const char msg_err_11[] = "call out of order";
 static const char msg_err_12[] = "unknown coordination mode";
 static const char msg_err_13[] = "a solver or coordination setting is out of range";
 static const char msg_err_14[] = "agents or nodes built from different configurations (configuration hash mismatch)";
+static const char msg_err_15[] = "the bus timeouts do not fit in the SYNC period";
 static const char msg_err_unknown[] = "unknown error";
 static const char *const err_msg[TBM_ERR_COUNT_] = {
     msg_err_0,
@@ -42,6 +43,7 @@ static const char *const err_msg[TBM_ERR_COUNT_] = {
     msg_err_12,
     msg_err_13,
     msg_err_14,
+    msg_err_15,
 };
 
 const char *tbm_err_str(tbm_err_t err)
@@ -95,7 +97,7 @@ static const char msg_rx_class_1[] = "CRC mismatch";
 static const char msg_rx_class_2[] = "alive counter repeated";
 static const char msg_rx_class_3[] = "identifier (or chunk/page) not in the protocol";
 static const char msg_rx_class_4[] = "length does not match the identifier";
-static const char msg_rx_class_5[] = "sample counter from a past sample";
+static const char msg_rx_class_5[] = "sample counter from a past sample (or an unconfirmed SYNC jump)";
 static const char msg_rx_class_6[] = "alive counter jumped (stale frame, frames lost or sender restarted)";
 static const char msg_rx_class_7[] = "FD flag does not match the identifier";
 static const char msg_rx_class_unknown[] = "unknown receive verdict";
@@ -126,6 +128,10 @@ static const char msg_fault_4[] = "CAN bus error";
 static const char msg_fault_5[] = "frames rejected by the E2E checks";
 static const char msg_fault_6[] = "configuration mismatch between nodes";
 static const char msg_fault_7[] = "stop requested by the supervisor";
+static const char msg_fault_8[] = "no SYNC within the watchdog time; safe stop";
+static const char msg_fault_9[] = "an agent is silent; going on without it";
+static const char msg_fault_10[] = "trip latched; setpoints ramp to 0 until reset";
+static const char msg_fault_11[] = "the node stops on an error";
 static const char msg_fault_unknown[] = "unknown fault";
 static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_0,
@@ -136,6 +142,10 @@ static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_5,
     msg_fault_6,
     msg_fault_7,
+    msg_fault_8,
+    msg_fault_9,
+    msg_fault_10,
+    msg_fault_11,
 };
 
 const char *tbm_fault_str(tbm_fault_t fault)
@@ -144,6 +154,26 @@ const char *tbm_fault_str(tbm_fault_t fault)
         return msg_fault_unknown;
     }
     return fault_msg[fault];
+}
+
+static const char msg_reset_reason_0[] = "no reason";
+static const char msg_reset_reason_1[] = "acknowledged by the operator";
+static const char msg_reset_reason_2[] = "the cause of the trip cleared";
+static const char msg_reset_reason_3[] = "test";
+static const char msg_reset_reason_unknown[] = "unknown reset reason";
+static const char *const reset_reason_msg[TBM_RESET_REASON_COUNT_] = {
+    msg_reset_reason_0,
+    msg_reset_reason_1,
+    msg_reset_reason_2,
+    msg_reset_reason_3,
+};
+
+const char *tbm_reset_reason_str(tbm_reset_reason_t reset_reason)
+{
+    if ((unsigned)reset_reason >= (unsigned)TBM_RESET_REASON_COUNT_) {
+        return msg_reset_reason_unknown;
+    }
+    return reset_reason_msg[reset_reason];
 }
 
 static const char name_Ts_s[] = "Ts_s";

@@ -468,8 +468,9 @@ static void test_node_settings_and_ids(void)
     int n, i, have_seq = 0;
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
     tbm_bus_settings_default(&bs);
-    bs.step_timeout_us = 0u;
+    bs.step_timeout_us = TBM_BUS_TIMEOUT_MAX_US + 1u;
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+    tbm_bus_settings_default(&bs);
     TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_bus_init(NULL, &bus_agents[0], &bs));
     n = tbm_bus_rx_ids(&nodes[1], ids, 32);
     TEST_ASSERT_TRUE(n >= 4);

@@ -166,7 +166,7 @@ static void test_measurement_timeout_fires_at_its_deadline(void)
     sync_node(0, 0, t0);
     meas_node(0, 0, 1, t0);
     d = tbm_bus_next_deadline(&nodes[0], t0);
-    TEST_ASSERT_EQUAL_UINT32(bus_settings.meas_timeout_us, d);
+    TEST_ASSERT_EQUAL_UINT32(nodes[0].set.meas_timeout_us, d);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], t0 + d - 1u));
     TEST_ASSERT_EQUAL_INT(TBM_BUS_MEAS, nodes[0].state);
     TEST_ASSERT_EQUAL_INT(0, collect(0).frames);
@@ -201,7 +201,7 @@ static void test_dropped_sample_advances_the_model(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_model_state(&agents[0], x_before));
     sync_node(0, 1, 2000u);
     meas_node(0, 1, 1, 2000u);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], 2000u + bus_settings.meas_timeout_us));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], 2000u + nodes[0].set.meas_timeout_us));
     TEST_ASSERT_EQUAL_INT(1, tbm_bus_events(&nodes[0])->sample_dropped);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_model_state(&agents[0], x_node));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_model_state(&ref, x_ref));
@@ -227,7 +227,7 @@ static void test_upstream_timeout_waits_then_substitutes_and_reports(void)
     TEST_ASSERT_EQUAL_INT(TBM_BUS_WAIT_UPSTREAM, nodes[1].state);
     TEST_ASSERT_EQUAL_INT(0, collect(1).frames);
     d = tbm_bus_next_deadline(&nodes[1], t0);
-    TEST_ASSERT_EQUAL_UINT32(bus_settings.step_timeout_us, d);
+    TEST_ASSERT_EQUAL_UINT32(nodes[0].set.step_timeout_us, d);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[1], t0 + d - 1u));
     TEST_ASSERT_EQUAL_INT(TBM_BUS_WAIT_UPSTREAM, nodes[1].state);
     TEST_ASSERT_EQUAL_INT(0, collect(1).frames);
@@ -257,10 +257,10 @@ static void test_round_timeout_substitutes_the_missing_sequence(void)
     TEST_ASSERT_EQUAL_INT(TBM_BUS_WAIT_ROUND, nodes[0].state);
     s = collect(0);
     TEST_ASSERT_EQUAL_INT(1, s.seq_iteration);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], t0 + bus_settings.step_timeout_us - 1u));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], t0 + nodes[0].set.step_timeout_us - 1u));
     TEST_ASSERT_EQUAL_INT(0, collect(0).frames);
     TEST_ASSERT_EQUAL_INT(1, nodes[0].p);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], t0 + bus_settings.step_timeout_us));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[0], t0 + nodes[0].set.step_timeout_us));
     s = collect(0);
     TEST_ASSERT_EQUAL_INT(1, s.faults);
     TEST_ASSERT_EQUAL_INT(TBM_FAULT_UPSTREAM_TIMEOUT, s.fault_code[0]);

@@ -204,6 +204,11 @@ void setUp(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, N_NODES, TBM_MODE_SEQUENTIAL));
     tbm_bus_settings_default(&bs);
+    /* timeouts far beyond the fake clock's steps (a pass that finds nothing advances it by its
+     * wait): the loop tests see no timeout unless they ask for one; the SYNC period they need */
+    bs.meas_timeout_us = 20000u;
+    bs.step_timeout_us = 20000u;
+    bs.sync_period_us = 200000u;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_config_hash(&params, &s, &config_hash));
     config_hash = tbm_proto_config_hash(config_hash);
     for (i = 0; i < N_NODES; ++i) {

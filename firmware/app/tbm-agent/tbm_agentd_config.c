@@ -41,6 +41,9 @@ typedef enum {
     K_PARTITION,
     K_MEAS_TIMEOUT,
     K_STEP_TIMEOUT,
+    K_SYNC_PERIOD,
+    K_SYNC_WATCHDOG,
+    K_STOP_TIME,
     K_VERBOSE,
     K_READY_FILE,
     K_COUNT_
@@ -64,8 +67,11 @@ static const option_def_t OPTIONS[K_COUNT_] = {
     {"iterations", T_INT, "P",
      "p_max, coordination iterations per sample, 1.." STR(TBM_PROTO_MAX_ITERATIONS) " (= max_iterations below)"},
     {"partition", T_LIST, "LIST", "owner agent (1-based) of each motor, e.g. 1,1,2,2 (default: contiguous groups)"},
-    {"meas-timeout-ms", T_DOUBLE, "MS", "SYNC -> complete measurements timeout (default: bus defaults below)"},
-    {"step-timeout-ms", T_DOUBLE, "MS", "timeout of one upstream sequence / iteration (default: below)"},
+    {"meas-timeout-ms", T_DOUBLE, "MS", "SYNC -> complete measurements timeout (default: P/4, P the SYNC period)"},
+    {"step-timeout-ms", T_DOUBLE, "MS", "timeout of one upstream sequence / iteration (default: P/(2 p_max M))"},
+    {"sync-period-ms", T_DOUBLE, "MS", "SYNC period P of the supervisor (default: Ts; a lockstep supervisor: its longest wait)"},
+    {"sync-watchdog", T_INT, "K", "no SYNC for K periods P: safe stop, setpoints ramp to 0 (default " STR(TBM_BUS_SYNC_WATCHDOG_DEFAULT) ")"},
+    {"stop-time-ms", T_DOUBLE, "MS", "stop ramp from the last setpoints to 0 (default 1000)"},
     {"verbose", T_FLAG, NULL, "one line per sample on stderr (config: verbose = yes|no)"},
     {"ready-file", T_STRING, "PATH", "write PATH (our pid) once the CAN socket is open; removed at exit"},
 };
@@ -98,6 +104,9 @@ typedef struct {
     int n_partition;
     double meas_timeout_ms;
     double step_timeout_ms;
+    double sync_period_ms;
+    long sync_watchdog;
+    double stop_time_ms;
 } opts_t;
 
 static kv_t g_kv[MAX_KV];
@@ -411,7 +420,8 @@ void tbm_agentd_config_usage(FILE *out)
             "\nconfig file: one 'key = value' per line ('#' starts a comment); keys are the option names\n"
             "without '--' ('-' or '_') and the controller settings, e.g.\n"
             "    agents = 2\n    partition = 1,1,2,2\n    mode = sequential\n    horizon = 300\n"
-            "\nbus defaults: measurement timeout %.15g ms, step timeout %.15g ms\n"
+            "\nbus defaults: SYNC period P = Ts, measurement timeout P/4, step timeout P/(2 p_max M) (0 = derived: %.15g, %.15g);\n"
+            "the node refuses timeouts with measurement + 2 p_max step > P; SYNC watchdog %lu periods, stop ramp %.15g ms\n"
             "\nexit codes:\n"
             "  0  clean shutdown (SIGINT or SIGTERM), --help, --version, --print-config\n"
             "  1  other system failure (installing the signal handlers, writing the ready file)\n"
@@ -419,7 +429,8 @@ void tbm_agentd_config_usage(FILE *out)
             "  3  cannot open the CAN interface (the reason follows, e.g. no SocketCAN in this kernel)\n"
             "  4  CAN I/O failure at run time\n"
             "  5  library error (initialisation or run time)\n",
-            (double)b.meas_timeout_us / 1000.0, (double)b.step_timeout_us / 1000.0);
+            (double)b.meas_timeout_us / 1000.0, (double)b.step_timeout_us / 1000.0, (unsigned long)b.sync_watchdog,
+            (double)b.stop_time_us / 1000.0);
 }
 
 void tbm_agentd_config_version(FILE *out)
@@ -645,10 +656,16 @@ static int apply_option(opts_t *o, const kv_t *kv)
     case K_AGENTS:
     case K_N_MOTORS:
     case K_ITERATIONS:
+    case K_SYNC_WATCHDOG:
         if (!parse_long(v, &l)) {
             return bad(kv, "not an integer: '%s'", v);
         }
-        if (kv->index == K_ID) {
+        if (kv->index == K_SYNC_WATCHDOG) {
+            if (l < 1 || l > (long)TBM_BUS_SYNC_WATCHDOG_MAX) {
+                return bad(kv, "%ld SYNC periods: need 1..%ld", l, (long)TBM_BUS_SYNC_WATCHDOG_MAX);
+            }
+            o->sync_watchdog = l;
+        } else if (kv->index == K_ID) {
             if (l < 1) {
                 return bad(kv, "agent ids are 1-based: %ld is not a valid id", l);
             }
@@ -713,6 +730,8 @@ static int apply_option(opts_t *o, const kv_t *kv)
         break;
     case K_MEAS_TIMEOUT:
     case K_STEP_TIMEOUT:
+    case K_SYNC_PERIOD:
+    case K_STOP_TIME:
         if (!parse_double(v, &d)) {
             return bad(kv, "not a number: '%s'", v);
         }
@@ -721,8 +740,12 @@ static int apply_option(opts_t *o, const kv_t *kv)
         }
         if (kv->index == K_MEAS_TIMEOUT) {
             o->meas_timeout_ms = d;
-        } else {
+        } else if (kv->index == K_STEP_TIMEOUT) {
             o->step_timeout_ms = d;
+        } else if (kv->index == K_SYNC_PERIOD) {
+            o->sync_period_ms = d;
+        } else {
+            o->stop_time_ms = d;
         }
         break;
     case K_COUNT_:
@@ -810,7 +833,7 @@ int tbm_agentd_config_error(tbm_err_t e)
 {
     return e == TBM_ERR_SIZE || e == TBM_ERR_PARAM || e == TBM_ERR_SAMPLE_TIME || e == TBM_ERR_HORIZON ||
            e == TBM_ERR_PARTITION || e == TBM_ERR_WEIGHT || e == TBM_ERR_LIMITS || e == TBM_ERR_MODE ||
-           e == TBM_ERR_SETTING;
+           e == TBM_ERR_SETTING || e == TBM_ERR_TIMING;
 }
 
 int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
@@ -1001,6 +1024,15 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
     if (o->have[K_STEP_TIMEOUT]) {
         bs->step_timeout_us = (uint32_t)lround(o->step_timeout_ms * 1000.0);
     }
+    if (o->have[K_SYNC_PERIOD]) {
+        bs->sync_period_us = (uint32_t)lround(o->sync_period_ms * 1000.0);
+    }
+    if (o->have[K_SYNC_WATCHDOG]) {
+        bs->sync_watchdog = (uint32_t)o->sync_watchdog;
+    }
+    if (o->have[K_STOP_TIME]) {
+        bs->stop_time_us = (uint32_t)lround(o->stop_time_ms * 1000.0);
+    }
 
     cfg->id = o->id;
     cfg->n_motors = n;
@@ -1036,6 +1068,9 @@ void tbm_agentd_config_print(FILE *out, const tbm_agentd_config_t *cfg, const tb
     fprintf(out, "iterations = %s\n", buf);
     fprintf(out, "meas_timeout_ms = %.15g\n", (double)bs->meas_timeout_us / 1000.0);
     fprintf(out, "step_timeout_ms = %.15g\n", (double)bs->step_timeout_us / 1000.0);
+    fprintf(out, "sync_period_ms = %.15g\n", (double)bs->sync_period_us / 1000.0);
+    fprintf(out, "sync_watchdog = %lu\n", (unsigned long)bs->sync_watchdog);
+    fprintf(out, "stop_time_ms = %.15g\n", (double)bs->stop_time_us / 1000.0);
     fprintf(out, "verbose = %s\n", cfg->verbose ? "yes" : "no");
     if (cfg->ready_file[0] != '\0') {
         fprintf(out, "ready_file = %s\n", cfg->ready_file);

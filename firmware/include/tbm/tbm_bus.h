@@ -25,7 +25,36 @@
  * replaced by the last known sequence of that agent (shifted at the sample start), the node
  * flags TBM_SEQ_FLAG_SUBSTITUTED, counts a timeout and sends a FAULT (UPSTREAM_TIMEOUT, detail
  * = agent id); incomplete measurements drop the sample with a FAULT (MEAS_TIMEOUT) and the
- * drives keep their last setpoint.
+ * drives keep their last setpoint. A SYNC that arrives while the node is still iterating ends
+ * that sample with what it has (the late sequences substituted, one solve if it had none) and
+ * sends its setpoints before it starts the new one: a late agent never costs a setpoint.
+ *
+ * Timing (docs/safety.md). P is the SYNC period (sync_period_us; 0 = the agent's Ts), M the
+ * agents, p_max the iterations. Timeouts 0 are derived:
+ *     meas_timeout = P / 4,    step_timeout = P / (2 p_max M)   (integer us, at least 1)
+ * and tbm_bus_init refuses (TBM_ERR_TIMING) timeouts that cannot end a sample before the next
+ * SYNC: meas_timeout + 2 p_max step_timeout > P when the agents exchange sequences (an iteration
+ * waits at most one step for upstream and one for the round), meas_timeout > P otherwise.
+ *
+ * Degraded operation: an agent from which no sequence arrived in TBM_BUS_SILENT_SAMPLES samples
+ * in a row is declared silent (FAULT AGENT_SILENT, detail = its id, once): the node no longer
+ * waits for it and takes its motors' torques as 0 (its drives drop a stale setpoint) in the
+ * prediction and the commit. Its first sequence again makes it a member at the next SYNC.
+ *
+ * Stops: the node ramps its setpoints linearly from the last ones to 0 within stop_time_us and
+ * then keeps sending 0, one SETPOINT per SYNC period (from tbm_bus_poll, or at each SYNC):
+ *  - SYNC watchdog: no valid SYNC for sync_watchdog periods P (armed by the first SYNC) sends
+ *    FAULT SYNC_TIMEOUT and stops (TBM_BUS_STOP_SYNC_LOSS); the next valid SYNC resumes with a
+ *    bumpless restart from its measurements.
+ *  - TRIP (from the supervisor, another agent or tbm_bus_trip) latches (TBM_BUS_STOP_TRIP): FAULT
+ *    SUPERVISOR (a supervisor's trip) or TRIP_LATCHED (detail: agent << 8 | code) once, the stop
+ *    ramp, SYNCs only keep the numbering; a RESET frame with a reason (not TBM_RESET_NONE) clears
+ *    it and the node restarts bumplessly at the next SYNC.
+ *
+ * Never silent: FAULT REJECTS (detail: frames rejected since the last report) at the end of a
+ * sample in which the E2E checks rejected frames; FAULT BUS_ERROR at the first CAN error of a
+ * sample (tbm_bus_count_bus_error); FAULT NODE_ERROR from tbm_bus_fail before the port stops;
+ * FAULT and TRIP frames of the other nodes are counted (faults_rx) and reported in the events.
  *
  * Configuration: the node stays off (ignores SYNC, sends nothing but FAULT) until a CONFIG frame
  * carries its own configuration hash, tbm_proto_config_hash() of the agent's tbm_agent_config_hash
@@ -48,11 +77,18 @@ extern "C" {
 /** Frames one node may queue within one sample. */
 #define TBM_BUS_OUTBOX 96
 
-/** Timing and bus settings of a node. */
+/** Timing and bus settings of a node (tbm_bus_init stores them resolved: no 0 left). */
 typedef struct {
     tbm_bus_kind_t kind;           /**< classic or FD frames */
-    uint32_t meas_timeout_us;      /**< SYNC -> complete measurements */
-    uint32_t step_timeout_us;      /**< wait for one upstream sequence (or the end of an iteration) */
+    uint32_t meas_timeout_us;      /**< SYNC -> complete measurements, us; 0: P / 4 */
+    uint32_t step_timeout_us;      /**< wait for one upstream sequence (or the end of an iteration), us;
+                                        0: P / (2 p_max M) */
+    uint32_t sync_period_us;       /**< P: the supervisor's SYNC period, us; 0: the agent's Ts. A
+                                        supervisor that paces SYNC by the agents (lockstep HIL) gives
+                                        the longest time it may take */
+    uint32_t sync_watchdog;        /**< SYNC periods without a valid SYNC before the safe stop,
+                                        1..TBM_BUS_SYNC_WATCHDOG_MAX (default 3) */
+    uint32_t stop_time_us;         /**< stop ramp from the last setpoints to 0, us (default 1 s) */
 } tbm_bus_settings_t;
 
 /* tbm_bus_state_t (where a node is within the sample) and tbm_bus_config_t (its view of the bus
@@ -68,6 +104,17 @@ typedef struct {
                                      clamped to their DBC range (the port should report them) */
     int config_fault;           /**< 1 if a CONFIG with another configuration hash arrived */
     int sync_ignored;           /**< 1 if a SYNC was ignored because the configuration is not confirmed */
+    int sample_finished_late;   /**< 1 if a SYNC ended the previous sample (substituted, setpoints sent) */
+    int stop_started;           /**< tbm_bus_stop_t that began in this call (0: none) */
+    int stop_setpoints;         /**< 1 if stop-ramp setpoints were queued */
+    int trip_reset;             /**< 1 if a RESET cleared the latched trip (reason in reset_reason) */
+    int reset_reason;           /**< tbm_reset_reason_t of that RESET */
+    int agent_silent;           /**< agent declared silent in this call + 1 (0: none) */
+    int fault_rx;               /**< 1 if a FAULT or TRIP of another node arrived */
+    int fault_source;           /**< its source (agent id, TBM_PROTO_SUPERVISOR) */
+    int fault_trip;             /**< 1 if it was a TRIP */
+    int fault_code;             /**< its tbm_fault_t */
+    int fault_detail;           /**< its detail */
 } tbm_bus_events_t;
 
 /** One agent node. Caller-owned; the agent must outlive the node. */
@@ -106,14 +153,32 @@ typedef struct {
     uint32_t compute_us;                     /**< reported by the port (tbm_bus_report_compute) */
     tbm_real_t last_setpoint_Nm[TBM_MAX_MOTORS];  /**< own setpoints of the last finished sample */
     tbm_real_t applied_Nm[TBM_MAX_MOTORS];        /**< every motor's applied torque of the last sample */
+    uint32_t watchdog_us;                    /**< sync_watchdog P, us */
+    uint32_t last_sync_us;                   /**< time of the last valid SYNC */
+    uint8_t stop;                            /**< tbm_bus_stop_t */
+    uint16_t trip_code;                      /**< code of the latched trip */
+    uint32_t stop_start_us;                  /**< start of the stop ramp */
+    uint32_t stop_sent_us;                   /**< time of the last stop setpoints */
+    tbm_real_t stop_from_Nm[TBM_MAX_MOTORS];  /**< own setpoints when the stop began, N m */
+    uint8_t ran;                             /**< 1 if the sample in progress began (measurements complete) */
+    uint8_t heard[TBM_BUS_MAX_AGENTS];       /**< a sequence frame of agent j arrived in this sample */
+    uint8_t silent[TBM_BUS_MAX_AGENTS];      /**< samples in a row without a sequence of agent j */
+    uint8_t absent[TBM_BUS_MAX_AGENTS];      /**< 1: agent j declared silent, not waited for */
+    uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
+    uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
+    uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
 
-/** Defaults: classic CAN, 20 ms measurement timeout, 20 ms step timeout. */
+/** Defaults: classic CAN, timeouts derived (0), SYNC period the agent's Ts (0), watchdog
+ *  TBM_BUS_SYNC_WATCHDOG_DEFAULT periods, stop ramp TBM_BUS_STOP_TIME_DEFAULT_US. */
 void tbm_bus_settings_default(tbm_bus_settings_t *s);
 
 /** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if its p_max
- *  exceeds TBM_PROTO_MAX_ITERATIONS or a timeout is 0, TBM_ERR_SIZE if an agent's
+ *  exceeds TBM_PROTO_MAX_ITERATIONS or a setting is out of its range (a timeout or the SYNC period
+ *  above TBM_BUS_TIMEOUT_MAX_US, the watchdog outside 1..TBM_BUS_SYNC_WATCHDOG_MAX, the stop time
+ *  outside 1..TBM_BUS_TIMEOUT_MAX_US), TBM_ERR_TIMING if the timeouts do not fit in the SYNC
+ *  period (file comment), TBM_ERR_SIZE if an agent's
  *  sequence needs more SEQ chunks than the protocol has on this bus kind, TBM_ERR_LIMITS if a
  *  motor's torque limits leave the range a SETPOINT frame carries (tbm_proto_setpoint_range()). */
 tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_settings_t *s);
@@ -135,6 +200,20 @@ void tbm_bus_report_compute(tbm_bus_node_t *node, uint32_t compute_us);
 
 /** The port counts a CAN error frame / controller error. */
 void tbm_bus_count_bus_error(tbm_bus_node_t *node);
+
+/** Raise a trip locally (e.g. the drive supervision of Remark 1): send TRIP (code, detail) from
+ *  this agent and latch it like a received one. TBM_ERR_NULL, TBM_ERR_SETTING for a code out of range. */
+tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, uint32_t now_us);
+
+/** The node is about to stop on an error (the daemon before it exits, an image before it halts):
+ *  queue FAULT NODE_ERROR with `detail` (e.g. the tbm_err_t) for the port to send. */
+void tbm_bus_fail(tbm_bus_node_t *node, uint16_t detail);
+
+/** Whether the node is stopping its drives (the watchdog's safe stop, a latched trip). */
+tbm_bus_stop_t tbm_bus_stop_state(const tbm_bus_node_t *node);
+
+/** 1 if the node has declared agent j silent (not waited for), else 0. */
+int tbm_bus_agent_absent(const tbm_bus_node_t *node, int j);
 
 /** Whether the node runs: its view of the supervisor's CONFIG. */
 tbm_bus_config_t tbm_bus_config_state(const tbm_bus_node_t *node);

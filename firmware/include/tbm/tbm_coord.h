@@ -29,8 +29,8 @@ extern "C" {
 
 /** Frames the loopback bus holds at once (every frame of a sample fits with room to spare). */
 #define TBM_COORD_QUEUE 2048
-/** Receive identifiers per node (tbm_bus_rx_ids: CONFIG, SYNC, MEAS, TRIP, 2 per other agent). */
-#define TBM_COORD_MAX_IDS (4 + 2 * TBM_BUS_MAX_AGENTS)
+/** Receive identifiers per node (tbm_bus_rx_ids: CONFIG, RESET, SYNC, MEAS, TRIP, 2 per other agent). */
+#define TBM_COORD_MAX_IDS (5 + 2 * TBM_BUS_MAX_AGENTS)
 
 /** Outcome of one coordinated sample. */
 typedef struct {

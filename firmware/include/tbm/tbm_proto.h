@@ -19,11 +19,12 @@
  *   messages (MEAS, SEQ, SETPOINT) have an FD variant with its own identifier.
  *
  * Identifiers (11 bit; lower = higher priority = more critical):
- *   0x010 TRIP (supervisor), 0x011 + a TRIP/FAULT of agent a, 0x07F CONFIG, 0x080 SYNC,
+ *   0x010 TRIP (supervisor), 0x011 + a TRIP/FAULT of agent a, 0x021 RESET (supervisor: clears a
+ *   latched trip), 0x07F CONFIG, 0x080 SYNC,
  *   0x100 + a SETPOINT of agent a (0x140 + a FD), 0x180 MEAS (0x1C0 FD),
  *   0x200 + a SEQ of agent a (0x240 + a FD), 0x600 + a STATUS of agent a.
- * Lengths are fixed per identifier (the DBC's): SYNC 4, TRIP/FAULT 6, other classic frames 8,
- * FD frames 64 bytes. CONFIG, SYNC, TRIP/FAULT and STATUS are classic frames on either bus kind.
+ * Lengths are fixed per identifier (the DBC's): SYNC 4, TRIP/FAULT/RESET 6, other classic frames 8,
+ * FD frames 64 bytes. CONFIG, SYNC, TRIP/FAULT, RESET and STATUS are classic frames on either bus kind.
  *
  * Configuration: the supervisor sends CONFIG (the protocol version and tbm_proto_config_hash() of
  * the configuration it expects) before the SYNC of its first sample and of every
@@ -39,11 +40,20 @@
  *      frames lost) is accepted; delta 4..15 (an old frame, many lost, or a restarted sender) is
  *      TBM_RX_STALE_COUNTER and resynchronises (last = counter), so that the next frame of a
  *      restarted sender is accepted again;
- *   7. sample: SYNC must be newer than current_sample (16-bit wrap-aware) unless it carries
- *      TBM_SYNC_FLAG_RESET; MEAS, SEQ, SETPOINT and STATUS must not be older than the low 8 bits of
+ *   7. sample: a SYNC with TBM_SYNC_FLAG_RESET, or while rx->sync_any is set (the receiver knows
+ *      no numbering yet), is accepted whatever its sample. Else, with d = (sample - current_sample)
+ *      mod 65536: d = 0 (the current sample again) is TBM_RX_PAST_SAMPLE; 1 <= d <=
+ *      TBM_PROTO_SYNC_MAX_GAP (SYNCs lost in between) is accepted; any other d (a jump forward
+ *      beyond the gap, or backward) is TBM_RX_PAST_SAMPLE unless it is the TBM_PROTO_SYNC_CONFIRM-th
+ *      of consecutive rejected SYNCs that each follow the previous one by 1..TBM_PROTO_SYNC_MAX_GAP
+ *      (a supervisor that really renumbered): that one is accepted. An accepted SYNC within the
+ *      window ends any confirmation in progress, so a single wrong SYNC (e.g. 32767 ahead) is
+ *      rejected and never moves the receiver's numbering, and a wrong SYNC with Reset is followed
+ *      by the genuine numbering after TBM_PROTO_SYNC_CONFIRM SYNCs.
+ *      MEAS, SEQ, SETPOINT and STATUS must not be older than the low 8 bits of
  *      current_sample (8-bit wrap-aware: d = (sample - current) mod 256, past if d >= 128);
- *      TRIP and FAULT are never rejected for their sample (fail-safe), nor is CONFIG (it is not
- *      sample data); else TBM_RX_PAST_SAMPLE.
+ *      TRIP, FAULT and RESET are never rejected for their sample (fail-safe), nor is CONFIG (it is
+ *      not sample data); else TBM_RX_PAST_SAMPLE.
  * last is updated by every frame that passes checks 1..5 and is not a repeat (also when step 7
  * rejects it: the sender did send it).
  * The transmitter increments the counter of an identifier for every frame it packs, so every
@@ -114,8 +124,8 @@ typedef struct {
     uint8_t n_values;        /**< value slots of the frame (SEQ, SETPOINT: 2 classic / 30 FD, padding
                                   zero; MEAS: the values the chunk defines, see tbm_proto_meas_add) */
     tbm_real_t values[TBM_PROTO_VALUES_FD];
-    uint16_t code;           /**< TRIP/FAULT: tbm_fault_t */
-    uint16_t detail;         /**< TRIP/FAULT: code-specific detail */
+    uint16_t code;           /**< TRIP/FAULT: tbm_fault_t; RESET: tbm_reset_reason_t */
+    uint16_t detail;         /**< TRIP/FAULT/RESET: code-specific detail */
     uint8_t version;         /**< CONFIG: protocol version */
     uint32_t hash;           /**< CONFIG: configuration hash */
     tbm_status_t status;     /**< STATUS: the fields of this page (others zero) */
@@ -134,6 +144,11 @@ typedef struct {
 typedef struct {
     uint8_t last_counter[0x800];   /**< 0xFF: nothing received yet */
     uint32_t rejects[TBM_RX_CLASS_COUNT_];  /**< index TBM_RX_OK counts accepted frames */
+    uint8_t sync_any;              /**< 1: accept the next SYNC whatever its sample (no numbering
+                                        known yet; a bus node sets it until its first SYNC); cleared
+                                        by every accepted SYNC; tbm_proto_rx_init sets 0 */
+    uint8_t sync_confirm;          /**< rejected SYNCs in a row that confirm a jump (rule 7) */
+    uint16_t sync_candidate;       /**< sample of the last of them */
 } tbm_proto_rx_t;
 
 /** Reassembly of the chunked measurements of one sample. */
@@ -193,6 +208,11 @@ uint32_t tbm_proto_config_hash(uint32_t agent_config_hash);
 /** CONFIG before the SYNC of `sample`: TBM_PROTO_VERSION and the hash (tbm_proto_config_hash());
  *  returns 1 or -1 on bad arguments. */
 int tbm_proto_pack_config(tbm_proto_tx_t *tx, uint16_t sample, uint32_t hash, tbm_can_frame_t *out);
+
+/** RESET from the supervisor: clears a latched trip for `reason` (TBM_RESET_NONE is refused: -1);
+ *  returns 1 or -1 on bad arguments. */
+int tbm_proto_pack_reset(tbm_proto_tx_t *tx, uint16_t sample, tbm_reset_reason_t reason, uint16_t detail,
+                         tbm_can_frame_t *out);
 
 /** FAULT (trip = 0) or TRIP (trip = 1) from `source` (agent id, or 0xFF for the supervisor). */
 int tbm_proto_pack_fault(tbm_proto_tx_t *tx, int source, uint16_t sample, int trip, tbm_fault_t code,

@@ -62,6 +62,18 @@ extern "C" {
 #define TBM_BUS_TIMEOUT_MIN_US 1u
 /** Longest measurement or step timeout of a bus node, us (one minute). */
 #define TBM_BUS_TIMEOUT_MAX_US 60000000u
+/** A SYNC at most this many samples ahead of the current one is accepted at once (SYNCs lost in between); a larger or a backward jump needs TBM_PROTO_SYNC_CONFIRM consistent SYNCs in a row (or Reset). */
+#define TBM_PROTO_SYNC_MAX_GAP 16u
+/** Consistent SYNCs in a row (each 1..TBM_PROTO_SYNC_MAX_GAP after the previous) that confirm a jump of the sample numbering. */
+#define TBM_PROTO_SYNC_CONFIRM 3u
+/** Default SYNC watchdog of a bus node: no SYNC for this many SYNC periods means safe stop (tbm_bus_settings_t.sync_watchdog). */
+#define TBM_BUS_SYNC_WATCHDOG_DEFAULT 3u
+/** Largest SYNC watchdog of a bus node, SYNC periods. */
+#define TBM_BUS_SYNC_WATCHDOG_MAX 1000u
+/** Default time of a node's stop ramp from the last setpoints to 0, us (tbm_bus_settings_t.stop_time_us). */
+#define TBM_BUS_STOP_TIME_DEFAULT_US 1000000u
+/** Samples in a row without a sequence of an agent after which the others declare it silent and stop waiting for it. */
+#define TBM_BUS_SILENT_SAMPLES 2
 
 /* ---- enums ------------------------------------------------------------------------------ */
 
@@ -85,6 +97,7 @@ typedef enum {
     TBM_ERR_MODE,        /**< unknown coordination mode */
     TBM_ERR_SETTING,     /**< a solver or coordination setting is out of range */
     TBM_ERR_CONFIG,      /**< agents (or nodes) built from different configurations */
+    TBM_ERR_TIMING,      /**< bus timeouts that do not fit in the SYNC period (tbm_bus_init) */
     TBM_ERR_COUNT_       /**< number of codes (not an error) */
 } tbm_err_t;
 
@@ -131,6 +144,7 @@ typedef enum {
     TBM_MSG_SETPOINT,   /**< an agent's applied torque setpoints to its drives (chunked) */
     TBM_MSG_STATUS,     /**< an agent's status page */
     TBM_MSG_CONFIG,     /**< the configuration the supervisor expects (protocol version, hash) */
+    TBM_MSG_RESET,      /**< the supervisor clears a latched trip, with a reason (tbm_reset_reason_t) */
     TBM_MSG_TYPE_COUNT_ /**< number of message types (not a type) */
 } tbm_msg_type_t;
 
@@ -141,7 +155,7 @@ typedef enum {
     TBM_RX_BAD_COUNTER,   /**< alive counter repeated (delta 0) */
     TBM_RX_UNKNOWN_ID,    /**< identifier (or MEAS chunk / STATUS page) not in the protocol */
     TBM_RX_BAD_LENGTH,    /**< length does not match the identifier */
-    TBM_RX_PAST_SAMPLE,   /**< sample counter from a past sample */
+    TBM_RX_PAST_SAMPLE,   /**< sample counter from a past sample, or a SYNC outside the window not (yet) confirmed */
     TBM_RX_STALE_COUNTER, /**< alive counter jumped by 4..15 (old frame, frames lost, restart); resynchronised */
     TBM_RX_BAD_FD,        /**< FD flag does not match the identifier */
     TBM_RX_CLASS_COUNT_   /**< number of verdicts (not a verdict) */
@@ -157,8 +171,21 @@ typedef enum {
     TBM_FAULT_REJECTS,          /**< frames rejected by the E2E checks */
     TBM_FAULT_CONFIG,           /**< configuration mismatch between nodes */
     TBM_FAULT_SUPERVISOR,       /**< stop requested by the supervisor */
+    TBM_FAULT_SYNC_TIMEOUT,     /**< no SYNC for sync_watchdog periods: safe stop (detail: SYNC periods missed) */
+    TBM_FAULT_AGENT_SILENT,     /**< an agent sent no sequence for TBM_BUS_SILENT_SAMPLES samples; not waited for (detail: agent id) */
+    TBM_FAULT_TRIP_LATCHED,     /**< a trip is latched: setpoints ramp to 0 until RESET (detail: the trip's code) */
+    TBM_FAULT_NODE_ERROR,       /**< the node stops on an error (detail: the tbm_err_t or the port's error) */
     TBM_FAULT_CODE_COUNT_       /**< number of fault codes (not a code) */
 } tbm_fault_t;
+
+/** Why the supervisor clears a latched trip (RESET frame, Reason signal). */
+typedef enum {
+    TBM_RESET_NONE = 0,      /**< no reason given: a RESET without a reason is ignored */
+    TBM_RESET_OPERATOR,      /**< an operator acknowledged the trip */
+    TBM_RESET_CAUSE_CLEARED, /**< the supervisor saw the cause of the trip go away */
+    TBM_RESET_TEST,          /**< a test or commissioning step */
+    TBM_RESET_REASON_COUNT_  /**< number of reasons (not a reason) */
+} tbm_reset_reason_t;
 
 /** Where a node is within the sample. */
 typedef enum {
@@ -168,6 +195,14 @@ typedef enum {
     TBM_BUS_WAIT_ROUND,    /**< sent SEQ(p), waiting for the rest of iteration p */
     TBM_BUS_STATE_COUNT_   /**< number of states (not a state) */
 } tbm_bus_state_t;
+
+/** Whether a node is stopping its drives (tbm_bus_stop_state()): its setpoints ramp to 0 and stay there. */
+typedef enum {
+    TBM_BUS_STOP_NONE = 0,  /**< running */
+    TBM_BUS_STOP_SYNC_LOSS, /**< safe stop of the SYNC watchdog: ends at the next valid SYNC (bumpless restart) */
+    TBM_BUS_STOP_TRIP,      /**< a trip is latched: ends only with a RESET frame with a reason, then at the next SYNC */
+    TBM_BUS_STOP_COUNT_     /**< number of stop states (not a state) */
+} tbm_bus_stop_t;
 
 /** The node's view of the bus configuration (tbm_bus_config_state()). */
 typedef enum {
@@ -247,7 +282,9 @@ typedef enum {
     TBM_ABI_MSG_TYPE_COUNT,       /**< values of tbm_msg_type_t */
     TBM_ABI_RX_CLASS_COUNT,       /**< values of tbm_rx_class_t */
     TBM_ABI_FAULT_CODE_COUNT,     /**< values of tbm_fault_t */
+    TBM_ABI_RESET_REASON_COUNT,   /**< values of tbm_reset_reason_t */
     TBM_ABI_BUS_STATE_COUNT,      /**< values of tbm_bus_state_t */
+    TBM_ABI_BUS_STOP_COUNT,       /**< values of tbm_bus_stop_t */
     TBM_ABI_BUS_CONFIG_COUNT,     /**< values of tbm_bus_config_t */
     TBM_ABI_SETTING_TYPE_COUNT,   /**< values of tbm_setting_type_t */
     TBM_ABI_LIMIT_COUNT_          /**< number of values (not a value) */
@@ -314,6 +351,9 @@ const char *tbm_rx_class_str(tbm_rx_class_t rx_class);
 
 /** Message for a fault code; never NULL. */
 const char *tbm_fault_str(tbm_fault_t fault);
+
+/** Message for a reset reason; never NULL. */
+const char *tbm_reset_reason_str(tbm_reset_reason_t reset_reason);
 
 #ifdef __cplusplus
 }

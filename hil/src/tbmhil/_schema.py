@@ -74,6 +74,7 @@ ERR_NAMES: tuple[str, ...] = (
     'mode',
     'setting',
     'config',
+    'timing',
 )
 # tbm_mode_t
 MODE_NAMES: tuple[str, ...] = (
@@ -111,6 +112,7 @@ MSG_TYPE_NAMES: tuple[str, ...] = (
     'setpoint',
     'status',
     'config',
+    'reset',
 )
 # tbm_rx_class_t
 RX_CLASS_NAMES: tuple[str, ...] = (
@@ -133,6 +135,17 @@ FAULT_NAMES: tuple[str, ...] = (
     'rejects',
     'config',
     'supervisor',
+    'sync_timeout',
+    'agent_silent',
+    'trip_latched',
+    'node_error',
+)
+# tbm_reset_reason_t
+RESET_REASON_NAMES: tuple[str, ...] = (
+    'none',
+    'operator',
+    'cause_cleared',
+    'test',
 )
 # tbm_bus_state_t
 BUS_STATE_NAMES: tuple[str, ...] = (
@@ -140,6 +153,12 @@ BUS_STATE_NAMES: tuple[str, ...] = (
     'meas',
     'wait_upstream',
     'wait_round',
+)
+# tbm_bus_stop_t
+BUS_STOP_NAMES: tuple[str, ...] = (
+    'none',
+    'sync_loss',
+    'trip',
 )
 # tbm_bus_config_t
 BUS_CONFIG_NAMES: tuple[str, ...] = (
@@ -173,6 +192,12 @@ PROTO_MAX_ITERATIONS = 15
 PROTO_SEQ_MAX_CHUNKS = 32
 BUS_TIMEOUT_MIN_US = 1
 BUS_TIMEOUT_MAX_US = 60000000
+PROTO_SYNC_MAX_GAP = 16
+PROTO_SYNC_CONFIRM = 3
+BUS_SYNC_WATCHDOG_DEFAULT = 3
+BUS_SYNC_WATCHDOG_MAX = 1000
+BUS_STOP_TIME_DEFAULT_US = 1000000
+BUS_SILENT_SAMPLES = 2
 
 # ---- flags ----
 SEQ_FLAG_CONVERGED = 0x20
@@ -238,7 +263,9 @@ ABI_LIMITS: tuple[str, ...] = (
     'msg_type_count',
     'rx_class_count',
     'fault_code_count',
+    'reset_reason_count',
     'bus_state_count',
+    'bus_stop_count',
     'bus_config_count',
     'setting_type_count',
 )
@@ -324,14 +351,16 @@ ABI_FIXED: dict[str, int] = {
     'bus_timeout_min_us': 1,
     'bus_timeout_max_us': 60000000,
     'setting_count': 16,
-    'err_count': 15,
+    'err_count': 16,
     'mode_count': 4,
     'agent_state_count': 4,
     'qp_status_count': 3,
-    'msg_type_count': 9,
+    'msg_type_count': 10,
     'rx_class_count': 8,
-    'fault_code_count': 8,
+    'fault_code_count': 12,
+    'reset_reason_count': 4,
     'bus_state_count': 4,
+    'bus_stop_count': 3,
     'bus_config_count': 3,
     'setting_type_count': 4,
 }
@@ -554,6 +583,9 @@ STRUCTS: dict[str, Struct] = {
     'proto_rx': Struct('tbm_proto_rx_t', 'ProtoRx', False, (
         Field('last_counter', 'uint8', '', (lambda L: 0x800,)),
         Field('rejects', 'uint32', '', (lambda L: L["rx_class_count"],)),
+        Field('sync_any', 'uint8', '', ()),
+        Field('sync_confirm', 'uint8', '', ()),
+        Field('sync_candidate', 'uint16', '', ()),
     )),
     'meas_asm': Struct('tbm_meas_asm_t', 'MeasAsm', False, (
         Field('sample_lo', 'uint8', '', ()),
