@@ -23,7 +23,8 @@ import pytest
 
 from tbmhil.bus import protocol, vm
 from tbmhil.bus.canlog import CandumpLog, parse_line, read_candump
-from tbmhil.bus.harness import BusConfig, BusError, run_bus, validate_run
+from tbmhil.bus.harness import (LOCKSTEP_AGENT_TIMEOUT_MS, LOCKSTEP_SYNC_PERIOD_MS, BusConfig, BusError, run_bus,
+                                validate_run)
 from tbmhil.control import native
 from tbmhil.output import trace as tr
 from tbmhil.output.trace import summarize
@@ -98,7 +99,11 @@ def test_realtime_agent_timeouts_fit_in_Ts() -> None:
     cfg = SimConfig(Ts_s=0.01, iterations=3, agents=2)
     meas, step = BusConfig(timing="realtime").timeouts_ms(cfg)
     assert step == pytest.approx(10.0 / 12) and meas == pytest.approx(2.5)
-    assert BusConfig().timeouts_ms(cfg) == (2000.0, 2000.0)
+    assert BusConfig().timeouts_ms(cfg) == (LOCKSTEP_AGENT_TIMEOUT_MS, LOCKSTEP_AGENT_TIMEOUT_MS)
+    # lockstep: the agents are told a SYNC period in which those timeouts fit for any p_max
+    assert BusConfig().sync_period_ms() == LOCKSTEP_SYNC_PERIOD_MS
+    assert LOCKSTEP_AGENT_TIMEOUT_MS * (1 + 2 * 15) <= LOCKSTEP_SYNC_PERIOD_MS
+    assert BusConfig(timing="realtime").sync_period_ms() is None
     validate_run(cfg, BusConfig(timing="realtime"), check_daemon=False)
 
 

@@ -24,6 +24,7 @@ ALLOWED = {
     "firmware/src/tbm_agent.c": "the module itself",
     "tests/unit/test_agent.c": "the agent's own white-box test (the QP against the documented objective)",
     "tests/unit/test_node.c": "one test changes an agent's limits behind its node's back",
+    "tests/unit/test_safety.c": "one test puts a NaN into an agent's model: its node must send FAULT QP_NONFINITE",
 }
 SCANNED = ("firmware", "tests/unit", "tools")
 INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^">]+)[">]', re.M)

@@ -152,6 +152,34 @@ static void report_pass(const tbm_agentd_config_t *o, const tbm_node_pass_t *pas
     if (pass->sync_ignored && o->verbose && tbm_bus_config_state(&g_node) == TBM_BUS_CONFIG_UNKNOWN) {
         tbm_agentd_msg("agent %ld: SYNC ignored: no CONFIG from the supervisor yet", o->id);
     }
+    if (pass->faults_received > 0) {
+        /* every FAULT of another node is logged: the bus is never silent, neither is the log */
+        const int sup = pass->fault_source == (int)TBM_PROTO_SUPERVISOR;
+        char who[32];
+        if (sup) {
+            snprintf(who, sizeof(who), "the supervisor");
+        } else {
+            snprintf(who, sizeof(who), "agent %d", pass->fault_source + 1);
+        }
+        tbm_agentd_msg("agent %ld: %s from %s: %s (detail %d)%s", o->id, pass->fault_trip ? "TRIP" : "FAULT", who,
+            tbm_fault_str((tbm_fault_t)pass->fault_code), pass->fault_detail,
+            pass->faults_received > 1 ? " and more in this pass" : "");
+    }
+    if (pass->stop_started == (int)TBM_BUS_STOP_SYNC_LOSS) {
+        tbm_agentd_msg("agent %ld: no SYNC for %lu periods of %.15g ms: safe stop, setpoints ramp to 0 in %.15g ms", o->id,
+            (unsigned long)g_node.set.sync_watchdog, (double)g_node.set.sync_period_us / 1000.0,
+            (double)g_node.set.stop_time_us / 1000.0);
+    } else if (pass->stop_started == (int)TBM_BUS_STOP_TRIP) {
+        tbm_agentd_msg("agent %ld: trip latched (%s): setpoints ramp to 0 until a RESET", o->id,
+            tbm_fault_str((tbm_fault_t)g_node.trip_code));
+    }
+    if (pass->trip_reset) {
+        tbm_agentd_msg("agent %ld: trip reset by the supervisor: restarting at the next SYNC", o->id);
+    }
+    if (pass->agent_silent > 0) {
+        tbm_agentd_msg("agent %ld: agent %d sent no sequence for %d samples: going on without it", o->id,
+            pass->agent_silent, TBM_BUS_SILENT_SAMPLES);
+    }
     if (pass->samples_dropped > 0 && o->verbose) {
         tbm_agentd_msg("agent %ld: sample %u dropped", o->id, (unsigned)g_node.sample);
     }
@@ -221,11 +249,19 @@ static int run(const tbm_agentd_config_t *o)
             tbm_agentd_msg("agent %ld: %s failed at sample %u: %s", o->id, pass.failed_call, (unsigned)g_node.sample,
                 tbm_err_str(pass.err));
             rc = TBM_AGENTD_EXIT_LIBRARY;
+            /* tell the bus before leaving it: FAULT NODE_ERROR, detail the library's error */
+            if (tbm_node_fail(&g_port, &g_node, (uint16_t)pass.err) != TBM_NODE_OK) {
+                tbm_agentd_msg("agent %ld: could not send FAULT NODE_ERROR", o->id);
+            }
             break;
         }
         if (r != TBM_NODE_OK) {
             port_error(r == TBM_NODE_PORT_SEND ? "CAN send failed on" : "CAN receive failed on");
             rc = TBM_AGENTD_EXIT_CAN_IO;
+            /* the port failed: try once (detail 0x100 + the port's failed operation) */
+            if (tbm_node_fail(&g_port, &g_node, (uint16_t)(0x100u + (unsigned)g_port.failed_op)) != TBM_NODE_OK) {
+                tbm_agentd_msg("agent %ld: could not send FAULT NODE_ERROR", o->id);
+            }
             break;
         }
     }
@@ -266,6 +302,7 @@ int main(int argc, char **argv)
     if (rc != 0) {
         return rc;
     }
+    cfg.bus_settings = g_node.set; /* resolved: derived timeouts and the SYNC period */
     if (cfg.print_config) {
         uint32_t ids[TBM_PORT_MAX_IDS];
         int k = tbm_bus_rx_ids(&g_node, ids, TBM_PORT_MAX_IDS);

@@ -428,6 +428,73 @@ static tbm_err_t shift_others(tbm_bus_node_t *n)
     return TBM_OK;
 }
 
+/* Joining a running controller (a fresh node at a SYNC without Reset, or the end of a stop): the
+ * drives hold the node's last setpoints (0 for a fresh node: a drive drops a stale setpoint), so
+ * the agent restarts from the measurements with those torques as u(k-1) and only holds them for
+ * one sample (tbm_agent_skip); it controls from the next SYNC on, from where its drives are:
+ * no torque bump. */
+static tbm_err_t join_sample(tbm_bus_node_t *n)
+{
+    tbm_agent_t *a = n->agent;
+    tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
+    int i, count;
+    tbm_err_t err = tbm_agent_reset(a, &n->m);
+    if (err == TBM_OK) {
+        err = tbm_agent_rest_sequences(a, n->U);
+    }
+    if (err == TBM_OK) {
+        err = tbm_agent_last_torques(a, n->applied_Nm);
+    }
+    if (err != TBM_OK) {
+        return err;
+    }
+    for (i = 0; i < n->info.n_own; ++i) {
+        n->applied_Nm[n->info.own_motor[i]] = n->last_setpoint_Nm[i];
+    }
+    err = tbm_agent_skip(a, n->applied_Nm);
+    if (err != TBM_OK) {
+        return err;
+    }
+    count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, n->last_setpoint_Nm, n->info.n_own,
+                                    frames, TBM_PROTO_MAX_FRAMES);
+    if (count > 0) {
+        queue(n, frames, count);
+    }
+    if (exchanges(n)) {
+        /* Say so: the held torques over the horizon as this sample's final sequence, so that the
+         * others wait for this agent from the next SYNC on and start from where its drives are;
+         * and listen to theirs for the rest of the sample (staged ones already arrived). */
+        tbm_real_t z[TBM_MAX_NZ];
+        const int nb = n->info.n_blocks;
+        int b, j;
+        for (b = 0; b < nb; ++b) {
+            for (i = 0; i < n->info.n_own; ++i) {
+                const tbm_real_t tmax = n->info.T_max_Nm[n->info.own_motor[i]];
+                z[b * n->info.n_own + i] = tmax > (tbm_real_t)0 ? n->last_setpoint_Nm[i] / tmax : (tbm_real_t)0;
+            }
+        }
+        memcpy(n->U + n->info.offset, z, (size_t)n->info.n_z * sizeof(tbm_real_t));
+        count = tbm_proto_pack_seq(&n->tx, n->set.kind, own_id(n), n->sample, 1, (uint8_t)TBM_SEQ_FLAG_FINAL, z,
+                                   n->info.n_z, frames, TBM_PROTO_MAX_FRAMES);
+        if (count > 0) {
+            queue(n, frames, count);
+        }
+        for (j = 0; j < n_agents(n); ++j) {
+            if (n->staged[j]) {
+                const int off = n->info.agent_offset[j];
+                memcpy(n->U + off, n->rxbuf + off, (size_t)slice_len(n, j) * sizeof(tbm_real_t));
+                n->staged[j] = 0u;
+            }
+        }
+        n->listen = 1u;
+    }
+    n->join = 0u;
+    n->need_reset = 0u;
+    n->ev.sample_done = 1;
+    n->state = TBM_BUS_IDLE;
+    return TBM_OK;
+}
+
 static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
 {
     tbm_agent_t *a = n->agent;
@@ -435,6 +502,9 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     tbm_err_t err;
 
     n->m = n->meas.meas;
+    if (n->join) {
+        return join_sample(n);
+    }
     if (tbm_agent_state(a) == TBM_AGENT_BUILT || n->need_reset) {
         err = tbm_agent_reset(a, &n->m);
         if (err == TBM_OK) {
@@ -556,11 +626,16 @@ static tbm_err_t start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags,
     }
     count_silence(n);
     n->ran = 0u;
+    n->listen = 0u;
     n->bus_error_reported = 0u;
+    if (!n->have_sync && (flags & TBM_SYNC_FLAG_RESET) == 0u) {
+        n->join = 1u; /* a running controller: join it from where the drives are */
+    }
     n->sample = sample;
     n->have_sync = 1;
     if (flags & TBM_SYNC_FLAG_RESET) {
         n->need_reset = 1u; /* bumpless restart from this sample's measurements */
+        n->join = 0u;
     }
     tbm_proto_meas_begin(&n->meas, (uint8_t)(sample & 0xFFu), n->info.n_motors);
     memset(n->seq_iter, 0, sizeof(n->seq_iter));
@@ -674,7 +749,7 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         }
         if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
             node->stop = (uint8_t)TBM_BUS_STOP_NONE; /* a valid SYNC again: bumpless restart */
-            node->need_reset = 1u;
+            node->join = 1u;
         }
         return start_sample(node, msg.sample, msg.flags, now_us);
     case TBM_MSG_MEAS:
@@ -683,11 +758,13 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         }
         return TBM_OK;
     case TBM_MSG_SEQ:
+        if ((int)msg.source < n_agents(node) && (uint8_t)msg.sample == (uint8_t)(node->sample & 0xFFu)) {
+            node->heard[msg.source] = 1u; /* it speaks, whether this node still listens or not */
+        }
         if ((node->state == TBM_BUS_MEAS || node->state == TBM_BUS_WAIT_UPSTREAM ||
-             node->state == TBM_BUS_WAIT_ROUND) &&
+             node->state == TBM_BUS_WAIT_ROUND || (node->state == TBM_BUS_IDLE && node->listen)) &&
             (int)msg.source < n_agents(node) && (int)msg.source != own_id(node) &&
             (uint8_t)msg.sample == (uint8_t)(node->sample & 0xFFu)) {
-            node->heard[msg.source] = 1u;
             seq_chunk(node, &msg);
             return advance(node, now_us);
         }
@@ -709,7 +786,7 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP && msg.code != (uint16_t)TBM_RESET_NONE &&
             msg.code < (uint16_t)TBM_RESET_REASON_COUNT_) {
             node->stop = (uint8_t)TBM_BUS_STOP_NONE;
-            node->need_reset = 1u; /* the model stood still: restart from the next measurements */
+            node->join = 1u; /* the model stood still: restart from the next measurements */
             node->ev.trip_reset = 1;
             node->ev.reset_reason = (int)msg.code;
         }

@@ -547,10 +547,13 @@ static void test_node_stays_off_until_the_configuration_is_confirmed(void)
     TEST_ASSERT_EQUAL_INT(TBM_BUS_CONFIG_MISMATCH, tbm_bus_config_state(&nodes[0]));
     TEST_ASSERT_EQUAL_INT(1, tbm_bus_pop(&nodes[0], &f));
     TEST_ASSERT_EQUAL_INT(0, sync_and_meas_to_node0(2, &m, &code, &detail));
-    /* the node's own configuration: it runs (agent 1 solves at once and sends its sequence) */
+    /* the node's own configuration: it runs. Its first SYNC has no Reset (a running controller):
+     * it joins (holds its drives' torques and says so), then solves at once at the next SYNC */
     config_to_node0(3, bus_hash, TBM_PROTO_VERSION);
     TEST_ASSERT_EQUAL_INT(TBM_BUS_CONFIG_OK, tbm_bus_config_state(&nodes[0]));
     TEST_ASSERT_TRUE(sync_and_meas_to_node0(3, &m, &code, &detail) > 0);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_IDLE, nodes[0].state);
+    TEST_ASSERT_TRUE(sync_and_meas_to_node0(4, &m, &code, &detail) > 0);
     TEST_ASSERT_EQUAL_INT(TBM_BUS_WAIT_ROUND, nodes[0].state);
 }
 

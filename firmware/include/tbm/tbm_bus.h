@@ -40,6 +40,12 @@
  * in a row is declared silent (FAULT AGENT_SILENT, detail = its id, once): the node no longer
  * waits for it and takes its motors' torques as 0 (its drives drop a stale setpoint) in the
  * prediction and the commit. Its first sequence again makes it a member at the next SYNC.
+ * Joining: a node whose first SYNC has no Reset (a restarted agent), or that ends a stop, restarts
+ * its agent from the measurements with its drives' torques (its last setpoints; 0 for a fresh node,
+ * whose drives dropped the stale setpoint) as u(k-1), holds them for that sample (SETPOINT, and a
+ * SEQ of them over the horizon with TBM_SEQ_FLAG_FINAL, so that the others count it as a member
+ * again from the next SYNC; no solve), takes the others' sequences of that sample, and controls
+ * from the next SYNC on: no torque bump.
  *
  * Stops: the node ramps its setpoints linearly from the last ones to 0 within stop_time_us and
  * then keeps sending 0, one SETPOINT per SYNC period (from tbm_bus_poll, or at each SYNC):
@@ -130,6 +136,9 @@ typedef struct {
     uint16_t sample;                         /**< current sample number (from SYNC) */
     int have_sync;                           /**< 1 once a SYNC was seen */
     uint8_t need_reset;                      /**< SYNC asked for a reset: done at the sample start */
+    uint8_t join;                            /**< join a running controller at the sample start
+                                                  (first SYNC without Reset, end of a stop) */
+    uint8_t listen;                          /**< 1: joined in this sample; takes the others' sequences */
     int p;                                   /**< current iteration (1-based) */
     tbm_meas_asm_t meas;
     tbm_meas_t m;                            /**< measurements of the current sample */

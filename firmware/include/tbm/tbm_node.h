@@ -50,6 +50,7 @@ typedef struct {
     unsigned long outbox_dropped;   /**< frames that did not fit in the node's outbox (never sent) */
     unsigned long saturated;        /**< values sent clamped to their DBC range */
     unsigned long config_faults;    /**< CONFIG frames with another configuration hash (node off) */
+    unsigned long faults_received;  /**< FAULT and TRIP frames of the other nodes */
 } tbm_node_stats_t;
 
 /** What one pass did (cleared by every pass). */
@@ -63,6 +64,15 @@ typedef struct {
     int saturated;               /**< values queued clamped in this pass */
     int config_fault;            /**< 1: a CONFIG with another configuration hash arrived (node off) */
     int sync_ignored;            /**< 1: a SYNC was ignored, the configuration is not confirmed */
+    int faults_received;         /**< FAULT / TRIP frames of other nodes in this pass; the last one: */
+    int fault_source;            /**< its source (agent id 0-based, TBM_PROTO_SUPERVISOR) */
+    int fault_trip;              /**< 1: a TRIP */
+    int fault_code;              /**< its tbm_fault_t */
+    int fault_detail;            /**< its detail */
+    int stop_started;            /**< tbm_bus_stop_t begun in this pass (0: none) */
+    int agent_silent;            /**< agent declared silent in this pass + 1 (0: none) */
+    int trip_reset;              /**< 1: a RESET cleared the latched trip */
+    int samples_finished_late;   /**< samples a SYNC ended (late sequences substituted) */
     int tx_full;                 /**< frames the port dropped on a full transmit queue in this pass */
     uint32_t tx_full_id;         /**< identifier of the last of them */
     tbm_err_t err;               /**< TBM_NODE_LIBRARY: the library's error code */
@@ -89,6 +99,10 @@ tbm_port_status_t tbm_node_open(tbm_port_t *port, const tbm_bus_node_t *node, co
  */
 tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_stats_t *stats,
                                 uint32_t max_wait_us, tbm_node_pass_t *pass);
+
+/** The node stops on an error: queue FAULT NODE_ERROR (detail, e.g. the tbm_err_t) and send what
+ *  the node queued (tbm_bus_fail). Returns TBM_NODE_OK or TBM_NODE_PORT_SEND (the bus is gone). */
+tbm_node_result_t tbm_node_fail(tbm_port_t *port, tbm_bus_node_t *node, uint16_t detail);
 
 /** Name of a pass result, e.g. "CAN receive failed"; never NULL. */
 const char *tbm_node_result_str(tbm_node_result_t r);

@@ -25,6 +25,22 @@ static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_p
     stats->config_faults += (unsigned long)ev->config_fault;
     pass->config_fault |= ev->config_fault;
     pass->sync_ignored |= ev->sync_ignored;
+    if (ev->fault_rx) {
+        stats->faults_received++;
+        pass->faults_received++;
+        pass->fault_source = ev->fault_source;
+        pass->fault_trip = ev->fault_trip;
+        pass->fault_code = ev->fault_code;
+        pass->fault_detail = ev->fault_detail;
+    }
+    if (ev->stop_started != 0) {
+        pass->stop_started = ev->stop_started;
+    }
+    if (ev->agent_silent != 0) {
+        pass->agent_silent = ev->agent_silent;
+    }
+    pass->trip_reset |= ev->trip_reset;
+    pass->samples_finished_late += ev->sample_finished_late;
     if (ev->sample_done) {
         tbm_bus_report_compute(node, stats->compute_us); /* goes out in the next sample's STATUS */
         stats->last_compute_us = stats->compute_us;
@@ -143,6 +159,17 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
     }
     after_call(node, stats, pass, t0_us, t1_us);
     return flush(port, node, pass);
+}
+
+tbm_node_result_t tbm_node_fail(tbm_port_t *port, tbm_bus_node_t *node, uint16_t detail)
+{
+    tbm_node_pass_t pass;
+    if (port == NULL || node == NULL) {
+        return TBM_NODE_LIBRARY;
+    }
+    memset(&pass, 0, sizeof(pass));
+    tbm_bus_fail(node, detail);
+    return flush(port, node, &pass);
 }
 
 const char *tbm_node_result_str(tbm_node_result_t r)

@@ -83,13 +83,15 @@ class AgentSpec:
 
 def agent_argv(exe: Path, spec: AgentSpec, *, iface: str, fd: bool, agents: int, n_motors: int, coordination: str,
                iterations: int, meas_timeout_ms: float, step_timeout_ms: float, ready_file: Path | None,
-               Ts_s: float, controller: dict[str, Any]) -> list[str]:
+               Ts_s: float, controller: dict[str, Any], sync_period_ms: float | None = None) -> list[str]:
     argv = [str(exe), "--id", str(spec.id), "--motors", ",".join(str(m) for m in spec.motors), "--bus", iface]
     if fd:
         argv.append("--fd")
     argv += ["--agents", str(agents), "--n-motors", str(n_motors), "--mode", coordination,
              "--iterations", str(iterations), "--meas-timeout-ms", f"{meas_timeout_ms:.6g}",
              "--step-timeout-ms", f"{step_timeout_ms:.6g}"]
+    if sync_period_ms is not None:
+        argv += ["--sync-period-ms", f"{sync_period_ms:.6g}"]
     if ready_file is not None:
         argv += ["--ready-file", str(ready_file)]
     return argv + settings_args(controller, Ts_s)

@@ -54,7 +54,11 @@ FloatArray = NDArray[np.float64]
 
 #: How the harness paces the samples (BusConfig.timing, `tbm-hil run --timing`).
 TIMINGS = ("lockstep", "realtime")
-LOCKSTEP_AGENT_TIMEOUT_MS = 2000.0
+LOCKSTEP_AGENT_TIMEOUT_MS = 1500.0
+# Lockstep paces SYNC by the agents, not by Ts: the agents are told a SYNC period this long, so that
+# their SYNC watchdog (3 periods) never fires on a slow host and the timeouts above fit in it for
+# any p_max (tbm_bus.h: measurement + 2 p_max step <= period).
+LOCKSTEP_SYNC_PERIOD_MS = 60000.0
 SEND_TIMEOUT_S = 2.0         # a full transmit queue for this long is a bus failure, not a wait
 FRAME_TYPES = ("config", "sync", "meas", "seq", "setpoint", "status", "fault")
 
@@ -90,6 +94,10 @@ class BusConfig:
     @property
     def kind(self) -> str:
         return "fd" if self.fd else "classic"
+
+    def sync_period_ms(self) -> float | None:
+        """The SYNC period the agents assume (None: their Ts, i.e. real time)."""
+        return LOCKSTEP_SYNC_PERIOD_MS if self.timing == "lockstep" else None
 
     def timeouts_ms(self, cfg: SimConfig) -> tuple[float, float]:
         """(measurement, step) timeouts of the agents, ms."""
@@ -154,7 +162,8 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         meas, step = bc.timeouts_ms(cfg)
         if step * 2 * cfg.iterations * M > 1e3 * cfg.Ts_s * 1.0001 or meas > 1e3 * cfg.Ts_s:
             print(f"tbm-hil: warning: realtime agent timeouts (measurements {meas:g} ms, step {step:g} ms x "
-                  f"2 p_max M = {2 * cfg.iterations * M}) do not fit in Ts = {1e3 * cfg.Ts_s:g} ms", file=sys.stderr)
+                  f"2 p_max M = {2 * cfg.iterations * M}) do not fit in Ts = {1e3 * cfg.Ts_s:g} ms (an agent "
+                  f"refuses timeouts beyond measurement + 2 p_max step = Ts)", file=sys.stderr)
     if not bc.attach and check_daemon:
         check_agent(agent_path(bc.agent))
     try:   # the library's checks of the settings the agents will get
@@ -165,11 +174,11 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
 
 
 def _type_by_id() -> dict[int, str]:
-    """Frame type of every identifier of the DBC (TRIP counts as a fault frame)."""
+    """Frame type of every identifier of the DBC (TRIP and RESET count as fault frames: the safety traffic)."""
     out = {}
     for m in protocol.database().messages:
         t = protocol.message_type(m.name)
-        out[m.frame_id] = "fault" if t == "trip" else t
+        out[m.frame_id] = "fault" if t in ("trip", "reset") else t
     return out
 
 
@@ -680,6 +689,7 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     procs.argvs = [agent_argv(exe, AgentSpec(i, tuple(m + 1 for m in owners[i - 1])), iface=bc.iface, fd=bc.fd,
                               agents=M, n_motors=cfg.motors, coordination=cfg.coordination,
                               iterations=cfg.iterations, meas_timeout_ms=meas_ms, step_timeout_ms=step_ms,
+                              sync_period_ms=bc.sync_period_ms(),
                               ready_file=procs.ready_file(i), Ts_s=cfg.Ts_s, controller=cfg.controller)
                    for i in ids]
     return procs

@@ -48,7 +48,7 @@ SYNC_FLAG_RESET = schema.SYNC_FLAG_RESET
 
 
 _AGENT_SUFFIX = re.compile(r"^(?P<layout>[A-Z_]+?)_(?P<agent>\d+)$")
-_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "CONFIG": "config", "SYNC": "sync", "MEAS": "meas", "MEAS_FD": "meas",
+_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "RESET": "reset", "CONFIG": "config", "SYNC": "sync", "MEAS": "meas", "MEAS_FD": "meas",
                 "SEQ": "seq", "SEQ_FD": "seq", "SETPOINT": "setpoint", "SETPOINT_FD": "setpoint",
                 "STATUS": "status"}
 # STATUS page signals -> tbm_status_t fields; rejects by tbm_rx_class_t name (the schema's status pages)
@@ -208,6 +208,8 @@ def decode(frame: Frame) -> Message:
         out.flags = 1 if vals["Severity"] != 0 else 0
         out.type = "trip" if out.flags else "fault"
         out.code, out.detail = int(vals["Code"]), int(vals["Detail"])
+    elif t == "reset":
+        out.code, out.detail = int(vals["Reason"]), int(vals["Detail"])
     elif t == "sync":
         out.flags = SYNC_FLAG_RESET if vals["Reset"] else 0
     elif t == "config":
