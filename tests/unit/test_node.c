@@ -453,6 +453,49 @@ static void test_library_error_ends_the_pass(void)
     TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, last[0].err);
 }
 
+/* Before the daemon exits on an error it tells the bus: FAULT NODE_ERROR with the error code. */
+static void test_node_fail_sends_a_fault_before_it_stops(void)
+{
+    tbm_proto_rx_t rx;
+    tbm_msg_t msg;
+    int i, found = 0;
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_fail(&ports[0], &nodes[0], (uint16_t)TBM_ERR_STATE));
+    tbm_proto_rx_init(&rx);
+    for (i = 0; i < n_sent; ++i) {
+        if (tbm_proto_decode(&rx, &sent[i], 0, &msg) == TBM_RX_OK && msg.type == TBM_MSG_FAULT && msg.source == 0u) {
+            TEST_ASSERT_EQUAL_INT(TBM_FAULT_NODE_ERROR, msg.code);
+            TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, msg.detail);
+            found++;
+        }
+    }
+    TEST_ASSERT_EQUAL_INT(1, found);
+    /* the other node counts it and the loop hands it to the daemon (which logs it) */
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+    TEST_ASSERT_EQUAL_INT(1, last[1].faults_received);
+    TEST_ASSERT_EQUAL_INT(0, last[1].fault_source);
+    TEST_ASSERT_EQUAL_INT(TBM_FAULT_NODE_ERROR, last[1].fault_code);
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, last[1].fault_detail);
+    TEST_ASSERT_EQUAL_UINT32(1u, stats[1].faults_received);
+    /* a port that cannot send any more says so */
+    fake[0].fail_send = 1;
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_PORT_SEND, tbm_node_fail(&ports[0], &nodes[0], 1u));
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_LIBRARY, tbm_node_fail(NULL, &nodes[0], 1u));
+}
+
+/* A trip raised on one node reaches the other through the loop: it latches and reports it. */
+static void test_trip_reaches_the_other_node_through_the_loop(void)
+{
+    start_sample(0, 0);
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, run_until(1));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_trip(&nodes[0], TBM_FAULT_BUS_ERROR, 0, tbm_port_time_us()));
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[1]));
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, last[1].stop_started);
+    TEST_ASSERT_EQUAL_INT(1, last[1].fault_trip);
+    TEST_ASSERT_TRUE(stats[1].faults_received >= 1u);
+}
+
 static void test_bad_arguments(void)
 {
     tbm_port_t p;
@@ -480,6 +523,8 @@ int main(void)
     RUN_TEST(test_port_failures_end_the_pass);
     RUN_TEST(test_clamped_values_are_counted_and_reported);
     RUN_TEST(test_library_error_ends_the_pass);
+    RUN_TEST(test_node_fail_sends_a_fault_before_it_stops);
+    RUN_TEST(test_trip_reaches_the_other_node_through_the_loop);
     RUN_TEST(test_bad_arguments);
     return UNITY_END();
 }
