@@ -36,7 +36,8 @@ def test_constants_are_the_librarys(lib: native.Lib, monkeypatch: pytest.MonkeyP
     assert lib.limits["setting_count"] == len(native.SETTINGS)
     assert native.check_constants(lib.limits) == []
     monkeypatch.setitem(schema.ABI_FIXED, "fault_code_count", 7)
-    assert native.check_constants(lib.limits) == ["fault_code_count is 7 here, 8 in C"]
+    n_codes = lib.limits["fault_code_count"]
+    assert native.check_constants(lib.limits) == [f"fault_code_count is 7 here, {n_codes} in C"]
     monkeypatch.setitem(schema.ABI_FIXED, "proto_status_pages", 4)
     assert "proto_status_pages is 4 here, 5 in C" in native.check_constants(lib.limits)
 

@@ -407,14 +407,19 @@ static void test_sync_window_and_confirmation(void)
     TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(902, 0u, 11));
     TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(903, 0u, 11));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, SYNC_AT(904, 0u, 11));
+    /* a repeat of the current SYNC neither counts for a jump nor interrupts it */
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(950, 0u, 904));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(951, 0u, 904));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(904, 0u, 904));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, SYNC_AT(952, 0u, 904));
     /* inconsistent jumps never confirm */
-    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(3000, 0u, 904));
-    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(7000, 0u, 904));
-    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(20000, 0u, 904));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(3000, 0u, 952));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(7000, 0u, 952));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(20000, 0u, 952));
     /* backward renumbering (a restarted supervisor without Reset) after 3 */
-    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(0, 0u, 904));
-    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(1, 0u, 904));
-    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, SYNC_AT(2, 0u, 904));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(0, 0u, 952));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_PAST_SAMPLE, SYNC_AT(1, 0u, 952));
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, SYNC_AT(2, 0u, 952));
     /* Reset: at once, whatever the sample; sync_any: the first SYNC of a node */
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, SYNC_AT(30000, TBM_SYNC_FLAG_RESET, 2));
     rx.sync_any = 1u;
@@ -470,7 +475,10 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
             TEST_ASSERT_EQUAL_INT(1, s.fault_detail[0][TBM_FAULT_AGENT_SILENT]);
         }
         if (k >= 53 && k < 200) {
+            const int off = nodes[0].info.agent_offset[1];
             TEST_ASSERT_TRUE(tbm_bus_agent_absent(&nodes[0], 1));
+            /* its motors count as 0 N m (its drives dropped the stale setpoint) */
+            TEST_ASSERT_TRUE(nodes[0].U[off] == 0.0f && nodes[0].U[nodes[0].info.agent_offset[2] - 1] == 0.0f);
             timeouts_while_absent += s.faults[0][TBM_FAULT_UPSTREAM_TIMEOUT];
         }
         if (rejoined_at < 0 && k >= 200 && !tbm_bus_agent_absent(&nodes[0], 1)) {
@@ -504,7 +512,9 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
            "degraded %.1f N m; omega_m %.3f rad/s before the rejoin (reference %.1f), %.3f rad/s at the end\n",
            silent_at, rejoined_at, bump, step_max_alive, omega_degraded, W0 + 0.2, (double)m.omega_m_rad_s);
     TEST_ASSERT_EQUAL_INT(1, silent_faults);
-    TEST_ASSERT_TRUE(silent_at >= 50 && silent_at <= 52);
+    /* reported at the SYNC after TBM_BUS_SILENT_SAMPLES quiet samples (50, 51): one quiet sample
+     * is not yet a dead agent, the second is */
+    TEST_ASSERT_EQUAL_INT(49 + TBM_BUS_SILENT_SAMPLES, silent_at);
     TEST_ASSERT_EQUAL_INT(0, timeouts_while_absent);
     TEST_ASSERT_TRUE(rejoined_at >= 200 && rejoined_at <= 202);
     TEST_ASSERT_EQUAL_INT(1, s.setpoints[1]);
