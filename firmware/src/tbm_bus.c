@@ -467,6 +467,7 @@ static tbm_err_t join_sample(tbm_bus_node_t *n)
         tbm_real_t z[TBM_MAX_NZ];
         const int nb = n->info.n_blocks;
         int b, j;
+        memset(z, 0, sizeof(z));
         for (b = 0; b < nb; ++b) {
             for (i = 0; i < n->info.n_own; ++i) {
                 const tbm_real_t tmax = n->info.T_max_Nm[n->info.own_motor[i]];
