@@ -23,8 +23,14 @@ import pytest
 
 from tbmhil.bus import protocol, vm
 from tbmhil.bus.canlog import CandumpLog, parse_line, read_candump
-from tbmhil.bus.harness import (LOCKSTEP_AGENT_TIMEOUT_MS, LOCKSTEP_SYNC_PERIOD_MS, BusConfig, BusError, run_bus,
-                                validate_run)
+from tbmhil.bus.harness import (
+    LOCKSTEP_AGENT_TIMEOUT_MS,
+    LOCKSTEP_SYNC_PERIOD_MS,
+    BusConfig,
+    BusError,
+    run_bus,
+    validate_run,
+)
 from tbmhil.control import native
 from tbmhil.output import trace as tr
 from tbmhil.output.trace import summarize

@@ -48,7 +48,8 @@ SYNC_FLAG_RESET = schema.SYNC_FLAG_RESET
 
 
 _AGENT_SUFFIX = re.compile(r"^(?P<layout>[A-Z_]+?)_(?P<agent>\d+)$")
-_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "RESET": "reset", "CONFIG": "config", "SYNC": "sync", "MEAS": "meas", "MEAS_FD": "meas",
+_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "RESET": "reset", "CONFIG": "config", "SYNC": "sync",
+                "MEAS": "meas", "MEAS_FD": "meas",
                 "SEQ": "seq", "SEQ_FD": "seq", "SETPOINT": "setpoint", "SETPOINT_FD": "setpoint",
                 "STATUS": "status"}
 # STATUS page signals -> tbm_status_t fields; rejects by tbm_rx_class_t name (the schema's status pages)
