@@ -113,7 +113,8 @@ def test_config_file_then_command_line_wins(tmp_path: Path) -> None:
                    "\n"
                    "iterations = 4\n")
     r = run("--config", str(cfg), "--id", "2", "--motors", "3,4", "--bus", VCAN,
-            "--set", "horizon=150", "--iterations", "6", "--step-timeout-ms", "35", "--print-config")
+            "--set", "horizon=150", "--iterations", "6", "--step-timeout-ms", "35", "--sync-period-ms", "1000",
+            "--print-config")
     assert r.returncode == EXIT_CLEAN, r.stderr
     c = parse_config(r.stdout)
     assert c["agents"] == "3" and c["n_motors"] == "6" and c["partition"] == "1,1,2,2,3,3"
@@ -122,6 +123,8 @@ def test_config_file_then_command_line_wins(tmp_path: Path) -> None:
     assert c["iterations"] == "6"
     assert c["r_du"] == "5" and c["block_len"] == "1,2,4,8,16,32"
     assert c["step_timeout_ms"] == "35"
+    assert c["sync_period_ms"] == "1000" and c["meas_timeout_ms"] == "250"   # derived: P / 4
+    assert c["sync_watchdog"] == "3" and c["stop_time_ms"] == "1000"
     # The printed configuration is itself a valid config file.
     again = tmp_path / "again.conf"
     again.write_text(r.stdout)
@@ -343,3 +346,16 @@ def test_two_agents_answer_sync_with_setpoints(tmp_path: Path) -> None:
             p.send_signal(signal.SIGTERM)
         codes = [p.wait(timeout=5.0) for p in (a1, a2)]
     assert codes == [EXIT_CLEAN, EXIT_CLEAN]
+
+
+def test_timeouts_that_do_not_fit_in_the_sync_period_are_refused() -> None:
+    """meas + 2 p_max step > P: the node cannot end a sample before the next SYNC (exit 2)."""
+    r = run(*BASE, "--step-timeout-ms", "20", "--print-config")
+    assert r.returncode == 2
+    assert "the bus timeouts do not fit in the SYNC period" in r.stderr
+    r = run(*BASE, "--print-config")   # derived from Ts = 10 ms, M = 2, p_max = 3
+    assert r.returncode == EXIT_CLEAN, r.stderr
+    c = parse_config(r.stdout)
+    assert c["meas_timeout_ms"] == "2.5" and c["step_timeout_ms"] == "0.833" and c["sync_period_ms"] == "10"
+    r = run(*BASE, "--sync-watchdog", "0", "--print-config")
+    assert r.returncode == 2 and "--sync-watchdog" in r.stderr
