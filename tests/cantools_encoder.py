@@ -80,6 +80,9 @@ class CantoolsEncoder:
         return self.frame("CONFIG", {"Sample": sample & 0xFF, "Version": native.limits()["proto_version"],
                                      "Hash": bus_hash})
 
+    def reset(self, sample: int, reason: int, detail: int = 0) -> protocol.Frame:
+        return self.frame("RESET", {"Sample": sample & 0xFF, "Reason": reason, "Detail": detail})
+
     def sync(self, sample: int, reset: bool = False) -> protocol.Frame:
         return self.frame("SYNC", {"Sample": sample & 0xFFFF, "Reset": 1 if reset else 0})
 

@@ -45,6 +45,9 @@ def c_frames(p: native.Proto, m: Any, sample: int, rng: np.random.Generator) -> 
         return p.pack_fault(source, sample, fault[2], fault[0], fault[1]), fault
     if layout == "SYNC":
         return p.pack_sync(sample, reset=True), None
+    if layout == "RESET":
+        reset = (int(rng.integers(1, len(native.RESET_REASONS))), int(rng.integers(0, 65536)))
+        return p.pack_reset(sample, *reset), reset
     if layout == "CONFIG":
         config_hash = int(rng.integers(0, 2**32))
         return p.pack_config(sample, config_hash), config_hash
@@ -77,9 +80,9 @@ def assert_same_logical(py: protocol.Message, c: dict[str, Any], rel: float) -> 
 
 def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
     names = {m.name: m for m in MESSAGES}
-    assert len(MESSAGES) == 5 + 6 * protocol.AGENTS
+    assert len(MESSAGES) == 6 + 6 * protocol.AGENTS
     assert names["TRIP"].frame_id == 0x010 and names["SYNC"].frame_id == 0x080
-    assert names["CONFIG"].frame_id == 0x07F
+    assert names["CONFIG"].frame_id == 0x07F and names["RESET"].frame_id == 0x021
     assert names["MEAS"].frame_id == 0x180 and names["MEAS_FD"].frame_id == 0x1C0
     for a in range(protocol.AGENTS):
         for base, name in ((0x011, "FAULT"), (0x100, "SETPOINT"), (0x140, "SETPOINT_FD"), (0x200, "SEQ"),
@@ -88,7 +91,7 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
     for m in MESSAGES:
         assert not m.is_extended_frame
         layout = protocol._layout(m.name)[0]
-        assert m.length == (64 if m.is_fd else {"SYNC": 4, "TRIP": 6, "FAULT": 6}.get(layout, 8)), m.name
+        assert m.length == (64 if m.is_fd else {"SYNC": 4, "TRIP": 6, "FAULT": 6, "RESET": 6}.get(layout, 8)), m.name
         assert all(s.byte_order == "little_endian" for s in m.signals)
         sig = {s.name: s for s in m.signals}
         assert (sig["Crc"].start, sig["Crc"].length, sig["Alive"].start, sig["Alive"].length) == (0, 8, 8, 4)
@@ -104,7 +107,7 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
 
 
 def test_priority_follows_criticality() -> None:
-    order = ["TRIP", "FAULT_0", "FAULT_15", "CONFIG", "SYNC", "SETPOINT_0", "SETPOINT_FD_15", "MEAS", "MEAS_FD",
+    order = ["TRIP", "FAULT_0", "FAULT_15", "RESET", "CONFIG", "SYNC", "SETPOINT_0", "SETPOINT_FD_15", "MEAS", "MEAS_FD",
              "SEQ_0", "SEQ_FD_15", "STATUS_0", "STATUS_15"]
     ids = [DB.get_message_by_name(n).frame_id for n in order]
     assert ids == sorted(ids)
@@ -151,6 +154,9 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
     elif layout in ("TRIP", "FAULT"):
         py = protocol.decode(protocol.Frame(*frames[0]))
         assert (py.code, py.detail, py.type) == (inp[0], inp[1], "trip" if inp[2] else "fault")
+    elif layout == "RESET":
+        py = protocol.decode(protocol.Frame(*frames[0]))
+        assert (py.type, py.code, py.detail) == ("reset", inp[0], inp[1])
     elif layout == "CONFIG":
         py = protocol.decode(protocol.Frame(*frames[0]))
         assert py.hash == int(clib.dll.tbm_proto_config_hash(inp))
@@ -171,6 +177,8 @@ def test_cantools_frames_decode_in_c(clib: native.Lib, m: Any) -> None:
         frames = [enc.sync(k)]
     elif layout == "CONFIG":
         frames = [enc.config(k, 0xDEADBEEF)]
+    elif layout == "RESET":
+        frames = [enc.reset(k, 1, 0x4321)]
     elif layout.startswith("MEAS"):
         frames = enc.meas(kind, k, 4.1234, 4.2, 123456.0, list(rng.uniform(0, 35, 32)))
     elif layout.startswith("SEQ"):

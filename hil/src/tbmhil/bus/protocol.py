@@ -132,6 +132,8 @@ def message_name(msg_type: str, kind: str = "classic", source: int = SUPERVISOR)
         return "SYNC"
     if msg_type == "config":
         return "CONFIG"
+    if msg_type == "reset":
+        return "RESET"
     if msg_type == "meas":
         return "MEAS_FD" if fd else "MEAS"
     if msg_type in ("seq", "setpoint"):
@@ -286,6 +288,10 @@ class Encoder:
 
     def fault(self, source: int, sample: int, code: int, detail: int = 0, trip: bool = False) -> Frame:
         return _frames(self._c.pack_fault(source, sample, trip, code, detail))[0]
+
+    def reset(self, sample: int, reason: int, detail: int = 0) -> Frame:
+        """Supervisor RESET of a latched trip (identifier 0x021); reason 0 (none) is refused."""
+        return _frames(self._c.pack_reset(sample, reason, detail))[0]
 
     def seq(self, kind: str, agent: int, sample: int, iteration: int, z: Sequence[float],
             flags: int = 0) -> list[Frame]:

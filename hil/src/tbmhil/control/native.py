@@ -693,6 +693,7 @@ PROTO_MSG_TYPES = schema.MSG_TYPE_NAMES   # tbm_msg_type_t
 RX_CLASSES = schema.RX_CLASS_NAMES        # tbm_rx_class_t
 BUS_KINDS = schema.BUS_KIND_NAMES         # tbm_bus_kind_t
 FAULT_CODES = schema.FAULT_NAMES          # tbm_fault_t
+RESET_REASONS = schema.RESET_REASON_NAMES  # tbm_reset_reason_t
 PROTO_STATUS_PAGES = schema.PROTO_STATUS_PAGES
 PROTO_VALUES = {"classic": schema.PROTO_VALUES_CLASSIC, "fd": schema.PROTO_VALUES_FD}
 SUPERVISOR = schema.PROTO_SUPERVISOR
@@ -719,6 +720,7 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_pack_status": (i32, [P(lib.ProtoTx), i32, u16, P(lib.ProtoStatus), fp, i32]),
         "tbm_proto_pack_status_page": (i32, [P(lib.ProtoTx), i32, u16, i32, P(lib.ProtoStatus), fp]),
         "tbm_proto_pack_fault": (i32, [P(lib.ProtoTx), i32, u16, i32, i32, u16, fp]),
+        "tbm_proto_pack_reset": (i32, [P(lib.ProtoTx), u16, i32, u16, fp]),
         "tbm_proto_decode": (i32, [P(lib.ProtoRx), fp, u16, P(lib.ProtoMsg)]),
         "tbm_proto_meas_begin": (None, [P(lib.MeasAsm), u8, i32]),
         "tbm_proto_meas_add": (i32, [P(lib.MeasAsm), P(lib.ProtoMsg)]),
@@ -842,6 +844,12 @@ class Proto:
         n = self.lib.dll.tbm_proto_pack_fault(C.byref(self.tx), int(source), sample & 0xFFFF, 1 if trip else 0,
                                               int(code), int(detail) & 0xFFFF, self._buf)
         return self._frames(n, "tbm_proto_pack_fault")
+
+    def pack_reset(self, sample: int, reason: int, detail: int = 0) -> list[RawFrame]:
+        """RESET of a latched trip (reason: RESET_REASONS index, 0 is refused)."""
+        n = self.lib.dll.tbm_proto_pack_reset(C.byref(self.tx), sample & 0xFFFF, int(reason), int(detail) & 0xFFFF,
+                                              self._buf)
+        return self._frames(n, "tbm_proto_pack_reset")
 
     def decode(self, frame: RawFrame, current_sample: int) -> tuple[str, dict[str, Any] | None]:
         """tbm_proto_decode: the verdict (RX_CLASSES) and, if accepted, the message as a dict."""
