@@ -453,7 +453,7 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
     tbm_meas_t m;
     seen_t s;
     tbm_real_t T[N_MOT];
-    double total_before = 0.0, bump = 0.0, step_max_alive = 0.0, omega_degraded = 0.0;
+    double total_before = 0.0, bump = 0.0, step_max_alive = 0.0, omega_degraded = 0.0, T_degraded = 0.0;
     tbm_real_t T_before[N_MOT] = {0};
     int k, i, silent_faults = 0, silent_at = -1, timeouts_while_absent = 0, rejoined_at = -1;
     make_nodes(2, TBM_MODE_SEQUENTIAL);
@@ -502,6 +502,7 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
         }
         if (k == 199) {
             omega_degraded = (double)m.omega_m_rad_s;
+            T_degraded = (double)T[0];
         }
         total_before = total;
         memcpy(T_before, T, sizeof(T));
@@ -509,8 +510,10 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
     }
     printf("dead agent: FAULT AGENT_SILENT in sample %d (killed at 50), rejoined at %d; largest move of one "
            "motor's torque in a sample at the rejoin %.1f N m; largest change of the total torque per sample while "
-           "degraded %.1f N m; omega_m %.3f rad/s before the rejoin (reference %.1f), %.3f rad/s at the end\n",
-           silent_at, rejoined_at, bump, step_max_alive, omega_degraded, W0 + 0.2, (double)m.omega_m_rad_s);
+           "degraded %.1f N m; omega_m %.3f rad/s before the rejoin (reference %.1f), %.3f rad/s at the end; "
+           "agent 1's motor 1 %.1f N m before the rejoin; torques at the end %.1f %.1f %.1f %.1f N m\n",
+           silent_at, rejoined_at, bump, step_max_alive, omega_degraded, W0 + 0.2, (double)m.omega_m_rad_s,
+           T_degraded, (double)T[0], (double)T[1], (double)T[2], (double)T[3]);
     TEST_ASSERT_EQUAL_INT(1, silent_faults);
     /* reported at the SYNC after TBM_BUS_SILENT_SAMPLES quiet samples (50, 51): one quiet sample
      * is not yet a dead agent, the second is */
@@ -519,8 +522,8 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
     TEST_ASSERT_TRUE(rejoined_at >= 200 && rejoined_at <= 202);
     TEST_ASSERT_EQUAL_INT(1, s.setpoints[1]);
     /* no bump: the rejoining drives start from where they are (0 N m) and every torque moves by
-     * less than a quarter of T_max per sample (a restart at its equilibrium share would step its
-     * drives by about 1250 N m at once) */
+     * less than a quarter of T_max per sample (a restart at its share of the load would step its
+     * drives by about the 1100 N m they carry at the end, at once) */
     TEST_ASSERT_TRUE(bump < 0.25 * 1500.0);
 }
 
