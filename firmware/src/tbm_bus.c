@@ -491,6 +491,7 @@ static tbm_err_t join_sample(tbm_bus_node_t *n)
     }
     n->join = 0u;
     n->need_reset = 0u;
+    n->ev.joined = 1;
     n->ev.sample_done = 1;
     n->state = TBM_BUS_IDLE;
     return TBM_OK;
@@ -564,8 +565,10 @@ static void drop_sample(tbm_bus_node_t *n)
 
 /* A SYNC came while the node still iterated: end the sample with what it has. The late agents'
  * sequences are the last known ones (shifted); if this iteration was not solved yet, solve it
- * once with them, so that the setpoints are this sample's and not the warm start. */
-static tbm_err_t finish_late(tbm_bus_node_t *n)
+ * once with them, so that the setpoints are this sample's and not the warm start. They go out
+ * stamped with the new sample: the drives hold them during it, and a receiver would reject the
+ * old sample number as past. */
+static tbm_err_t finish_late(tbm_bus_node_t *n, uint16_t sample)
 {
     const int me = own_id(n);
     int j;
@@ -585,6 +588,7 @@ static tbm_err_t finish_late(tbm_bus_node_t *n)
         n->seq_iter[me] = (uint8_t)n->p;
     }
     n->ev.sample_finished_late = 1;
+    n->sample = sample;
     return finish_sample(n);
 }
 
@@ -618,7 +622,7 @@ static void count_silence(tbm_bus_node_t *n)
 static tbm_err_t start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags, uint32_t now_us)
 {
     if (n->state == TBM_BUS_WAIT_UPSTREAM || n->state == TBM_BUS_WAIT_ROUND) {
-        const tbm_err_t err = finish_late(n);
+        const tbm_err_t err = finish_late(n, sample);
         if (err != TBM_OK) {
             return err;
         }

@@ -167,6 +167,9 @@ static int finite(tbm_real_t v)
 static void check_setpoints(int i, const tbm_msg_t *msg)
 {
     const tbm_agent_info_t *info = &cfg->info[i];
+    /* a stop ramps to 0 and a joining node holds where its drives are (0 when fresh): below T_min */
+    const tbm_bus_events_t *ev = tbm_bus_events(&nodes[i]);
+    const int to_zero = ev->stop_setpoints != 0 || ev->joined != 0;
     const int per = msg->fd ? TBM_PROTO_VALUES_FD : TBM_PROTO_VALUES_CLASSIC;
     int k;
     if (msg->source != (uint8_t)i) {
@@ -186,7 +189,7 @@ static void check_setpoints(int i, const tbm_msg_t *msg)
         if (!finite(v)) {
             fail(i, "non-finite SETPOINT value");
         }
-        if (v < cfg->sp_lo[mot] || v > cfg->sp_hi[mot]) {
+        if (v < (to_zero ? (tbm_real_t)0 : cfg->sp_lo[mot]) || v > cfg->sp_hi[mot]) {
             fprintf(stderr, "fuzz_bus: motor %d setpoint %.9g outside [%.9g, %.9g]\n", mot, (double)v,
                     (double)cfg->sp_lo[mot], (double)cfg->sp_hi[mot]);
             fail(i, "SETPOINT value outside the motor's torque limits");
@@ -274,7 +277,8 @@ static void check_node(int i)
     for (k = 0; k < info->n_own; ++k) {
         const int mot = info->own_motor[k];
         const tbm_real_t v = n->last_setpoint_Nm[k];
-        if (!finite(v) || (n->ev.sample_done && (v < (tbm_real_t)info->T_min_Nm[mot] ||
+        /* a joining node holds where its drives are (tbm_bus.h): 0 for a fresh one */
+        if (!finite(v) || (n->ev.sample_done && !n->ev.joined && (v < (tbm_real_t)info->T_min_Nm[mot] ||
                                                  v > (tbm_real_t)info->T_max_Nm[mot]))) {
             fail(i, "own setpoint non-finite or outside the limits before quantisation");
         }
@@ -282,7 +286,9 @@ static void check_node(int i)
     if (st != TBM_AGENT_BUILT) {
         for (k = 0; k < info->n_motors; ++k) {
             const tbm_real_t v = n->applied_Nm[k];
-            if (!finite(v) || v < (tbm_real_t)info->T_min_Nm[k] || v > (tbm_real_t)info->T_max_Nm[k]) {
+            /* [0, T_max]: drives that a stop ramped down, or a joining node's (0 when fresh), are
+             * below T_min, and the node commits what they apply (tbm_bus.h) */
+            if (!finite(v) || v < (tbm_real_t)0 || v > (tbm_real_t)info->T_max_Nm[k]) {
                 fail(i, "applied torque non-finite or outside the limits");
             }
         }
@@ -472,8 +478,9 @@ static void settle(unsigned drop_mask)
         if (all_idle() || guard == SETTLE_GUARD - 1) {
             break;
         }
-        advance_clock(cfg->bs.step_timeout_us > cfg->bs.meas_timeout_us ? cfg->bs.step_timeout_us + 1000u
-                                                                         : cfg->bs.meas_timeout_us + 1000u);
+        /* the resolved timeouts (the settings' 0 means derived from Ts) */
+        advance_clock(nodes[0].set.step_timeout_us > nodes[0].set.meas_timeout_us ? nodes[0].set.step_timeout_us + 1000u
+                                                                                   : nodes[0].set.meas_timeout_us + 1000u);
         poll_all();
     }
     /* Liveness: with no new SYNC, every wait ends by a timeout, so after 2 p_max + 1 of them (far

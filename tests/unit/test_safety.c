@@ -557,8 +557,21 @@ static void test_sync_finishes_an_unfinished_sample(void)
     TEST_ASSERT_EQUAL_INT(1, tbm_bus_events(&nodes[0])->sample_finished_late);
     TEST_ASSERT_EQUAL_INT(1, tbm_bus_events(&nodes[0])->sample_done);
     TEST_ASSERT_EQUAL_INT(0, tbm_bus_events(&nodes[0])->sample_dropped);
-    (void)pump(1, &s);
-    TEST_ASSERT_EQUAL_INT(1, s.setpoints[0]);
+    {
+        /* stamped with the new sample: a receiver at sample 1 accepts it */
+        tbm_can_frame_t g;
+        tbm_proto_rx_t rx;
+        tbm_msg_t msg;
+        int setpoints = 0;
+        tbm_proto_rx_init(&rx);
+        while (tbm_bus_pop(&nodes[0], &g)) {
+            if (tbm_proto_decode(&rx, &g, 1, &msg) == TBM_RX_OK && msg.type == TBM_MSG_SETPOINT) {
+                TEST_ASSERT_EQUAL_UINT16(1, msg.sample);
+                setpoints++;
+            }
+        }
+        TEST_ASSERT_TRUE(setpoints >= 1);
+    }
     TEST_ASSERT_EQUAL_INT(TBM_BUS_MEAS, nodes[0].state);
     TEST_ASSERT_EQUAL_UINT16(1, nodes[0].sample);
 }

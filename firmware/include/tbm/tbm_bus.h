@@ -112,7 +112,9 @@ typedef struct {
     int sync_ignored;           /**< 1 if a SYNC was ignored because the configuration is not confirmed */
     int sample_finished_late;   /**< 1 if a SYNC ended the previous sample (substituted, setpoints sent) */
     int stop_started;           /**< tbm_bus_stop_t that began in this call (0: none) */
-    int stop_setpoints;         /**< 1 if stop-ramp setpoints were queued */
+    int stop_setpoints;         /**< 1 if stop-ramp setpoints were queued (from the last ones down to 0,
+                                     below T_min too: a stop overrides the lower limit) */
+    int joined;                 /**< 1 if the node joined (held its drives' torques, 0 for a fresh node) */
     int trip_reset;             /**< 1 if a RESET cleared the latched trip (reason in reset_reason) */
     int reset_reason;           /**< tbm_reset_reason_t of that RESET */
     int agent_silent;           /**< agent declared silent in this call + 1 (0: none) */
