@@ -107,8 +107,8 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
 
 
 def test_priority_follows_criticality() -> None:
-    order = ["TRIP", "FAULT_0", "FAULT_15", "RESET", "CONFIG", "SYNC", "SETPOINT_0", "SETPOINT_FD_15", "MEAS", "MEAS_FD",
-             "SEQ_0", "SEQ_FD_15", "STATUS_0", "STATUS_15"]
+    order = ["TRIP", "FAULT_0", "FAULT_15", "RESET", "CONFIG", "SYNC", "SETPOINT_0", "SETPOINT_FD_15", "MEAS",
+             "MEAS_FD", "SEQ_0", "SEQ_FD_15", "STATUS_0", "STATUS_15"]
     ids = [DB.get_message_by_name(n).frame_id for n in order]
     assert ids == sorted(ids)
 
