@@ -46,6 +46,7 @@ static uint32_t now_us;
 /* What the supervisor saw in one sample. */
 typedef struct {
     int setpoints[MAX_NODES];           /* SETPOINT groups per agent (chunk 0 frames) */
+    int seqs[MAX_NODES];                /* SEQ frames per agent */
     tbm_real_t torque[N_MOT];           /* last setpoint per motor */
     int faults[MAX_NODES][TBM_FAULT_CODE_COUNT_];
     int fault_detail[MAX_NODES][TBM_FAULT_CODE_COUNT_];
@@ -91,6 +92,9 @@ static void observe(const tbm_can_frame_t *f, uint16_t k, seen_t *s)
     /* k - 1: a setpoint a SYNC made late still counts for the drives */
     if (tbm_proto_decode(&sup_rx, f, (uint16_t)(k - 1u), &msg) != TBM_RX_OK) {
         return;
+    }
+    if (msg.type == TBM_MSG_SEQ && msg.source < MAX_NODES) {
+        s->seqs[msg.source]++;
     }
     if (msg.type == TBM_MSG_SETPOINT && msg.source < MAX_NODES) {
         if (msg.chunk == 0u) {
@@ -607,7 +611,8 @@ static void test_trip_latches_until_a_reset_with_a_reason(void)
         TEST_ASSERT_TRUE(s.setpoints[0] >= 1);
         TEST_ASSERT_TRUE(s.torque[0] <= last + 0.05f);
         TEST_ASSERT_EQUAL_INT(0, s.faults[0][TBM_FAULT_SUPERVISOR]); /* reported once */
-        TEST_ASSERT_EQUAL_INT(0, tbm_bus_events(&nodes[0])->solved);
+        TEST_ASSERT_EQUAL_INT(0, s.seqs[0]); /* latched: no solve, no sequence */
+        TEST_ASSERT_EQUAL_INT(0, s.seqs[1]);
     }
     TEST_ASSERT_TRUE(s.torque[0] == 0.0f && s.torque[1] == 0.0f && s.torque[2] == 0.0f);
     /* no reason: refused by the packer, and ignored by a node if forged */
