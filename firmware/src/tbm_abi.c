@@ -76,8 +76,10 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_MSG_TYPE_COUNT: return TBM_MSG_TYPE_COUNT_;
     case TBM_ABI_RX_CLASS_COUNT: return TBM_RX_CLASS_COUNT_;
     case TBM_ABI_FAULT_CODE_COUNT: return TBM_FAULT_CODE_COUNT_;
+    case TBM_ABI_RESET_REASON_COUNT: return TBM_RESET_REASON_COUNT_;
     case TBM_ABI_TRIP_CAUSE_COUNT: return TBM_TRIP_CAUSE_COUNT_;
     case TBM_ABI_BUS_STATE_COUNT: return TBM_BUS_STATE_COUNT_;
+    case TBM_ABI_BUS_STOP_COUNT: return TBM_BUS_STOP_COUNT_;
     case TBM_ABI_BUS_CONFIG_COUNT: return TBM_BUS_CONFIG_COUNT_;
     case TBM_ABI_SETTING_TYPE_COUNT: return TBM_SETTING_TYPE_COUNT_;
     case TBM_ABI_LIMIT_COUNT_:
@@ -347,6 +349,9 @@ static const abi_field_t proto_tx_fields[] = {
 static const abi_field_t proto_rx_fields[] = {
     ABI_FIELD(tbm_proto_rx_t, last_counter),
     ABI_FIELD(tbm_proto_rx_t, rejects),
+    ABI_FIELD(tbm_proto_rx_t, sync_any),
+    ABI_FIELD(tbm_proto_rx_t, sync_confirm),
+    ABI_FIELD(tbm_proto_rx_t, sync_candidate),
 };
 
 static const abi_field_t meas_asm_fields[] = {
@@ -362,6 +367,9 @@ static const abi_field_t bus_settings_fields[] = {
     ABI_FIELD(tbm_bus_settings_t, kind),
     ABI_FIELD(tbm_bus_settings_t, meas_timeout_us),
     ABI_FIELD(tbm_bus_settings_t, step_timeout_us),
+    ABI_FIELD(tbm_bus_settings_t, sync_period_us),
+    ABI_FIELD(tbm_bus_settings_t, sync_watchdog),
+    ABI_FIELD(tbm_bus_settings_t, stop_time_us),
 };
 
 static const struct {

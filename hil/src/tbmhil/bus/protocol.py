@@ -48,7 +48,8 @@ SYNC_FLAG_RESET = schema.SYNC_FLAG_RESET
 
 
 _AGENT_SUFFIX = re.compile(r"^(?P<layout>[A-Z_]+?)_(?P<agent>\d+)$")
-_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "CONFIG": "config", "SYNC": "sync", "MEAS": "meas", "MEAS_FD": "meas",
+_LAYOUT_TYPE = {"TRIP": "trip", "FAULT": "fault", "RESET": "reset", "CONFIG": "config", "SYNC": "sync",
+                "MEAS": "meas", "MEAS_FD": "meas",
                 "SEQ": "seq", "SEQ_FD": "seq", "SETPOINT": "setpoint", "SETPOINT_FD": "setpoint",
                 "STATUS": "status"}
 # STATUS page signals -> tbm_status_t fields; rejects by tbm_rx_class_t name (the schema's status pages)
@@ -131,6 +132,8 @@ def message_name(msg_type: str, kind: str = "classic", source: int = SUPERVISOR)
         return "SYNC"
     if msg_type == "config":
         return "CONFIG"
+    if msg_type == "reset":
+        return "RESET"
     if msg_type == "meas":
         return "MEAS_FD" if fd else "MEAS"
     if msg_type in ("seq", "setpoint"):
@@ -208,6 +211,8 @@ def decode(frame: Frame) -> Message:
         out.flags = 1 if vals["Severity"] != 0 else 0
         out.type = "trip" if out.flags else "fault"
         out.code, out.detail = int(vals["Code"]), int(vals["Detail"])
+    elif t == "reset":
+        out.code, out.detail = int(vals["Reason"]), int(vals["Detail"])
     elif t == "sync":
         out.flags = SYNC_FLAG_RESET if vals["Reset"] else 0
     elif t == "config":
@@ -283,6 +288,10 @@ class Encoder:
 
     def fault(self, source: int, sample: int, code: int, detail: int = 0, trip: bool = False) -> Frame:
         return _frames(self._c.pack_fault(source, sample, trip, code, detail))[0]
+
+    def reset(self, sample: int, reason: int, detail: int = 0) -> Frame:
+        """Supervisor RESET of a latched trip (identifier 0x021); reason 0 (none) is refused."""
+        return _frames(self._c.pack_reset(sample, reason, detail))[0]
 
     def seq(self, kind: str, agent: int, sample: int, iteration: int, z: Sequence[float],
             flags: int = 0) -> list[Frame]:
