@@ -73,9 +73,6 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                         "the instruction counts (pil)")
     b.add_argument("--pil-image", default=None, metavar="ELF",
                    help="--pil: the image (default build/cross/TARGET/pil.elf of `make cross`)")
-    b.add_argument("--machine", default=None, metavar="FILE",
-                   help="--pil: the machine file the image is generated from, checked against the run's "
-                        "configuration (default firmware/machines/n4_m2.toml, the default of `make cross`)")
     b.add_argument("--vm-timeout", type=positive_float, default=3600.0, metavar="S",
                    help="kill the VM fallback after S seconds, boot included (default 3600)")
 
