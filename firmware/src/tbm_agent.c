@@ -728,6 +728,7 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
     c = (tbm_agent_cache_t *)(void *)cache->bytes;
     w = work_of(a);
     a->settings = *s;
+    c->Ts_us = (uint32_t)(s->Ts_s * 1e6 + 0.5); /* Ts_s within the schema's range: no overflow */
     err = tbm_agent_config_hash(p, s, &c->config_hash);
     if (err != TBM_OK) {
         return err;
@@ -926,6 +927,7 @@ uint32_t tbm_agent_cache_layout(void)
     LAYOUT_FIELD(condition);
     LAYOUT_FIELD(conv_tol_Nm);
     LAYOUT_FIELD(config_hash);
+    LAYOUT_FIELD(Ts_us);
     LAYOUT_FIELD(layout);
     LAYOUT_FIELD(id);
     LAYOUT_FIELD(n_motors);
@@ -1532,6 +1534,7 @@ tbm_err_t tbm_agent_info(const tbm_agent_t *a, tbm_agent_info_t *info)
     memcpy(info->own_motor, c->own_motor, (size_t)c->n_own * sizeof(int));
     memcpy(info->agent_offset, c->agent_offset, (size_t)(c->n_agents + 1) * sizeof(int));
     info->config_hash = c->config_hash;
+    info->Ts_us = c->Ts_us;
     info->L = c->qp.L;
     info->mu = c->qp.mu;
     info->condition = c->condition;

@@ -34,6 +34,7 @@ struct tbm_agent_cache {
     tbm_real_t T_max_Nm[TBM_MAX_MOTORS];      /**< scaling per motor */
     tbm_real_t T_min_Nm[TBM_MAX_MOTORS];
     uint32_t config_hash;                     /**< tbm_agent_config_hash of the build's inputs */
+    uint32_t Ts_us;                           /**< Ts in us, rounded (the bus node's default SYNC period) */
     uint32_t layout;                          /**< tbm_agent_cache_layout() of the build that made it */
     int id;                                   /**< this agent, 0-based */
     int n_motors;                             /**< n */

@@ -78,7 +78,7 @@ void tbm_bus_settings_default(tbm_bus_settings_t *s)
 
 /* The settings with every 0 resolved (tbm_bus.h, "Timing"); TBM_ERR_SETTING for a value out of
  * range, TBM_ERR_TIMING for timeouts that cannot end a sample before the next SYNC. Integer us:
- * the node does no double arithmetic at run time (Ts is converted once, here). */
+ * the node does no double arithmetic (Ts comes in us from tbm_agent_info). */
 static tbm_err_t resolve_timing(const tbm_agent_t *agent, const tbm_agent_info_t *info, const tbm_bus_settings_t *s,
                                 tbm_bus_settings_t *out)
 {
@@ -89,8 +89,7 @@ static tbm_err_t resolve_timing(const tbm_agent_t *agent, const tbm_agent_info_t
     uint64_t need;
     *out = *s;
     if (period == 0u) {
-        const double ts_us = agent->settings.Ts_s * 1e6 + 0.5;
-        period = ts_us >= 1.0 && ts_us <= (double)TBM_BUS_TIMEOUT_MAX_US ? (uint32_t)ts_us : 0u;
+        period = info->Ts_us; /* rounded by tbm_agent_init: no double arithmetic on the MCU */
     }
     if (period < TBM_BUS_TIMEOUT_MIN_US || period > TBM_BUS_TIMEOUT_MAX_US ||
         s->meas_timeout_us > TBM_BUS_TIMEOUT_MAX_US || s->step_timeout_us > TBM_BUS_TIMEOUT_MAX_US ||

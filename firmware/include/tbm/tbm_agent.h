@@ -194,6 +194,7 @@ typedef struct {
     tbm_real_t T_max_Nm[TBM_MAX_MOTORS];
     tbm_real_t conv_tol_Nm;                 /**< eps of Algorithm 1, N m */
     uint32_t config_hash;                   /**< tbm_agent_config_hash() of the parameters and settings */
+    uint32_t Ts_us;                         /**< the sample time Ts, us (rounded; integer for the bus node) */
     double L;                               /**< QP step bound */
     double mu;                              /**< QP strong-convexity bound */
     double condition;                       /**< lambda_max / lambda_min of the own Hessian */

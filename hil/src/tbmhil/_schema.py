@@ -603,6 +603,7 @@ STRUCTS: dict[str, Struct] = {
         Field('T_max_Nm', 'real', '', (lambda L: L["max_motors"],)),
         Field('conv_tol_Nm', 'real', '', ()),
         Field('config_hash', 'uint32', '', ()),
+        Field('Ts_us', 'uint32', '', ()),
         Field('L', 'double', '', ()),
         Field('mu', 'double', '', ()),
         Field('condition', 'double', '', ()),
