@@ -25,6 +25,8 @@ const volatile uint32_t tbm_image_agent_index = 0u;
  * index (the PIL harness gives lockstep runs the generous timeouts of `tbm-agent` in lockstep). */
 const volatile uint32_t tbm_image_meas_timeout_us = 0u;
 const volatile uint32_t tbm_image_step_timeout_us = 0u;
+/* The node's SYNC period, us (its watchdog and the derived timeouts, tbm_bus.h); 0: Ts. */
+const volatile uint32_t tbm_image_sync_period_us = 0u;
 
 static tbm_agent_t agent;
 static tbm_bus_node_t node;
@@ -57,6 +59,7 @@ int main(void)
         if (tbm_image_step_timeout_us != 0u) {
             bus.step_timeout_us = tbm_image_step_timeout_us;
         }
+        bus.sync_period_us = tbm_image_sync_period_us;
         err = tbm_bus_init(&node, &agent, &bus);
     }
     tbm_image_status = err;

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _resources
+from .. import _schema as schema
 from ..control import native
 from ..simulation.loop import SimConfig
 
@@ -46,10 +47,12 @@ QEMU = "qemu-system-arm"
 #: Debian packages PIL needs (the Makefile's setup lists install them: tests/test_setup_lists.py).
 APT_PACKAGES = ("qemu-system-arm",)
 CONNECT_TIMEOUT_S = 20.0
-#: The agents' timeouts in PIL, the protocol's largest (TBM_BUS_TIMEOUT_MAX_US): while a core sleeps in WFI
-#: QEMU's virtual clock follows the host's, and a loaded host (a CI runner, other jobs) can hold one sample
-#: of the relay up for seconds; in lockstep no timeout may fire.
-PIL_TIMEOUT_MS = 60000.0
+#: The agents' SYNC period in PIL, the protocol's largest (TBM_BUS_TIMEOUT_MAX_US): while a core sleeps in
+#: WFI QEMU's virtual clock follows the host's, and a loaded host (a CI runner, other jobs) can hold one
+#: sample of the relay up for seconds; in lockstep no timeout may fire. The measurement and step timeouts
+#: the node derives from it (tbm_bus.h: P/4 and P/(2 p_max M), e.g. 15 s and 5 s for p_max 3, M 2) then
+#: fit in it, as tbm_bus_init demands, unless --meas-timeout-ms / --step-timeout-ms set them.
+PIL_SYNC_PERIOD_US = schema.BUS_TIMEOUT_MAX_US
 #: The harness's wait per sample in PIL (BusConfig.wait_s unless given).
 PIL_WAIT_S = 120.0
 
@@ -214,7 +217,7 @@ class RelayBus:
 class QemuAgents:
     """M qemu-system-arm processes, one per agent, and their SLCAN channels."""
 
-    def __init__(self, target: Target, image: Path, agents: int, fd: bool, timeouts_us: tuple[int, int],
+    def __init__(self, target: Target, image: Path, agents: int, fd: bool, timeouts_us: tuple[int, int, int],
                  log_dir: str | None = None) -> None:
         self.target, self.image, self.M, self.fd, self.timeouts_us = target, image, agents, fd, timeouts_us
         self.tmp = Path(tempfile.mkdtemp(prefix="tbm-pil-"))
@@ -233,7 +236,8 @@ class QemuAgents:
         for a in range(self.M):
             elf = self.tmp / f"agent{a + 1}.elf"
             patch_elf(self.image, elf, {"tbm_image_agent_index": a, "tbm_image_meas_timeout_us": self.timeouts_us[0],
-                                        "tbm_image_step_timeout_us": self.timeouts_us[1]})
+                                        "tbm_image_step_timeout_us": self.timeouts_us[1],
+                                        "tbm_image_sync_period_us": self.timeouts_us[2]})
             port = _free_port()
             log = open(self.log_dir / f"qemu{a + 1}.log", "wb")   # noqa: SIM115 - closed with the process
             self.procs.append(subprocess.Popen(qemu_argv(self.target.board, elf, port), stdin=subprocess.DEVNULL,
@@ -370,10 +374,10 @@ def run_pil(cfg: SimConfig, bc: Any, target_name: str, image: str | None = None,
     validate_pil(cfg, bc.timing, target_name, machine_file)
     target = TARGETS[target_name]
     M = 1 if cfg.coordination == "centralized" else cfg.agents
-    bc = dataclasses.replace(bc, meas_timeout_ms=bc.meas_timeout_ms or PIL_TIMEOUT_MS,
-                             step_timeout_ms=bc.step_timeout_ms or PIL_TIMEOUT_MS, wait_s=bc.wait_s or PIL_WAIT_S)
+    bc = dataclasses.replace(bc, wait_s=bc.wait_s or PIL_WAIT_S)
     agents = QemuAgents(target, image_path(target_name, image), M, cfg.fd,
-                        (int(bc.meas_timeout_ms * 1e3), int(bc.step_timeout_ms * 1e3)), bc.agent_log_dir)
+                        (int((bc.meas_timeout_ms or 0.0) * 1e3), int((bc.step_timeout_ms or 0.0) * 1e3),
+                         PIL_SYNC_PERIOD_US), bc.agent_log_dir)
     t0 = time.time()
     try:
         relay = agents.start()
