@@ -332,7 +332,7 @@ class _Supervisor:
     def frames(self, sample: int, omega_p: float, omega_m: float, load: float, ref: float,
                config: bool = False) -> list[bytes]:
         raw = self.proto.pack_config(sample, self.config_hash) if config else []
-        raw += self.proto.pack_sync(sample)
+        raw += self.proto.pack_sync(sample, reset=config)   # the first SYNC resets (a node joins at once)
         raw += self.proto.pack_meas("classic", sample, omega_m, ref, load, [omega_p] * self.n)
         return [struct.pack("=IB3x8s", f.id, len(f.data), f.data) for f in raw]
 
@@ -342,7 +342,8 @@ class _Supervisor:
 def test_two_agents_answer_sync_with_setpoints(tmp_path: Path) -> None:
     """Two daemons on vcan0 (sequential, classic CAN): every SYNC + MEAS gets a SETPOINT from each."""
     sup = _Supervisor(4, 2)
-    slow = ["--meas-timeout-ms", "500", "--step-timeout-ms", "500"]   # a software-emulated VM is slow
+    # a software-emulated VM is slow; the timeouts must fit in the SYNC period (tbm_bus.h)
+    slow = ["--meas-timeout-ms", "500", "--step-timeout-ms", "500", "--sync-period-ms", "60000"]
     a1, _ = start_agent(tmp_path, *BASE, *slow, name="a1")
     a2, _ = start_agent(tmp_path, "--id", "2", "--motors", "3,4", "--bus", VCAN, *slow, name="a2")
     setpoint_ids = {sup.setpoint_id(a): a for a in (0, 1)}

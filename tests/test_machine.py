@@ -127,6 +127,7 @@ def test_the_rich_file_is_not_the_defaults(rich: Path) -> None:
 def test_run_passes_the_machine_to_its_agents(rich: Path) -> None:
     """`tbm-hil run --machine` starts each agent with the file and the options it derived from it; the
     daemon accepts them (none conflicts) and builds the rig's controller."""
+    from tbmhil.bus.harness import LOCKSTEP_AGENT_TIMEOUT_MS, LOCKSTEP_SYNC_PERIOD_MS
     from tbmhil.cli import build_parser
     args = build_parser().parse_args(["run", "--machine", str(rich)])
     cfg = sim_config(args)
@@ -135,8 +136,9 @@ def test_run_passes_the_machine_to_its_agents(rich: Path) -> None:
     for i, own in enumerate(owners, start=1):
         argv = agent_argv(AGENT, AgentSpec(i, tuple(m + 1 for m in own)), iface="vcan0", fd=cfg.fd, agents=cfg.agents,
                           n_motors=cfg.motors, coordination=cfg.coordination, iterations=cfg.iterations,
-                          meas_timeout_ms=20.0, step_timeout_ms=20.0, ready_file=None, Ts_s=cfg.Ts_s,
-                          controller=cfg.controller, partition=cfg.partition, machine=cfg.machine)
+                          meas_timeout_ms=LOCKSTEP_AGENT_TIMEOUT_MS, step_timeout_ms=LOCKSTEP_AGENT_TIMEOUT_MS,
+                          ready_file=None, Ts_s=cfg.Ts_s, controller=cfg.controller, partition=cfg.partition,
+                          machine=cfg.machine, sync_period_ms=LOCKSTEP_SYNC_PERIOD_MS)
         assert "--machine" in argv
         assert daemon_hash(rich, i, *argv[1:]) == want
 
