@@ -556,7 +556,7 @@ static int parse_argv(int argc, char **argv, const char **config, const char **m
 
 /* ---- config file --------------------------------------------------------------------------- */
 
-static char *trim(char *s)
+char *tbm_agentd_trim(char *s)
 {
     char *e;
     while (isspace((unsigned char)*s)) {
@@ -628,7 +628,7 @@ static int read_config(const char *path)
         if (hash != NULL) {
             *hash = '\0';
         }
-        key = trim(line);
+        key = tbm_agentd_trim(line);
         line = next;
         if (*key == '\0') {
             continue;
@@ -639,8 +639,8 @@ static int read_config(const char *path)
             return TBM_AGENTD_EXIT_CONFIG;
         }
         *eq = '\0';
-        value = trim(eq + 1);
-        key = trim(key);
+        value = tbm_agentd_trim(eq + 1);
+        key = tbm_agentd_trim(key);
         if (*key == '\0') {
             tbm_agentd_msg("%s:%d: expected 'key = value' (no key before '=')", path, lineno);
             return TBM_AGENTD_EXIT_CONFIG;

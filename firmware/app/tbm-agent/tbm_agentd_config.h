@@ -73,6 +73,9 @@ void tbm_agentd_config_print(FILE *out, const tbm_agentd_config_t *cfg, const tb
 /* 1 if a library error is the configuration's fault (exit 2), 0 if it is the library's (exit 5). */
 int tbm_agentd_config_error(tbm_err_t e);
 
+/** s without leading and trailing white space (modified in place: the end is cut with a NUL). */
+char *tbm_agentd_trim(char *s);
+
 /* One message line on stderr: "tbm-agent: " fmt. */
 void tbm_agentd_msg(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 

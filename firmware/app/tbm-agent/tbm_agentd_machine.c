@@ -62,18 +62,6 @@ static int fail(const char *path, int line, const char *fmt, ...)
 
 /* ---- lexing -------------------------------------------------------------------------------- */
 
-static char *trim(char *s)
-{
-    char *e;
-    while (isspace((unsigned char)*s)) {
-        ++s;
-    }
-    e = s + strlen(s);
-    while (e > s && isspace((unsigned char)e[-1])) {
-        *--e = '\0';
-    }
-    return s;
-}
 
 /* Cut a '#' comment that is not inside a string. */
 static void cut_comment(char *s)
@@ -184,7 +172,7 @@ static int parse_value(char *v, entry_t *e, const char **why)
         v[len - 1u] = '\0';
         e->kind = V_ARRAY;
         e->n_array = 0;
-        p = trim(p);
+        p = tbm_agentd_trim(p);
         while (*p != '\0') {
             char *comma = strchr(p, ',');
             char *item;
@@ -192,7 +180,7 @@ static int parse_value(char *v, entry_t *e, const char **why)
             if (comma != NULL) {
                 *comma = '\0';
             }
-            item = trim(p);
+            item = tbm_agentd_trim(p);
             if (*item == '\0') {
                 if (comma == NULL) {
                     break; /* a trailing comma */
@@ -265,7 +253,7 @@ static int lex(const char *path)
         ++lineno;
         start = lineno;
         cut_comment(line);
-        s = trim(line);
+        s = tbm_agentd_trim(line);
         if (*s == '\0') {
             continue;
         }
@@ -285,7 +273,7 @@ static int lex(const char *path)
             }
             memcpy(name, s + (array ? 2 : 1), name_len);
             name[name_len] = '\0';
-            tname = trim(name);
+            tname = tbm_agentd_trim(name);
             for (i = 1; i < (int)TAB_COUNT_; ++i) {
                 if (strcmp(tname, TABLE_NAMES[i]) == 0) {
                     t = (table_t)i;
@@ -314,8 +302,8 @@ static int lex(const char *path)
             return fail(path, lineno, "expected 'key = value', got '%s'", s);
         }
         *eq = '\0';
-        key = trim(s);
-        value = trim(eq + 1);
+        key = tbm_agentd_trim(s);
+        value = tbm_agentd_trim(eq + 1);
         if (!bare_key(key) || strlen(key) >= KEY_MAX) {
             return fail(path, lineno, "expected a bare key (letters, digits, '_', '-'), got '%s'", key);
         }
@@ -337,7 +325,7 @@ static int lex(const char *path)
                 }
                 ++lineno;
                 cut_comment(more);
-                more = trim(more);
+                more = tbm_agentd_trim(more);
                 more_len = strlen(more); /* before the move: the source and the destination overlap */
                 if ((size_t)(end - value) + more_len + 2u >= TBM_AGENTD_MACHINE_STR) {
                     return fail(path, start, "%s: array too long", key);

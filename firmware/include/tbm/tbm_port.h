@@ -152,6 +152,14 @@ uint32_t tbm_port_instructions(void);
 /** Name of a port step, e.g. "socket(PF_CAN, SOCK_RAW, CAN_RAW)"; never NULL. */
 const char *tbm_port_op_str(tbm_port_op_t op);
 
+/**
+ * For port implementations (firmware/port/): the checks every tbm_port_open() starts with. Clears
+ * *port (handle -1), checks cfg (receive identifiers, bus kind, interface name length) and copies
+ * the interface name. TBM_PORT_OK, or TBM_PORT_FAILURE with failed_op TBM_PORT_OP_ARGS and
+ * os_error = args_error (the port's own code for bad arguments); a NULL port gives TBM_PORT_FAILURE.
+ */
+tbm_port_status_t tbm_port_open_begin(tbm_port_t *port, const tbm_port_config_t *cfg, int args_error);
+
 /** Name of a port result, e.g. "timeout"; never NULL. */
 const char *tbm_port_status_str(tbm_port_status_t st);
 

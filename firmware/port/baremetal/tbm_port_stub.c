@@ -36,24 +36,8 @@ static tbm_port_status_t fail(tbm_port_t *port, tbm_port_op_t op, int err)
  */
 tbm_port_status_t tbm_port_open(tbm_port_t *port, const tbm_port_config_t *cfg)
 {
-    size_t len = 0u;
-
-    if (port == NULL) {
+    if (tbm_port_open_begin(port, cfg, STUB_ERR_ARGS) != TBM_PORT_OK) {
         return TBM_PORT_FAILURE;
-    }
-    memset(port, 0, sizeof(*port));
-    port->handle = -1;
-    if (cfg == NULL || cfg->n_rx_ids < 0 || cfg->n_rx_ids > TBM_PORT_MAX_IDS ||
-        (cfg->n_rx_ids > 0 && cfg->rx_ids == NULL) ||
-        (cfg->kind != TBM_BUS_CLASSIC && cfg->kind != TBM_BUS_FD)) {
-        return fail(port, TBM_PORT_OP_ARGS, STUB_ERR_ARGS);
-    }
-    if (cfg->ifname != NULL) {
-        len = strlen(cfg->ifname);
-        if (len >= TBM_PORT_IFNAME_MAX) {
-            return fail(port, TBM_PORT_OP_ARGS, STUB_ERR_ARGS);
-        }
-        memcpy(port->ifname, cfg->ifname, len + 1u);
     }
     port->handle = 0; /* controller index */
     port->flags = TBM_PORT_F_OPEN;
