@@ -41,7 +41,7 @@ tbm_port_status_t tbm_port_open_begin(tbm_port_t *port, const tbm_port_config_t 
     }
     if (cfg->ifname != NULL) {
         len = strlen(cfg->ifname);
-        if (len >= TBM_PORT_IFNAME_MAX) {
+        if (len >= (size_t)TBM_PORT_IFNAME_MAX) {
             port->failed_op = TBM_PORT_OP_ARGS;
             port->os_error = args_error;
             return TBM_PORT_FAILURE;
