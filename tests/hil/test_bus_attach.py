@@ -28,7 +28,8 @@ def _start(tmp_path: Path, i: int, motors: str) -> subprocess.Popen[bytes]:
     log = (tmp_path / f"a{i}.log").open("wb")
     p = subprocess.Popen([str(agent_path()), "--id", str(i), "--motors", motors, "--bus", "vcan0", "--fd",
                           "--agents", "2", "--n-motors", "4", "--iterations", "3", "--meas-timeout-ms", "2000",
-                          "--step-timeout-ms", "2000", "--sync-period-ms", "60000", "--ready-file", str(ready)], stdout=log, stderr=log)
+                          "--step-timeout-ms", "2000", "--sync-period-ms", "60000", "--ready-file", str(ready)],
+                         stdout=log, stderr=log)
     log.close()
     end = time.monotonic() + 60.0      # hang guard (agent start-up in an emulated VM)
     while not ready.exists():
