@@ -24,6 +24,11 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+# Runs tbmhil.cli with an editable install's import redirect (scikit-build-core's _editable_* finder,
+# which points at the checkout the venv was made from) removed, so that PYTHONPATH picks the tree.
+_BOOT = ("import runpy, sys; sys.meta_path[:] = [f for f in sys.meta_path "
+         "if not type(f).__module__.startswith('_editable')]; "
+         "sys.argv[0] = 'tbm-hil'; runpy.run_module('tbmhil.cli', run_name='__main__')")
 
 
 def run_once(tree: Path, sim_args: list[str]) -> tuple[float, float]:
@@ -34,7 +39,7 @@ def run_once(tree: Path, sim_args: list[str]) -> tuple[float, float]:
                TBM_LIB_DOUBLE=str(tree / "build" / "host-double" / "libtbm.so"))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "tbmhil.cli", "sim", "--quiet", *sim_args], env=env, check=True,
+    subprocess.run([sys.executable, "-c", _BOOT, "sim", "--quiet", *sim_args], env=env, check=True,
                    stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
