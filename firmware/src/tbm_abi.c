@@ -159,6 +159,12 @@ static const abi_field_t qp_cache_fields[] = {
     ABI_FIELD(tbm_qp_cache_t, kron_bw),
     ABI_FIELD(tbm_qp_cache_t, kron_a),
     ABI_FIELD(tbm_qp_cache_t, kron_b),
+    ABI_FIELD(tbm_qp_cache_t, metric_m),
+    ABI_FIELD(tbm_qp_cache_t, pm_step),
+    ABI_FIELD(tbm_qp_cache_t, pm_k),
+    ABI_FIELD(tbm_qp_cache_t, pm_r),
+    ABI_FIELD(tbm_qp_cache_t, pm_delta),
+    ABI_FIELD(tbm_qp_cache_t, pm_gamma),
 };
 
 static const abi_field_t qp_work_fields[] = {

@@ -104,14 +104,21 @@ long tbm_qp_iteration_bound(double L, double mu, double eps)
     return k < 0.0 ? 0L : (long)k;
 }
 
-/* Certificate of the stored matrix in the variables z = S zs, S = diag(s) (s NULL: identity),
- * i.e. of S fl(H) S with fl(H) the symmetric part of H rounded to tbm_real_t. */
+/* Certificate of the stored matrix in the variables w = T^-1 z, T block diagonal with blocks of
+ * mb variables, T_b = t1_b I + t2_b 1 1' (mb = 1: T = diag(t1); t1 NULL: the identity), i.e. of
+ * T fl(H) T with fl(H) the symmetric part of H rounded to tbm_real_t. */
 typedef struct {
-    double L;      /* upper bound of lambda_max(S fl(H) S) */
-    double mu;     /* lower bound of lambda_min(S fl(H) S); <= 0: not certified */
-    double lmin;   /* Jacobi eigenvalues of S H S in double */
+    double L;      /* upper bound of lambda_max(T fl(H) T) */
+    double mu;     /* lower bound of lambda_min(T fl(H) T); <= 0: not certified */
+    double lmin;   /* Jacobi eigenvalues of T H T in double */
     double lmax;
 } cert_t;
+
+typedef struct {
+    int mb;            /* block size of T */
+    const double *t1;  /* per block; NULL: T = I */
+    const double *t2;  /* per block; NULL: 0 */
+} transform_t;
 
 /* Entry (i, j) of the matrix the solver uses, exactly: the structured Hs when c->kron_m (tbm_qp.h),
  * else the symmetric part of H rounded to tbm_real_t. */
@@ -126,21 +133,47 @@ static double stored_entry(const tbm_qp_cache_t *c, const double *H, int n, int 
     return (double)(tbm_real_t)(0.5 * (H[i * n + j] + H[j * n + i]));
 }
 
-static void certify(const double *H, int n, const double *s, const tbm_qp_cache_t *c, tbm_qp_setup_work_t *work,
-                    cert_t *out)
+/* T_ik of the transform (zero outside i's block). */
+static double t_entry(const transform_t *t, int i, int k)
+{
+    const int b = i / t->mb;
+    if (t->t1 == NULL) {
+        return i == k ? 1.0 : 0.0;
+    }
+    if (k / t->mb != b) {
+        return 0.0;
+    }
+    return (i == k ? t->t1[b] : 0.0) + (t->t2 == NULL ? 0.0 : t->t2[b]);
+}
+
+static void certify(const double *H, int n, const transform_t *t, const tbm_qp_cache_t *c,
+                    tbm_qp_setup_work_t *work, cert_t *out)
 {
     double gersh = 0.0, frob2 = 0.0, round2 = 0.0, off, norm, L;
-    int i, j;
+    int i, j, k, l;
     for (i = 0; i < n; ++i) {
+        const int i0 = (i / t->mb) * t->mb;
         double row = 0.0;
         for (j = 0; j < n; ++j) {
-            const double sij = s == NULL ? 1.0 : s[i] * s[j];
-            const double hij = 0.5 * (H[i * n + j] + H[j * n + i]);
-            const double hr = stored_entry(c, H, n, i, j);
-            row += fabs(sij * hr);
-            frob2 += (sij * hr) * (sij * hr);
-            round2 += (sij * (hr - hij)) * (sij * (hr - hij));
-            work->a[i * n + j] = sij * hij;
+            const int j0 = (j / t->mb) * t->mb;
+            double hs = 0.0, hr = 0.0;
+            for (k = i0; k < i0 + t->mb; ++k) {
+                const double tik = t_entry(t, i, k);
+                if (tik == 0.0) {
+                    continue;
+                }
+                for (l = j0; l < j0 + t->mb; ++l) {
+                    const double w = tik * t_entry(t, j, l);
+                    if (w != 0.0) {
+                        hs += w * 0.5 * (H[k * n + l] + H[l * n + k]);
+                        hr += w * stored_entry(c, H, n, k, l);
+                    }
+                }
+            }
+            row += fabs(hr);
+            frob2 += hr * hr;
+            round2 += (hr - hs) * (hr - hs);
+            work->a[i * n + j] = hs;
         }
         if (row > gersh) {
             gersh = row;
@@ -220,15 +253,56 @@ static void detect_kron(tbm_qp_cache_t *c, const double *H, int n, double hmax)
     memset(c->kron_b, 0, sizeof(c->kron_b));
 }
 
+/* Block metric (tbm_qp.h): P_b = delta_b I + gamma_b 1 1' with delta_b = B_bb, gamma_b = A_bb of
+ * the structured product; certified into *out and taken (returns 1) when 2 <= m <=
+ * TBM_QP_METRIC_MAX_M, P is positive definite and its a-priori count, weighted by the cost of its
+ * projection, is below the count of *diag (the diagonal metric's certificate). */
+static int setup_block_metric(const tbm_qp_cache_t *c, const double *H, int n, double accuracy, const cert_t *diag,
+                              tbm_qp_setup_work_t *work, double *delta, double *gamma, cert_t *out)
+{
+    const int m = c->kron_m;
+    double t1[TBM_MAX_BLOCKS], t2[TBM_MAX_BLOCKS];
+    transform_t t;
+    long k_blk, k_diag;
+    int b;
+    if (m < 2 || m > TBM_QP_METRIC_MAX_M) {
+        return 0;
+    }
+    for (b = 0; b < c->kron_nb; ++b) {
+        const int r = b * m;
+        /* the double H's block diagonal in sum/difference coordinates */
+        gamma[b] = 0.5 * (H[r * n + r + 1] + H[(r + 1) * n + r]);
+        delta[b] = H[r * n + r] - gamma[b];
+        if (!(delta[b] > 0.0) || !(delta[b] + (double)m * gamma[b] > 0.0)) {
+            return 0;
+        }
+        /* T_b = P_b^(-1/2) = delta^(-1/2) (I - 1 1'/m) + (delta + m gamma)^(-1/2) 1 1'/m */
+        t1[b] = 1.0 / sqrt(delta[b]);
+        t2[b] = (1.0 / sqrt(delta[b] + (double)m * gamma[b]) - t1[b]) / (double)m;
+    }
+    t.mb = m;
+    t.t1 = t1;
+    t.t2 = t2;
+    certify(H, n, &t, c, work, out);
+    if (!(out->mu > 0.0)) {
+        return 0;
+    }
+    k_blk = tbm_qp_iteration_bound(out->L, out->mu < out->L ? out->mu : out->L, accuracy);
+    k_diag = tbm_qp_iteration_bound(diag->L, diag->mu < diag->L ? diag->mu : diag->L, accuracy);
+    return k_blk >= 0 && k_diag >= 0 &&
+           (double)k_blk * TBM_QP_METRIC_COST_NUM < (double)k_diag * TBM_QP_METRIC_COST_DEN;
+}
+
 tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *lb, const double *ub,
                        double accuracy, tbm_qp_setup_work_t *work)
 {
     int i, j;
     double hmax = 0.0;
     double s[TBM_MAX_NZ];
-    cert_t plain, jac, *use;
+    cert_t plain, jac, blk, *use;
     double sl, sm;
-    int jac_ok = 1;
+    double delta[TBM_MAX_BLOCKS], gamma[TBM_MAX_BLOCKS];
+    int jac_ok = 1, blk_ok;
     long bound;
 
     if (c == NULL || H == NULL || lb == NULL || ub == NULL || work == NULL) {
@@ -263,7 +337,10 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     }
     memset(c, 0, sizeof(*c));
     detect_kron(c, H, n, hmax);
-    certify(H, n, NULL, c, work, &plain);
+    {
+        const transform_t ident = {1, NULL, NULL};
+        certify(H, n, &ident, c, work, &plain);
+    }
     if (!(plain.mu > 0.0)) {
         return TBM_ERR_NOT_CONVEX;
     }
@@ -274,7 +351,8 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
         s[i] = d > 0.0 ? 1.0 / sqrt(d) : 1.0;
     }
     if (jac_ok) {
-        certify(H, n, s, c, work, &jac);
+        const transform_t diag = {1, s, NULL};
+        certify(H, n, &diag, c, work, &jac);
         /* kept only where it lowers the count: mu/L is what the count depends on */
         jac_ok = jac.mu > 0.0 && jac.mu * plain.L > plain.mu * jac.L;
     }
@@ -284,19 +362,25 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
         }
     }
     use = jac_ok ? &jac : &plain;
+    blk_ok = setup_block_metric(c, H, n, accuracy, use, work, delta, gamma, &blk);
+    if (blk_ok) {
+        use = &blk;
+    }
     if (use->mu > use->L) {
         use->mu = use->L;
     }
     c->n = n;
-    c->scaled = jac_ok;
+    c->scaled = jac_ok && !blk_ok;
     c->diam2 = 0.0;
     c->L = use->L;
     c->mu = use->mu;
     for (i = 0; i < n; ++i) {
         c->lb[i] = (tbm_real_t)lb[i];
         c->ub[i] = (tbm_real_t)ub[i];
-        /* D^2 of the scaled box */
-        c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]) / (s[i] * s[i]);
+        if (!blk_ok) {
+            /* D^2 of the scaled box */
+            c->diam2 += (ub[i] - lb[i]) * (ub[i] - lb[i]) / (s[i] * s[i]);
+        }
         /* Projected step of the scaled problem, written in z: z = P(y - s_i^2 / L g_i). */
         c->step[i] = (tbm_real_t)(s[i] * s[i] / c->L);
         c->metric[i] = (tbm_real_t)(1.0 / (s[i] * s[i]));
@@ -304,6 +388,26 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
             /* Store the symmetric part (structured: Hs, rounded once more on the diagonal); the
              * bounds refer to the matrix the products use. */
             c->H[i * n + j] = (tbm_real_t)stored_entry(c, H, n, i, j);
+        }
+    }
+    if (blk_ok) {
+        const int m = c->kron_m;
+        int b;
+        c->metric_m = m;
+        for (b = 0; b < c->kron_nb; ++b) {
+            /* D^2: the largest ||x||_P^2 over |x_i| <= w_i is delta |w|^2 + gamma (sum w)^2 for
+             * gamma >= 0 (all x_i = w_i); for gamma < 0 delta |w|^2 bounds it from above. */
+            double w2 = 0.0, ws = 0.0;
+            for (i = b * m; i < (b + 1) * m; ++i) {
+                w2 += (ub[i] - lb[i]) * (ub[i] - lb[i]);
+                ws += ub[i] - lb[i];
+            }
+            c->diam2 += delta[b] * w2 + (gamma[b] > 0.0 ? gamma[b] * ws * ws : 0.0);
+            c->pm_step[b] = (tbm_real_t)(1.0 / (delta[b] * c->L));
+            c->pm_k[b] = (tbm_real_t)(gamma[b] / (delta[b] + (double)m * gamma[b]));
+            c->pm_r[b] = (tbm_real_t)(gamma[b] / delta[b]);
+            c->pm_delta[b] = (tbm_real_t)delta[b];
+            c->pm_gamma[b] = (tbm_real_t)gamma[b];
         }
     }
     sl = sqrt(c->L);
@@ -432,6 +536,177 @@ static void fgm_update(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
     } while (++y != end);
 }
 
+/* Block metric (tbm_qp.h): with a_i = v_i - ub_i and b_i = v_i - lb_i, clamp(v_i - rho, lb_i, ub_i)
+ * = v_i - clamp(rho, a_i, b_i), so F(rho) = rho + r sum_i clamp(rho, a_i, b_i): increasing
+ * (1 + r m > 0: P_b positive definite), linear between its breakpoints {a_i, b_i} and of slope 1
+ * outside them. lo is the largest breakpoint with F <= 0, hi the smallest with F > 0: adjacent,
+ * the root between them. A NaN v gives a NaN rho, which the clamps that follow map into the box. */
+static tbm_real_t block_shift(const tbm_real_t *a, const tbm_real_t *b, int m, tbm_real_t r)
+{
+    tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
+    int have_lo = 0, have_hi = 0, e, j;
+    for (e = 0; e < 2 * m; ++e) {
+        const tbm_real_t x = e < m ? a[e] : b[e - m];
+        tbm_real_t h = (tbm_real_t)0, fx;
+        for (j = 0; j < m; ++j) {
+            h += clamp(x, a[j], b[j]);
+        }
+        fx = x + r * h;
+        if (fx <= (tbm_real_t)0) {
+            if (!have_lo || x > lo) {
+                lo = x;
+                flo = fx;
+                have_lo = 1;
+            }
+        } else if (!have_hi || x < hi) {
+            hi = x;
+            fhi = fx;
+            have_hi = 1;
+        }
+    }
+    if (!have_lo) {
+        return hi - fhi;
+    }
+    if (!have_hi) {
+        return lo - flo;
+    }
+    return fhi > flo ? lo - flo * (hi - lo) / (fhi - flo) : lo;
+}
+
+/* block_shift() for m = 2, written out: clamp(a_i, a_i, b_i) = a_i, so F at each breakpoint needs
+ * the other variable's clamp only. */
+static tbm_real_t block_shift2(tbm_real_t a0, tbm_real_t b0, tbm_real_t a1, tbm_real_t b1, tbm_real_t r)
+{
+    tbm_real_t x[4], fx[4];
+    tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
+    int have_lo = 0, have_hi = 0, e;
+    x[0] = a0;
+    x[1] = b0;
+    x[2] = a1;
+    x[3] = b1;
+    fx[0] = a0 + r * (a0 + clamp(a0, a1, b1));
+    fx[1] = b0 + r * (b0 + clamp(b0, a1, b1));
+    fx[2] = a1 + r * (a1 + clamp(a1, a0, b0));
+    fx[3] = b1 + r * (b1 + clamp(b1, a0, b0));
+    for (e = 0; e < 4; ++e) {
+        if (fx[e] <= (tbm_real_t)0) {
+            if (!have_lo || x[e] > lo) {
+                lo = x[e];
+                flo = fx[e];
+                have_lo = 1;
+            }
+        } else if (!have_hi || x[e] < hi) {
+            hi = x[e];
+            fhi = fx[e];
+            have_hi = 1;
+        }
+    }
+    if (!have_lo) {
+        return hi - fhi;
+    }
+    if (!have_hi) {
+        return lo - flo;
+    }
+    return fhi > flo ? lo - flo * (hi - lo) / (fhi - flo) : lo;
+}
+
+/* Block metric: z = argmin over the box of ||z - v||_P, v = y - P^-1 g / L (tbm_qp.h), block by
+ * block: z_i = v_i - clamp(rho, a_i, b_i), rho = 0 when v is in the box. z may be g (each block
+ * reads its g before it writes z). */
+static void block_step(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, const tbm_real_t *y,
+                       const tbm_real_t *g, tbm_real_t *z)
+{
+    const int m = c->metric_m;
+    const int nb = c->n / m;
+    int blk, i;
+    for (blk = 0; blk < nb; ++blk) {
+        const int o = blk * m;
+        tbm_real_t v[TBM_QP_METRIC_MAX_M], a[TBM_QP_METRIC_MAX_M], b[TBM_QP_METRIC_MAX_M];
+        tbm_real_t gs = (tbm_real_t)0, rho = (tbm_real_t)0;
+        int inside = 1;
+        for (i = 0; i < m; ++i) {
+            gs += g[o + i];
+        }
+        gs *= c->pm_k[blk];
+        for (i = 0; i < m; ++i) {
+            v[i] = y[o + i] - c->pm_step[blk] * (g[o + i] - gs);
+            a[i] = v[i] - ub[o + i];
+            b[i] = v[i] - lb[o + i];
+            inside = inside && a[i] <= (tbm_real_t)0 && b[i] >= (tbm_real_t)0;
+        }
+        if (!inside) {
+            rho = block_shift(a, b, m, c->pm_r[blk]);
+        }
+        for (i = 0; i < m; ++i) {
+            z[o + i] = clamp(v[i] - rho, lb[o + i], ub[o + i]);
+        }
+    }
+}
+
+/* block_step() for m = 2 (the default layouts), as a pointer walk that -Os keeps in registers. */
+static void block_step2(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, const tbm_real_t *y,
+                        const tbm_real_t *g, tbm_real_t *z)
+{
+    const tbm_real_t *st = c->pm_step;
+    const tbm_real_t *pk = c->pm_k;
+    const tbm_real_t *pr = c->pm_r;
+    tbm_real_t *const end = z + c->n;
+    do {
+        const tbm_real_t g0 = g[0], g1 = g[1];
+        const tbm_real_t gs = (g0 + g1) * *pk++;
+        const tbm_real_t v0 = y[0] - *st * (g0 - gs);
+        const tbm_real_t v1 = y[1] - *st++ * (g1 - gs);
+        const tbm_real_t a0 = v0 - ub[0], b0 = v0 - lb[0], a1 = v1 - ub[1], b1 = v1 - lb[1];
+        tbm_real_t rho = (tbm_real_t)0;
+        if (!(a0 <= (tbm_real_t)0 && b0 >= (tbm_real_t)0 && a1 <= (tbm_real_t)0 && b1 >= (tbm_real_t)0)) {
+            rho = block_shift2(a0, b0, a1, b1, *pr);
+        }
+        ++pr;
+        z[0] = clamp(v0 - rho, lb[0], ub[0]);
+        z[1] = clamp(v1 - rho, lb[1], ub[1]);
+        y = &y[2];
+        g = &g[2];
+        lb = &lb[2];
+        ub = &ub[2];
+        z = &z[2];
+    } while (z != end);
+}
+
+/* Block metric: the accelerated step, z = block_step(y, g) (into g), then the momentum. */
+static void fgm_update_block(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub, tbm_real_t beta,
+                             tbm_real_t *g, tbm_real_t *y, tbm_real_t *z_prev)
+{
+    int i;
+    if (c->metric_m == 2) {
+        block_step2(c, lb, ub, y, g, g);
+    } else {
+        block_step(c, lb, ub, y, g, g);
+    }
+    for (i = 0; i < c->n; ++i) {
+        const tbm_real_t z = g[i];
+        y[i] = z + beta * (z - z_prev[i]);
+        z_prev[i] = z;
+    }
+}
+
+/* ||x||_P^2 of the block metric. */
+static tbm_real_t block_norm2(const tbm_qp_cache_t *c, const tbm_real_t *x)
+{
+    const int m = c->metric_m;
+    const int nb = c->n / m;
+    tbm_real_t acc = (tbm_real_t)0;
+    int b, i;
+    for (b = 0; b < nb; ++b) {
+        tbm_real_t q = (tbm_real_t)0, sum = (tbm_real_t)0;
+        for (i = b * m; i < (b + 1) * m; ++i) {
+            q += x[i] * x[i];
+            sum += x[i];
+        }
+        acc += c->pm_delta[b] * q + c->pm_gamma[b] * sum * sum;
+    }
+    return acc;
+}
+
 /* Smallest k <= bound_iterations with d2 <= online_t0 online_growth^k (the table of
  * tbm_qp_solve_certified, one multiplication per entry); a NaN d2 gives the a-priori count. */
 static int online_count(const tbm_qp_cache_t *c, tbm_real_t d2)
@@ -466,6 +741,10 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
                            c->kron_m * c->kron_nb != c->n || c->kron_bw < 0 || c->kron_bw >= c->kron_nb)) {
         return TBM_ERR_STATE; /* a structured product that does not fit the cache's n */
     }
+    if (c->metric_m != 0 && (c->metric_m < 2 || c->metric_m > TBM_QP_METRIC_MAX_M || c->n % c->metric_m != 0 ||
+                             c->n / c->metric_m > TBM_MAX_BLOCKS)) {
+        return TBM_ERR_STATE; /* a block metric that does not fit the cache's n */
+    }
     if (iterations < 0) {
         return TBM_ERR_SETTING;
     }
@@ -485,12 +764,27 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
     }
     /* Initial projected gradient step: z_0 = P(y0 - S^2 g / L). */
     gradient(c, sol->z, f, work->g);
-    for (i = 0; i < n; ++i) {
-        const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], lb[i], ub[i]);
-        const tbm_real_t d = sol->z[i] - z;
-        d2 += c->metric[i] * d * d;
-        work->z_prev[i] = z;
-        work->y[i] = z;
+    if (c->metric_m > 0) {
+        /* the block metric: z_0 into g, d2 = ||y0 - z_0||_P^2 (y as scratch) */
+        if (c->metric_m == 2) {
+            block_step2(c, lb, ub, sol->z, work->g, work->g);
+        } else {
+            block_step(c, lb, ub, sol->z, work->g, work->g);
+        }
+        for (i = 0; i < n; ++i) {
+            work->y[i] = sol->z[i] - work->g[i];
+        }
+        d2 = block_norm2(c, work->y);
+        memcpy(work->z_prev, work->g, (size_t)n * sizeof(tbm_real_t));
+        memcpy(work->y, work->g, (size_t)n * sizeof(tbm_real_t));
+    } else {
+        for (i = 0; i < n; ++i) {
+            const tbm_real_t z = clamp(sol->z[i] - c->step[i] * work->g[i], lb[i], ub[i]);
+            const tbm_real_t d = sol->z[i] - z;
+            d2 += c->metric[i] * d * d;
+            work->z_prev[i] = z;
+            work->y[i] = z;
+        }
     }
     if (online) {
         /* ||G||^2 = L^2 d2 is the squared gradient mapping of the scaled problem at y0 (tbm_qp.h) */
@@ -498,9 +792,16 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
         iterations = need < iterations ? need : iterations;
     }
     /* Accelerated iterations: z = P(y - S^2 g(y) / L), y = z + beta (z - z_prev). */
-    for (k = 0; k < iterations; ++k) {
-        gradient(c, work->y, f, work->g);
-        fgm_update(c, lb, ub, beta, work->g, work->y, work->z_prev);
+    if (c->metric_m > 0) {
+        for (k = 0; k < iterations; ++k) {
+            gradient(c, work->y, f, work->g);
+            fgm_update_block(c, lb, ub, beta, work->g, work->y, work->z_prev);
+        }
+    } else {
+        for (k = 0; k < iterations; ++k) {
+            gradient(c, work->y, f, work->g);
+            fgm_update(c, lb, ub, beta, work->g, work->y, work->z_prev);
+        }
     }
     for (i = 0; i < n; ++i) {
         if (!isfinite(work->z_prev[i])) {

@@ -1019,7 +1019,7 @@ static void test_invalid_inputs(void)
 /* H = A (x) 1 1' + B (x) I_m into qp (n = m nb, block-major) with A = G G' / nb + 0.1 I (G random) and
  * B of bandwidth bw (diagonal 2 + bw, off-diagonals random in [-0.5, 0.5)), which is positive definite;
  * f random, box [-1, 1] with a few bounds active. */
-static void structured_qp(int m, int nb, int bw)
+static void structured_qp_scaled(int m, int nb, int bw, double a_scale)
 {
     static double G[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS], A[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS],
         B[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS];
@@ -1035,7 +1035,7 @@ static void structured_qp(int m, int nb, int bw)
             for (k = 0; k < nb; ++k) {
                 a += G[b * nb + k] * G[c * nb + k] / (double)nb;
             }
-            A[b * nb + c] = A[c * nb + b] = a;
+            A[b * nb + c] = A[c * nb + b] = a_scale * a;
             B[b * nb + c] = B[c * nb + b] = b == c ? 2.0 + (double)bw : (dist <= bw ? 0.5 * lcg_uniform() : 0.0);
         }
     }
@@ -1050,6 +1050,220 @@ static void structured_qp(int m, int nb, int bw)
         qp.lb[i] = -1.0;
         qp.ub[i] = 1.0;
     }
+}
+
+static void structured_qp(int m, int nb, int bw) { structured_qp_scaled(m, nb, bw, 1.0); }
+
+/* The block metric's transform T = P^(-1/2), block b: t1 I + t2 1 1' (tbm_qp.h), from the cache. */
+static void block_transform(int m, int b, double *t1, double *t2)
+{
+    const double d = (double)cache.pm_delta[b], g = (double)cache.pm_gamma[b];
+    *t1 = 1.0 / sqrt(d);
+    *t2 = (1.0 / sqrt(d + (double)m * g) - *t1) / (double)m;
+}
+
+/* The P-norm projection of v onto [lb, ub] for one block, independently of the solver: bisection
+ * on rho of rho - r sum_i (clamp(v_i - rho) - v_i) = 0 (increasing), 200 halvings in double. */
+static void project_block_ref(const double *v, const double *lb, const double *ub, int m, double r, double *z)
+{
+    double lo = -1e6, hi = 1e6;
+    int it, i;
+    for (it = 0; it < 200; ++it) {
+        const double rho = 0.5 * (lo + hi);
+        double h = 0.0;
+        for (i = 0; i < m; ++i) {
+            const double t = v[i] - rho;
+            h += (t < lb[i] ? lb[i] : (t > ub[i] ? ub[i] : t)) - v[i];
+        }
+        if (rho - r * h > 0.0) {
+            hi = rho;
+        } else {
+            lo = rho;
+        }
+    }
+    for (i = 0; i < m; ++i) {
+        const double t = v[i] - 0.5 * (lo + hi);
+        z[i] = t < lb[i] ? lb[i] : (t > ub[i] ? ub[i] : t);
+    }
+}
+
+/*
+ * The block metric (tbm_qp.h). A structured H whose sum directions (A (x) 1 1', scaled up 300x)
+ * dwarf the differences (B): for m = 2, 3 and 4
+ *  - it is taken (metric_m = m), and only because its a-priori count, times the cost factor, is
+ *    below Jacobi's (the documented certificate with s_i = 1/sqrt(H_ii));
+ *  - delta_b = B_bb, gamma_b = A_bb, and its L, mu bound the extreme eigenvalues of T Hs T
+ *    (bisection), D^2 is the documented one;
+ *  - the initial step (0 iterations) is the P-norm projection of v = y0 - P^-1 g(y0) / L, by the
+ *    bisection above, and stays in the box exactly; from a start far outside (every block's v
+ *    outside the box) as well as from the centre;
+ *  - at the a-priori count for eps = 1e-6 the natural residual is at the rounding floor and the
+ *    gap to a 4000-iteration solution within eps L/2 D^2.
+ * At the unscaled A of test_structured_product the diagonal metric stays (metric_m = 0).
+ */
+static void test_block_metric(void)
+{
+    static const int ms[] = {2, 3, 4};
+    static double zref[TBM_MAX_NZ], v[TBM_QP_METRIC_MAX_M], lbb[TBM_MAX_NZ], ubb[TBM_MAX_NZ], zb[TBM_QP_METRIC_MAX_M];
+    static tbm_real_t zlong[TBM_MAX_NZ];
+    const double tol = TBM_USE_DOUBLE ? 1e-9 : 2e-4;
+    size_t mi;
+    int i, j, k, l;
+    for (mi = 0; mi < sizeof(ms) / sizeof(ms[0]); ++mi) {
+        const int m = ms[mi], nb = 8, n = m * nb;
+        double Ls, mus, lmin, lmax, d2 = 0.0, fz, fl, bound;
+        long k_diag;
+        int start;
+        structured_qp_scaled(m, nb, 1, 300.0);
+        setup_qp(1e-6);
+        TEST_ASSERT_EQUAL_INT_MESSAGE(m, cache.kron_m, td_msg("m=%d: structure", m));
+        TEST_ASSERT_EQUAL_INT_MESSAGE(m, cache.metric_m, td_msg("m=%d: block metric taken", m));
+        TEST_ASSERT_EQUAL_INT(0, cache.scaled);
+        for (i = 0; i < n; ++i) {
+            static double s[TBM_MAX_NZ];
+            s[i] = 1.0 / sqrt(qp.H[i * n + i]);
+            if (i == n - 1) {
+                documented_certificate(s, &Ls, &mus);
+            }
+        }
+        k_diag = tbm_qp_iteration_bound(Ls, mus, 1e-6);
+        TEST_ASSERT_TRUE_MESSAGE((long)cache.bound_iterations * TBM_QP_METRIC_COST_NUM < k_diag * TBM_QP_METRIC_COST_DEN,
+                                 td_msg("m=%d: block %d vs Jacobi %ld", m, cache.bound_iterations, k_diag));
+        printf("block metric m=%d: a-priori count %d, Jacobi's %ld\n", m, cache.bound_iterations, k_diag);
+        for (k = 0; k < nb; ++k) {
+            const int r = k * m;
+            const double g = qp.H[r * n + r + 1], d = qp.H[r * n + r] - g;
+            double w2 = 0.0, ws = 0.0;
+            TEST_ASSERT_TRUE(cache.pm_gamma[k] == (tbm_real_t)g);
+            TEST_ASSERT_TRUE(cache.pm_delta[k] == (tbm_real_t)d);
+            TEST_ASSERT_TRUE(cache.pm_step[k] == (tbm_real_t)(1.0 / (d * cache.L)));
+            TEST_ASSERT_TRUE(cache.pm_k[k] == (tbm_real_t)(g / (d + (double)m * g)));
+            TEST_ASSERT_TRUE(cache.pm_r[k] == (tbm_real_t)(g / d));
+            for (i = r; i < r + m; ++i) {
+                w2 += (qp.ub[i] - qp.lb[i]) * (qp.ub[i] - qp.lb[i]);
+                ws += qp.ub[i] - qp.lb[i];
+            }
+            d2 += d * w2 + (g > 0.0 ? g * ws * ws : 0.0);
+        }
+        TEST_ASSERT_DOUBLE_WITHIN(1e-12 * d2, d2, cache.diam2);
+        /* T Hs T with T from the stored (rounded) delta, gamma: the certificate refers to it */
+        for (i = 0; i < n; ++i) {
+            for (j = 0; j < n; ++j) {
+                double acc = 0.0;
+                for (k = (i / m) * m; k < (i / m + 1) * m; ++k) {
+                    for (l = (j / m) * m; l < (j / m + 1) * m; ++l) {
+                        double a1, a2, b1, b2;
+                        block_transform(m, i / m, &a1, &a2);
+                        block_transform(m, j / m, &b1, &b2);
+                        acc += ((i == k ? a1 : 0.0) + a2) * stored_h(k, l) * ((j == l ? b1 : 0.0) + b2);
+                    }
+                }
+                scaled_m[i * n + j] = acc;
+            }
+        }
+        eig_bisect(scaled_m, n, &lmin, &lmax);
+        TEST_ASSERT_TRUE_MESSAGE(cache.L >= lmax * (1.0 - 4.0 * UNIT_ROUNDOFF) && cache.L <= lmax * (1.0 + 1e-3),
+                                 td_msg("m=%d: L %.9g vs %.9g", m, cache.L, lmax));
+        TEST_ASSERT_TRUE_MESSAGE(cache.mu <= lmin + 4.0 * UNIT_ROUNDOFF * lmax && cache.mu >= lmin - 1e-3 * lmax,
+                                 td_msg("m=%d: mu %.9g vs %.9g", m, cache.mu, lmin));
+        /* the initial step is the P-norm projection; from the centre and from far outside */
+        for (start = 0; start < 3; ++start) {
+            int outside = 0;
+            for (i = 0; i < n; ++i) {
+                /* 1: every v far outside (a corner) */
+                z0_r[i] = start == 1 ? (tbm_real_t)(i % 2 == 0 ? 0.9 : -0.9) : (tbm_real_t)0;
+                f_r[i] = (tbm_real_t)(qp.f[i] + (start == 1 ? (i % 2 == 0 ? -1e3 : 1e3) : 0.0));
+            }
+            if (start == 2) {
+                /* from z0 = 0 the f that gives v = (1.3, 0.2, ..., 0.2) in every block: only the
+                 * first variable outside, and the P projection moves the others (gamma > 0) */
+                for (k = 0; k < nb; ++k) {
+                    const double st = (double)cache.pm_step[k], kk = (double)cache.pm_k[k];
+                    const double vs = 1.3 + 0.2 * (double)(m - 1);
+                    const double gs = -vs / (st * (1.0 - (double)m * kk));
+                    for (i = 0; i < m; ++i) {
+                        f_r[k * m + i] = (tbm_real_t)(-(i == 0 ? 1.3 : 0.2) / st + kk * gs);
+                    }
+                }
+            }
+            solve(z0_r, 0);
+            for (k = 0; k < nb; ++k) {
+                double gsum = 0.0, g[TBM_QP_METRIC_MAX_M];
+                for (i = 0; i < m; ++i) {
+                    const int r = k * m + i;
+                    g[i] = (double)f_r[r];
+                    for (j = 0; j < n; ++j) {
+                        g[i] += stored_h(r, j) * (double)z0_r[j];
+                    }
+                    gsum += g[i];
+                }
+                for (i = 0; i < m; ++i) {
+                    const int r = k * m + i;
+                    v[i] = (double)z0_r[r] -
+                           (double)cache.pm_step[k] * (g[i] - (double)cache.pm_k[k] * gsum);
+                    lbb[i] = qp.lb[r];
+                    ubb[i] = qp.ub[r];
+                }
+                project_block_ref(v, lbb, ubb, m, (double)cache.pm_r[k], zb);
+                for (i = 0; i < m; ++i) {
+                    const int r = k * m + i;
+                    /* a block whose projection is not the plain clamp */
+                    const double cl = v[i] < lbb[i] ? lbb[i] : (v[i] > ubb[i] ? ubb[i] : v[i]);
+                    outside += fabs(cl - zb[i]) > 1e-3;
+                    TEST_ASSERT_TRUE(sol.z[r] >= (tbm_real_t)qp.lb[r] && sol.z[r] <= (tbm_real_t)qp.ub[r]);
+                    TEST_ASSERT_DOUBLE_WITHIN_MESSAGE(tol * (1.0 + fabs(v[i])), zb[i], (double)sol.z[r],
+                                                      td_msg("m=%d start %d block %d: P projection", m, start, k));
+                }
+            }
+            if (start == 2) {
+                TEST_ASSERT_TRUE_MESSAGE(outside >= nb / 2, td_msg("m=%d: %d coupled projections", m, outside));
+            }
+        }
+        for (i = 0; i < n; ++i) {
+            f_r[i] = (tbm_real_t)qp.f[i];
+        }
+        /* accuracy at the a-priori count against a long run of the same method */
+        solve(NULL, 4000);
+        memcpy(zlong, sol.z, sizeof(zlong));
+        for (i = 0; i < n; ++i) {
+            zref[i] = (double)zlong[i];
+        }
+        fl = 0.0;
+        for (i = 0; i < n; ++i) {
+            double hz = 0.0;
+            for (j = 0; j < n; ++j) {
+                hz += stored_h(i, j) * zref[j];
+            }
+            fl += 0.5 * zref[i] * hz + qp.f[i] * zref[i];
+        }
+        solve(NULL, cache.bound_iterations);
+        TEST_ASSERT_EQUAL_INT(TBM_QP_CERTIFIED, sol.status);
+        fz = 0.0;
+        for (i = 0; i < n; ++i) {
+            double hz = 0.0;
+            for (j = 0; j < n; ++j) {
+                hz += stored_h(i, j) * (double)sol.z[j];
+            }
+            fz += 0.5 * (double)sol.z[i] * hz + qp.f[i] * (double)sol.z[i];
+        }
+        bound = 1e-6 * cache.L / 2.0 * cache.diam2;
+        TEST_ASSERT_TRUE_MESSAGE(fz - fl <= bound + (TBM_USE_DOUBLE ? 1e-9 : 1e-3) * (1.0 + fabs(fl)),
+                                 td_msg("m=%d: f - f_long = %.3g > eps L/2 D^2 = %.3g", m, fz - fl, bound));
+        TEST_ASSERT_TRUE_MESSAGE(residual_double(zlong) <= (TBM_USE_DOUBLE ? 1e-9 : 1e-3),
+                                 td_msg("m=%d: long-run residual %.3g", m, residual_double(zlong)));
+    }
+    /* the unscaled structured QP: the diagonal metric */
+    structured_qp(2, 10, 1);
+    setup_qp(1e-4);
+    TEST_ASSERT_EQUAL_INT(0, cache.metric_m);
+    /* a block metric that does not fit n is refused */
+    structured_qp_scaled(2, 8, 1, 300.0);
+    setup_qp(1e-4);
+    TEST_ASSERT_EQUAL_INT(2, cache.metric_m);
+    cache.metric_m = 3;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, tbm_qp_solve(&cache, f_r, NULL, 5, &qp_work, &sol));
+    cache.metric_m = TBM_QP_METRIC_MAX_M + 1;
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_STATE, tbm_qp_solve(&cache, f_r, NULL, 5, &qp_work, &sol));
 }
 
 /*
@@ -1160,5 +1374,6 @@ int main(void)
     RUN_TEST(test_invalid_inputs);
     RUN_TEST(test_warm_start_is_clamped);
     RUN_TEST(test_structured_product);
+    RUN_TEST(test_block_metric);
     return UNITY_END();
 }

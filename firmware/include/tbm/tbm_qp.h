@@ -81,7 +81,40 @@
  * the float build Hs is as close to H as the dense fl(H) up to a factor of a few. The
  * certificate (L, mu, the counts) is computed as before, with the perturbation of the stored
  * matrix measured as ||Hs - H||_F instead of ||fl(H) - H||_F: it refers to the matrix used.
+ *
+ * Block metric. A diagonal scaling cannot tell a block's sum direction (1, ..., 1) from its
+ * difference directions, and the two can be scaled very differently: the tracking term acts on the
+ * sum of an agent's torques and grows with the horizon's long blocks, the move and sharing
+ * penalties act on the differences. With the structured product, the method can instead run in
+ * the metric ||x||_P^2 = x' P x with P block diagonal, P_b = delta_b I + gamma_b 1 1' (m x m),
+ * delta_b = B_bb and gamma_b = A_bb: Jacobi's scaling in the block's sum and difference
+ * coordinates (P_b's eigenvalues are delta_b + m gamma_b on 1 and delta_b on the differences, the
+ * diagonal of H in those coordinates). It is the method above on the variables w = P^(1/2) z
+ * (Nesterov's theorem holds on any closed convex set, here P^(1/2) times the box), so L and mu
+ * bound the eigenvalues of P^(-1/2) Hs P^(-1/2), D^2 = max ||z - z'||_P^2 over the box and d2 =
+ * ||y0 - z_0||_P^2; written in z one step is the projection in the P norm
+ *
+ *     z = argmin_{lb <= z <= ub} ||z - v||_P,   v = y - P^-1 (H y + f) / L,
+ *
+ * with P_b^-1 = (I - k_b 1 1') / delta_b, k_b = gamma_b / (delta_b + m gamma_b). Its KKT
+ * conditions give, block by block, z_i = clamp(v_i - rho, lb_i, ub_i) with rho the root of the
+ * increasing piecewise-linear F(rho) = rho - (gamma_b/delta_b) sum_i (clamp(v_i - rho) - v_i)
+ * (increasing because P_b is positive definite): found exactly from F at the 2m breakpoints
+ * v_i - ub_i, v_i - lb_i and one linear interpolation (one division) when the unprojected v is
+ * outside the box, rho = 0 when it is inside. tbm_qp_setup() takes it, for 2 <= m <=
+ * TBM_QP_METRIC_MAX_M, where it lowers the a-priori count enough to pay for its projection
+ * (TBM_QP_METRIC_COST below), else the diagonal (Jacobi or none) one; cache.metric_m says which.
+ * At Hp = 1000 it keeps the count of Hp = 300 (docs/controller.md).
  */
+
+/** Largest block size m of the block metric (its projection scans 2m breakpoints). */
+#define TBM_QP_METRIC_MAX_M 4
+
+/** The block metric is taken when its a-priori count times TBM_QP_METRIC_COST_NUM /
+ * TBM_QP_METRIC_COST_DEN is below the diagonal metric's: the cost of one of its iterations
+ * relative to a diagonal one (measured on the Cortex-M4F, docs/controller.md). */
+#define TBM_QP_METRIC_COST_NUM 17
+#define TBM_QP_METRIC_COST_DEN 10
 #ifndef TBM_QP_H
 #define TBM_QP_H
 
@@ -107,7 +140,7 @@ typedef struct {
     double mu;                              /**< lower bound of lambda_min(S H S), > 0 */
     double lambda_min;                      /**< lambda_min of the double H, unscaled (Jacobi) */
     double lambda_max;                      /**< lambda_max of the double H, unscaled (Jacobi) */
-    double diam2;                           /**< D^2 = sum (ub - lb)^2 / s^2 */
+    double diam2;                           /**< D^2: the squared diameter of the box in the metric */
     double accuracy;                        /**< eps the certificate refers to */
     int bound_iterations;                   /**< a-priori iterations for accuracy (tbm_qp_iteration_bound) */
     tbm_real_t online_t0;                   /**< T_0 of the online count, rounded down */
@@ -117,6 +150,12 @@ typedef struct {
     int kron_bw;                            /**< structured product: bandwidth of B, |b - c| <= bw where B_bc != 0 */
     tbm_real_t kron_a[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< structured product: A, N x N row-major */
     tbm_real_t kron_b[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< structured product: B, N x N row-major */
+    int metric_m;                           /**< block metric (below): block size m (n / m blocks); 0: the diagonal metric of step/metric */
+    tbm_real_t pm_step[TBM_MAX_BLOCKS];     /**< block metric: 1 / (delta_b L) */
+    tbm_real_t pm_k[TBM_MAX_BLOCKS];        /**< block metric: gamma_b / (delta_b + m gamma_b), P_b^-1 = (I - k 1 1') / delta_b */
+    tbm_real_t pm_r[TBM_MAX_BLOCKS];        /**< block metric: gamma_b / delta_b (the projection's shift) */
+    tbm_real_t pm_delta[TBM_MAX_BLOCKS];    /**< block metric: delta_b of P_b = delta_b I + gamma_b 1 1' */
+    tbm_real_t pm_gamma[TBM_MAX_BLOCKS];    /**< block metric: gamma_b */
 } tbm_qp_cache_t;
 
 /** Workspace of one solve (caller-owned, reused). */

@@ -489,6 +489,12 @@ STRUCTS: dict[str, Struct] = {
         Field('kron_bw', 'int', '', ()),
         Field('kron_a', 'real', '', (lambda L: L["max_blocks"] * L["max_blocks"],)),
         Field('kron_b', 'real', '', (lambda L: L["max_blocks"] * L["max_blocks"],)),
+        Field('metric_m', 'int', '', ()),
+        Field('pm_step', 'real', '', (lambda L: L["max_blocks"],)),
+        Field('pm_k', 'real', '', (lambda L: L["max_blocks"],)),
+        Field('pm_r', 'real', '', (lambda L: L["max_blocks"],)),
+        Field('pm_delta', 'real', '', (lambda L: L["max_blocks"],)),
+        Field('pm_gamma', 'real', '', (lambda L: L["max_blocks"],)),
     )),
     'qp_work': Struct('tbm_qp_work_t', 'QPWork', False, (
         Field('y', 'real', '', (lambda L: L["max_nz"],)),
