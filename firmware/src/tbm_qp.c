@@ -165,7 +165,7 @@ static void certify(const double *H, int n, const transform_t *t, const tbm_qp_c
                 for (l = j0; l < j0 + t->mb; ++l) {
                     const double w = tik * t_entry(t, j, l);
                     if (w != 0.0) {
-                        hs += w * 0.5 * (H[k * n + l] + H[l * n + k]);
+                        hs += w * (0.5 * (H[k * n + l] + H[l * n + k]));
                         hr += w * stored_entry(c, H, n, k, l);
                     }
                 }
