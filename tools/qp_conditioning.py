@@ -4,7 +4,8 @@
 
 For each weight set, builds agent 0 of the default n = 4, M = 2 sequential controller through the
 binding and prints: condition number lambda_max/lambda_min of its Hessian (torques scaled to
-[0, 1]), the a-priori iteration count for the configured accuracy, and the most iterations a solve
+[0, 1]), L/mu of the metric the solver runs in (identity, Jacobi or the block metric, tbm_qp.h),
+the a-priori iteration count for the configured accuracy, and the most iterations a solve
 runs (capped by qp_max_iterations; a certified solve stops earlier when its warm start allows, see
 tbm_qp.h). Usage: python3 tools/qp_conditioning.py [--accuracy 1e-4]
 """
@@ -38,13 +39,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agents", type=int, default=2)
     args = ap.parse_args(argv)
     params = native.default_params(args.motors)
-    print("| r_du | w_share | Hp | terminal | n_z | condition | a-priori iterations | most iterations per solve |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| r_du | w_share | Hp | terminal | n_z | condition | L/mu of the solver's metric | a-priori iterations | "
+          "most iterations per solve |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r_du, w_share, hp, term in CASES:
         s = native.default_settings(args.motors, args.agents, "sequential", r_du=r_du, w_share=w_share,
                                     horizon=hp, terminal_cost=term, qp_accuracy=args.accuracy)
         f = native.Agent(params, s, 0).facts()
-        print(f"| {r_du:g} | {w_share:g} | {hp} | {term} | {f.n_z} | {f.condition:.3g} | {f.bound_iterations} | "
+        print(f"| {r_du:g} | {w_share:g} | {hp} | {term} | {f.n_z} | {f.condition:.3g} | {f.L / f.mu:.3g} | "
+              f"{f.bound_iterations} | "
               f"{f.qp_iterations}{'' if f.certified else ' (capped: not certified)'} |")
     return 0
 
