@@ -261,7 +261,8 @@ static int setup_block_metric(const tbm_qp_cache_t *c, const double *H, int n, d
                               tbm_qp_setup_work_t *work, double *delta, double *gamma, cert_t *out)
 {
     const int m = c->kron_m;
-    double t1[TBM_MAX_BLOCKS], t2[TBM_MAX_BLOCKS];
+    double t1[TBM_MAX_BLOCKS];
+    double t2[TBM_MAX_BLOCKS];
     transform_t t;
     long k_blk, k_diag;
     int b;
@@ -301,7 +302,8 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     double s[TBM_MAX_NZ];
     cert_t plain, jac, blk, *use;
     double sl, sm;
-    double delta[TBM_MAX_BLOCKS], gamma[TBM_MAX_BLOCKS];
+    double delta[TBM_MAX_BLOCKS];
+    double gamma[TBM_MAX_BLOCKS];
     int jac_ok = 1, blk_ok;
     long bound;
 
@@ -577,7 +579,8 @@ static tbm_real_t block_shift(const tbm_real_t *a, const tbm_real_t *b, int m, t
  * the other variable's clamp only. */
 static tbm_real_t block_shift2(tbm_real_t a0, tbm_real_t b0, tbm_real_t a1, tbm_real_t b1, tbm_real_t r)
 {
-    tbm_real_t x[4], fx[4];
+    tbm_real_t x[4];
+    tbm_real_t fx[4];
     tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
     int have_lo = 0, have_hi = 0, e;
     x[0] = a0;
@@ -621,7 +624,9 @@ static void block_step(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
     int blk, i;
     for (blk = 0; blk < nb; ++blk) {
         const int o = blk * m;
-        tbm_real_t v[TBM_QP_METRIC_MAX_M], a[TBM_QP_METRIC_MAX_M], b[TBM_QP_METRIC_MAX_M];
+        tbm_real_t v[TBM_QP_METRIC_MAX_M];
+        tbm_real_t a[TBM_QP_METRIC_MAX_M];
+        tbm_real_t b[TBM_QP_METRIC_MAX_M];
         tbm_real_t gs = (tbm_real_t)0, rho = (tbm_real_t)0;
         int inside = 1;
         for (i = 0; i < m; ++i) {
