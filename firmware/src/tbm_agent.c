@@ -698,6 +698,9 @@ static void limits_reset(const tbm_agent_cache_t *c, tbm_agent_work_t *w)
     memcpy(w->T_lim_Nm, c->T_max_Nm, sizeof(w->T_lim_Nm));
     memcpy(w->lb, c->qp.lb, sizeof(w->lb));
     memcpy(w->ub, c->qp.ub, sizeof(w->ub));
+    w->share_all = (tbm_real_t)0;
+    w->share_in = (tbm_real_t)0;
+    memset(w->share_out, 0, sizeof(w->share_out));
 }
 
 tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, const tbm_params_t *p,
@@ -1174,6 +1177,47 @@ tbm_err_t tbm_agent_begin(tbm_agent_t *a, const tbm_meas_t *m_in)
     return TBM_OK;
 }
 
+/*
+ * The sharing term without the motors left out of it (share_out, tbm_agent_set_limits). The
+ * cache's H counts every visible motor in the mean: the gradient of own variable r of block b
+ * holds 2 w (u_r - S_vis,b / n_vis). The sharing among the motors still counted asks for
+ * 2 w (u_r - S_in,b / n_in). Their difference, 2 w (S_vis,b / n_vis - S_in,b / n_in), is added to
+ * f with the sums at the current sequences (own: the warm start or the last iterate; others: their
+ * latest). H, the box and so the QP's certificate stay the cache's; at a fixed point (the
+ * iterations converged, or a steady state) the solution is the one of the cost without the motors
+ * left out. Lagging the own part is a contraction: the Hessian it leaves out,
+ * 2 w (1/n_in - 1/n_vis) 1 1' per block, is positive semi-definite and the cost without the motors
+ * left out stays positive definite (the r_du term).
+ */
+static void share_correct(const tbm_agent_cache_t *c, tbm_agent_work_t *w, const tbm_real_t *U, const tbm_real_t *z)
+{
+    tbm_real_t s_vis[TBM_MAX_BLOCKS];
+    tbm_real_t s_in[TBM_MAX_BLOCKS];
+    const int lo = c->offset;
+    const int hi = c->offset + c->n_z;
+    int j;
+    memset(s_vis, 0, sizeof(s_vis));
+    memset(s_in, 0, sizeof(s_in));
+    for (j = 0; j < c->n_u; ++j) {
+        const int mot = c->u_motor[j];
+        const int own = j >= lo && j < hi;
+        /* DECENTRALIZED (U = NULL) sees only its own motors */
+        if (c->visible[mot] && (own || U != NULL)) {
+            const tbm_real_t v = own ? z[j - lo] : U[j];
+            s_vis[c->u_block[j]] += v;
+            if (!w->share_out[mot]) {
+                s_in[c->u_block[j]] += v;
+            }
+        }
+    }
+    for (j = 0; j < c->n_z; ++j) {
+        if (!w->share_out[c->u_motor[lo + j]]) {
+            const int b = c->u_block[lo + j];
+            w->f[j] += w->share_all * s_vis[b] - w->share_in * s_in[b];
+        }
+    }
+}
+
 tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_out)
 {
     const tbm_agent_cache_t *c;
@@ -1223,6 +1267,9 @@ tbm_err_t tbm_agent_iterate(tbm_agent_t *a, const tbm_real_t *U, tbm_real_t *U_o
         tbm_la_gemv(c->Hc + hi, nu, nz, nu - hi, U + hi, w->f, w->f);
     } else {
         memcpy(w->f, w->f0, (size_t)nz * sizeof(tbm_real_t));
+    }
+    if (w->share_in != (tbm_real_t)0) {
+        share_correct(c, w, U, a->sol.z); /* a motor left out of the sharing (set_limits) */
     }
     /* qp_online: stop at the count the warm start certifies (at most c->qp_iterations); else
      * exactly c->qp_iterations. */
@@ -1329,6 +1376,30 @@ tbm_err_t tbm_agent_skip(tbm_agent_t *a, const tbm_real_t *torques_Nm)
     return advance_model(a, t);
 }
 
+/* Which visible motors leave the sharing mean (TBM_AGENT_SHARE_MIN_FRACTION, tbm_agent.h) and
+ * the weights of share_correct; none left out, or none left in: no correction. */
+static void share_limits(const tbm_agent_cache_t *c, tbm_agent_work_t *w)
+{
+    int i;
+    int n_vis = 0;
+    int n_in = 0;
+    for (i = 0; i < c->n_motors; ++i) {
+        const tbm_real_t now = w->T_lim_Nm[i];
+        const int out = c->visible[i] != 0u &&
+                        (now <= c->T_min_Nm[i] || now < (tbm_real_t)TBM_AGENT_SHARE_MIN_FRACTION * c->T_max_Nm[i]);
+        w->share_out[i] = (unsigned char)out;
+        n_vis += c->visible[i] != 0u ? 1 : 0;
+        n_in += (c->visible[i] != 0u && !out) ? 1 : 0;
+    }
+    w->share_all = (tbm_real_t)0;
+    w->share_in = (tbm_real_t)0;
+    if (c->settings.w_share > 0.0 && n_in > 0 && n_in < n_vis) {
+        const tbm_real_t w2 = (tbm_real_t)2 * (tbm_real_t)c->settings.w_share;
+        w->share_all = w2 / (tbm_real_t)n_vis;
+        w->share_in = w2 / (tbm_real_t)n_in;
+    }
+}
+
 tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm)
 {
     const tbm_agent_cache_t *c;
@@ -1367,6 +1438,7 @@ tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm)
             }
         }
     }
+    share_limits(c, w);
     return TBM_OK;
 }
 

@@ -70,6 +70,12 @@ struct tbm_agent_work {
     tbm_real_t T_lim_Nm[TBM_MAX_MOTORS]; /**< run-time torque limit of every motor (tbm_agent_set_limits), N m */
     tbm_real_t lb[TBM_MAX_NZ];       /**< the QP box of the next solves: the cache's, narrowed by T_lim_Nm */
     tbm_real_t ub[TBM_MAX_NZ];
+    /* Torque sharing without the failed motors (tbm_agent_set_limits): 2 w_share / n_vis and
+     * 2 w_share / n_in (n_in: the visible motors still counted); share_in = 0: every visible motor
+     * counts, no correction (the normal path). */
+    tbm_real_t share_all;
+    tbm_real_t share_in;
+    unsigned char share_out[TBM_MAX_MOTORS]; /**< 1: a visible motor left out of the sharing mean */
     tbm_agent_state_t state;
 };
 

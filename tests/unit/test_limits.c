@@ -425,13 +425,85 @@ static void test_failed_drive_is_taken_over_by_the_others(void)
     for (i = 0; i < N_MOT; ++i) {
         sum_after += i == 1 ? 0.0 : (double)T[i];
     }
-    /* the three left carry nearly what the four carried (their own share was 3/4 of it); the rest
-     * is the speed offset of the sharing term, which still counts the failed motor (w_share) */
-    TEST_ASSERT_TRUE_MESSAGE(sum_after > 0.95 * sum_before,
+    /* the three left carry what the four carried, in equal shares: the sharing mean leaves the
+     * failed motor out (TBM_AGENT_SHARE_MIN_FRACTION), so no speed offset remains (with the failed
+     * motor in the mean: the sum 3 % low, omega_m 3.1 % below the reference) */
+    TEST_ASSERT_TRUE_MESSAGE(fabs(sum_after - sum_before) < 1e-3 * sum_before,
                              td_msg("sum before %g after %g, w %g", sum_before, sum_after, x[TBM_X_OMEGA_M(N_MOT)]));
-    TEST_ASSERT_TRUE(T[0] > (tbm_real_t)(sum_before / N_MOT) * (tbm_real_t)1.2);
-    TEST_ASSERT_TRUE_MESSAGE(fabs(x[TBM_X_OMEGA_M(N_MOT)] - w0) < 0.05 * w0,
+    TEST_ASSERT_TRUE(fabs((double)T[0] - (double)T[2]) < 1.0 && fabs((double)T[0] - (double)T[3]) < 1.0);
+    TEST_ASSERT_TRUE_MESSAGE(fabs(x[TBM_X_OMEGA_M(N_MOT)] - w0) < 1e-3 * w0,
                              td_msg("omega_m %g", x[TBM_X_OMEGA_M(N_MOT)]));
+}
+
+/* f of agent 0 after one iteration with run-time limits `lim` minus f with the full limits, same
+ * measurements, warm start and others' sequences; z0: the warm start; U: the others' sequences. */
+static void share_f_difference(const tbm_real_t *lim, tbm_real_t *df, tbm_real_t *z0, tbm_real_t *U)
+{
+    tbm_agent_info_t info;
+    tbm_real_t f_full[TBM_MAX_NZ], f_lim[TBM_MAX_NZ], out[TBM_MAX_NZ];
+    tbm_meas_t m;
+    int r, k;
+    meas(4.0, 9e4, 4.1, &m);
+    for (k = 0; k < 2; ++k) {
+        make_agent(0);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_begin(&agent, &m));
+        if (k == 1) { /* after begin: the same u(k-1) and warm start (a reset clamps them) */
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&agent, lim));
+        }
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_rest_sequences(&agent, U));
+        for (r = info.offset + info.n_z; r < info.n_u; ++r) {
+            U[r] = (tbm_real_t)(0.3 + 0.05 * (double)r); /* unequal: the sums matter */
+        }
+        memcpy(z0, agent.sol.z, (size_t)info.n_z * sizeof(tbm_real_t));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_iterate(&agent, U, out));
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_qp(&agent, NULL, k == 0 ? f_full : f_lim, NULL, NULL));
+    }
+    for (r = 0; r < info.n_z; ++r) {
+        df[r] = f_lim[r] - f_full[r];
+    }
+}
+
+/* The correction of the linear term for a motor left out of the sharing mean, against the formula
+ * of share_correct: 2 w (S_vis,b / n_vis - S_in,b / n_in) on the rows of the motors still counted,
+ * nothing on the row of a motor left out; a limit at or above 5 % of T_max keeps it in (no change). */
+static void test_sharing_leaves_a_failed_motor_out_through_the_linear_term(void)
+{
+    tbm_agent_info_t info;
+    tbm_real_t lim[TBM_MAX_MOTORS], df[TBM_MAX_NZ], z0[TBM_MAX_NZ], U[TBM_MAX_NU];
+    int r, i, out_motor;
+    make_agent(0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    for (out_motor = 1; out_motor <= 2; ++out_motor) { /* an own motor (1), another agent's (2) */
+        for (i = 0; i < N_MOT; ++i) {
+            lim[i] = (tbm_real_t)params.motor[i].T_max_Nm;
+        }
+        lim[out_motor] = (tbm_real_t)0.049 * lim[out_motor];
+        share_f_difference(lim, df, z0, U);
+        TEST_ASSERT_TRUE(info.n_own == 2 && info.own_motor[0] == 0 && info.agent_offset[1] == info.n_z);
+        for (r = 0; r < info.n_z; ++r) {
+            const int mot = info.own_motor[r % info.n_own];
+            const int b = r / info.n_own;
+            double s_vis = 0.0, s_in = 0.0, want;
+            /* motors 0, 1 are agent 0's (z0), 2, 3 agent 1's (U); block-major within an agent */
+            for (i = 0; i < N_MOT; ++i) {
+                const double v = i < 2 ? (double)z0[b * info.n_own + i]
+                                       : (double)U[info.agent_offset[1] + b * 2 + (i - 2)];
+                s_vis += v;
+                s_in += i == out_motor ? 0.0 : v;
+            }
+            want = mot == out_motor ? 0.0 : 2.0 * agent.settings.w_share * (s_vis / 4.0 - s_in / 3.0);
+            TEST_ASSERT_TRUE(mot == out_motor || fabs(want) > 1e-3); /* the case tests something */
+            TEST_ASSERT_TRUE_MESSAGE(fabs((double)df[r] - want) < 1e-5 * (1.0 + fabs(want)),
+                                     td_msg("out %d r=%d df=%g want=%g", out_motor, r, (double)df[r], want));
+        }
+        /* at 5 % of T_max (75.75 N m here, above T_min) the motor still counts: f unchanged */
+        lim[out_motor] = (tbm_real_t)0.051 * (tbm_real_t)params.motor[out_motor].T_max_Nm;
+        share_f_difference(lim, df, z0, U);
+        for (r = 0; r < info.n_z; ++r) {
+            TEST_ASSERT_TRUE_MESSAGE(df[r] == (tbm_real_t)0, td_msg("r=%d df=%g", r, (double)df[r]));
+        }
+    }
 }
 
 int main(void)
@@ -448,5 +520,6 @@ int main(void)
     RUN_TEST(test_set_limits_validates_and_narrows_the_box);
     RUN_TEST(test_qp_solve_box_refuses_a_wider_box);
     RUN_TEST(test_failed_drive_is_taken_over_by_the_others);
+    RUN_TEST(test_sharing_leaves_a_failed_motor_out_through_the_linear_term);
     return UNITY_END();
 }

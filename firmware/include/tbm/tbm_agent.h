@@ -130,8 +130,8 @@ typedef struct tbm_agent_work tbm_agent_work_t;
 /** Bytes of an agent's workspace: the model state, the gradient and the QP workspace. */
 #define TBM_AGENT_WORK_BYTES                                                                      \
     (sizeof(tbm_qp_work_t) + sizeof(tbm_qp_solution_t) + sizeof(tbm_plaus_t) +                    \
-     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 4 * TBM_MAX_NZ + 2 * TBM_MAX_MOTORS + 1) + \
-     sizeof(int) * 2u + 16u)
+     sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX + TBM_MAX_NP + 4 * TBM_MAX_NZ + 2 * TBM_MAX_MOTORS + 3) + \
+     (size_t)TBM_MAX_MOTORS + sizeof(int) * 2u + 16u)
 
 /** Storage of one agent's cache (caller-owned; contents private). */
 typedef union {
@@ -318,6 +318,16 @@ tbm_err_t tbm_agent_applied_torques(const tbm_agent_t *a, const tbm_real_t *U, t
  * state after init; tbm_agent_init and tbm_agent_attach start with T_now = T_max.
  */
 tbm_err_t tbm_agent_set_limits(tbm_agent_t *a, const tbm_real_t *T_max_now_Nm);
+
+/**
+ * A motor whose run-time limit is at most its T_min, or below this share of its T_max (5 %: 75 N m
+ * of the default 1500 N m), is left out of the torque-sharing mean (w_share) from the next
+ * tbm_agent_iterate on: the motors left share equally among themselves instead of being pulled
+ * toward a failed drive's 0 N m (without this, 3 of 4 motors run ~3 % slow at the step scenario's
+ * load, docs/safety.md). The cache's Hessian still counts it; the difference goes into the linear
+ * term (tbm_agent.c, share_correct), so the QP's certificate holds.
+ */
+#define TBM_AGENT_SHARE_MIN_FRACTION 0.05
 
 /** The run-time torque limits in force (n values, N m; tbm_agent_set_limits). */
 tbm_err_t tbm_agent_limits(const tbm_agent_t *a, tbm_real_t *T_max_now_Nm);
