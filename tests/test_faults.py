@@ -13,7 +13,7 @@ import pytest
 from tbmhil.bus.harness import BusConfig, run_bus, validate_run
 from tbmhil.control import native
 from tbmhil.output.trace import summarize
-from tbmhil.simulation.faults import fault_arg, parse_fault
+from tbmhil.simulation.faults import fault_arg, glitch, parse_fault
 from tbmhil.simulation.loop import SimConfig, run_sim
 from tbmhil.simulation.plant import Plant
 
@@ -158,6 +158,17 @@ def test_meas_glitch_replaces_one_sample_the_controller_reads() -> None:
     assert np.array_equal(t.omega_m[: k + 1], ref.omega_m[: k + 1])    # the plant's own speed is not changed
     e = summarize(t)["fault_injection"][0]
     assert e["cleared_at_s"] == pytest.approx(1.01)
+
+
+def test_glitch_is_the_meas_glitch_fault() -> None:
+    """faults.glitch (what the plausibility tests use) is the Fault of --fault meas-glitch: one
+    implementation in the loop (PlantFaults.measure), the same checks."""
+    g, f = glitch("omega_p_2", 0.0, 1.0), parse_fault("meas-glitch:omega_p_2:0@1")
+    assert (g.kind, g.signal, g.value, g.at_s, g.duration_s) == (f.kind, f.signal, f.value, f.at_s, f.duration_s)
+    assert parse_fault(g.spec) == g
+    with pytest.raises(ValueError, match="SIGNAL must be"):
+        glitch("speed", 1.0, 1.0)
+    assert not hasattr(SimConfig(), "glitches")
 
 
 # ---- the bus ------------------------------------------------------------------------------------

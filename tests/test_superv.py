@@ -27,7 +27,7 @@ def test_overload_trips_with_a_low_rated_torque() -> None:
 
 def test_failed_drive_is_taken_over() -> None:
     """Motor 2 fails at 5 s (its limit 0 on every agent): its setpoint is 0 from then on, the
-    other three carry the load within their limits, no violation."""
+    other three carry the load within their limits in equal shares, no violation, no speed offset."""
     t = run_sim(SimConfig(scenario="set3", duration_s=20.0, load_period_s=1000.0, drive_fail=[(2, 5.0)]))
     k = 501
     assert np.all(t.torque_set[k:, 1] == 0.0)
@@ -38,4 +38,7 @@ def test_failed_drive_is_taken_over() -> None:
     assert np.all(others <= t.torque_max_Nm[[0, 2, 3]] + 1e-3)
     s = summarize(t)
     assert s["violations"] == 0
-    assert abs(float(np.mean(t.omega_m[-200:] - t.omega_m_ref[-200:]))) < 0.05 * float(t.omega_m_ref[-1])
+    # the three share equally and hold the speed: the sharing mean leaves the failed motor out
+    # (TBM_AGENT_SHARE_MIN_FRACTION; with it in the mean, omega_m stayed ~3 % below the reference)
+    assert float(np.ptp(others[-1])) < 1.0, others[-1]
+    assert abs(float(np.mean(t.omega_m[-200:] - t.omega_m_ref[-200:]))) < 0.005 * float(t.omega_m_ref[-1])

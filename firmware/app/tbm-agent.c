@@ -142,6 +142,14 @@ static void report_pass(const tbm_agentd_config_t *o, const tbm_node_pass_t *pas
     if (pass->rx == TBM_PORT_ERROR_FRAME && o->verbose) {
         tbm_agentd_msg("agent %ld: CAN error frame on %s (class 0x%08lX)", o->id, o->bus, (unsigned long)pass->error_class);
     }
+    if (pass->bus_state_changed) {
+        /* every change of the controller's state: bus-off stops the node, the restart resumes it */
+        tbm_agentd_msg("agent %ld: CAN controller of %s %s%s", o->id, o->bus, tbm_port_bus_state_str(pass->bus_state),
+            pass->bus_state == TBM_PORT_BUS_OFF
+                ? ": safe stop, nothing sent until the controller restarts (ip link set DEV type can restart-ms MS)"
+                : (pass->stop_started == 0 && tbm_bus_stop_state(&g_node) == TBM_BUS_STOP_BUS_OFF
+                       ? ": back on the bus, FAULT BUS_ERROR sent, resuming at the next SYNC" : ""));
+    }
     if (pass->config_fault) {
         tbm_agentd_msg("agent %ld: the supervisor's CONFIG carries another configuration hash than this agent's "
             "0x%08lX (drive parameters, settings, protocol %d): staying off the bus until they match",

@@ -762,14 +762,14 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             return TBM_OK;
         }
         node->last_sync_us = now_us;
-        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP) {
-            /* latched: the SYNC only keeps the numbering and paces the stop setpoints */
+        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP || node->bus_off != 0u) {
+            /* latched (or still bus-off): the SYNC only keeps the numbering and paces the stop setpoints */
             node->sample = msg.sample;
             node->have_sync = 1;
             send_stop_setpoints(node, now_us);
             return TBM_OK;
         }
-        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
+        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS || node->stop == (uint8_t)TBM_BUS_STOP_BUS_OFF) {
             node->stop = (uint8_t)TBM_BUS_STOP_NONE; /* a valid SYNC again: bumpless restart */
             node->join = 1u;
         }
@@ -973,6 +973,25 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
     node->trip_code = (uint16_t)code;
     enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
     return TBM_OK;
+}
+
+void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us)
+{
+    if (node == NULL || (off != 0) == (node->bus_off != 0u)) {
+        return;
+    }
+    memset(&node->ev, 0, sizeof(node->ev));
+    node->bus_off = (uint8_t)(off != 0 ? 1u : 0u);
+    if (off == 0) {
+        send_fault(node, TBM_FAULT_BUS_ERROR, (uint16_t)TBM_BUS_FAULT_BUS_OFF); /* heard again */
+    } else if (node->config == TBM_BUS_CONFIG_OK) {
+        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
+            node->stop = (uint8_t)TBM_BUS_STOP_BUS_OFF; /* the ramp goes on; ends after the restart */
+        }
+        enter_stop(node, TBM_BUS_STOP_BUS_OFF, now_us);
+    } else {
+        /* off the bus anyway (no CONFIG with this node's hash): nothing to stop */
+    }
 }
 
 void tbm_bus_fail(tbm_bus_node_t *node, uint16_t detail)

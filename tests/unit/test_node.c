@@ -21,7 +21,7 @@
 #define N_MOT 4
 #define N_NODES 2
 #define QLEN 256
-#define LOG_LEN 512
+#define LOG_LEN 4096
 #define CLOCK_STEP_US 7u
 #define MAX_WAIT_US 1000u
 #define ERR_CLASS 0x00000004u /* CAN_ERR_CRTL of linux/can/error.h */
@@ -38,6 +38,9 @@ typedef struct {
     int fail_send;            /* next send fails */
     int tx_full_left;         /* sends that find the transmit queue full */
     int error_frames;         /* error frames to deliver before any data frame */
+    uint32_t err_class;       /* their class (0: ERR_CLASS) and CAN_ERR_CRTL details (data[1]) */
+    uint8_t err_crtl;
+    int off;                  /* the port's controller is bus-off: it receives and sends nothing */
 } fake_t;
 
 static fake_t fake[N_NODES];
@@ -60,8 +63,8 @@ static int accepts(const fake_t *p, uint32_t id)
 static void deliver(int to, const tbm_can_frame_t *f)
 {
     fake_t *p = &fake[to];
-    if (!p->open || !accepts(p, f->id)) {
-        return; /* filtered out, as by the kernel */
+    if (!p->open || !accepts(p, f->id) || p->off) {
+        return; /* filtered out, as by the kernel; or the controller is off the bus */
     }
     TEST_ASSERT_TRUE_MESSAGE(p->count < QLEN, "fake receive queue overflow");
     p->q[(p->head + p->count) % QLEN] = *f;
@@ -102,6 +105,7 @@ tbm_port_status_t tbm_port_send(tbm_port_t *port, const tbm_can_frame_t *f)
 {
     fake_t *p = &fake[port->handle];
     int i;
+    TEST_ASSERT_FALSE_MESSAGE(p->off, "a frame sent while the port is bus-off");
     if (p->fail_send) {
         p->fail_send = 0;
         return fail(port, TBM_PORT_OP_WRITE);
@@ -131,7 +135,14 @@ tbm_port_status_t tbm_port_recv(tbm_port_t *port, tbm_can_frame_t *f, uint32_t t
     }
     if (p->error_frames > 0) {
         p->error_frames--;
-        port->last_error_class = ERR_CLASS;
+        memset(f, 0, sizeof(*f));
+        port->last_error_class = p->err_class != 0u ? p->err_class : ERR_CLASS;
+        f->id = port->last_error_class;
+        f->len = 8u;
+        f->data[1] = p->err_crtl;
+        /* the Linux port's rule (firmware/port/common/tbm_port.c) */
+        port->bus_state = tbm_port_error_state(port->bus_state, port->last_error_class, f->data);
+        p->off = port->bus_state == TBM_PORT_BUS_OFF;
         port->rx_error_frames++;
         return TBM_PORT_ERROR_FRAME;
     }
@@ -144,6 +155,11 @@ tbm_port_status_t tbm_port_recv(tbm_port_t *port, tbm_can_frame_t *f, uint32_t t
     }
     clock_us += timeout_us;
     return TBM_PORT_TIMEOUT;
+}
+
+tbm_port_bus_state_t tbm_port_bus_state(const tbm_port_t *port)
+{
+    return port->bus_state;
 }
 
 void tbm_port_close(tbm_port_t *port)
@@ -496,6 +512,130 @@ static void test_node_fail_sends_a_fault_before_it_stops(void)
     TEST_ASSERT_EQUAL_INT(TBM_NODE_LIBRARY, tbm_node_fail(NULL, &nodes[0], 1u));
 }
 
+/* The bus state from SocketCAN error frames (CAN_ERR_* of linux/can/error.h). */
+static void test_bus_state_from_error_frames(void)
+{
+    const uint8_t none[8] = {0};
+    const uint8_t passive[8] = {0, 0x10u};  /* CAN_ERR_CRTL_RX_PASSIVE */
+    const uint8_t tx_pass[8] = {0, 0x20u};  /* CAN_ERR_CRTL_TX_PASSIVE */
+    const uint8_t warning[8] = {0, 0x08u};  /* CAN_ERR_CRTL_TX_WARNING: still error-active */
+    const uint8_t active[8] = {0, 0x40u};   /* CAN_ERR_CRTL_ACTIVE */
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_PASSIVE, tbm_port_error_state(TBM_PORT_BUS_ACTIVE, 0x4u, passive));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_PASSIVE, tbm_port_error_state(TBM_PORT_BUS_ACTIVE, 0x4u, tx_pass));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_ACTIVE, tbm_port_error_state(TBM_PORT_BUS_ACTIVE, 0x4u, warning));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_ACTIVE, tbm_port_error_state(TBM_PORT_BUS_PASSIVE, 0x4u, active));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_ACTIVE, tbm_port_error_state(TBM_PORT_BUS_ACTIVE, 0x10u, passive)); /* not CRTL */
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_OFF, tbm_port_error_state(TBM_PORT_BUS_PASSIVE, 0x40u, none));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_OFF, tbm_port_error_state(TBM_PORT_BUS_OFF, 0x4u, passive)); /* only a restart */
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_OFF, tbm_port_error_state(TBM_PORT_BUS_OFF, 0x2u, none));  /* a lost arbitration */
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_ACTIVE, tbm_port_error_state(TBM_PORT_BUS_OFF, 0x100u, none));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_PASSIVE, tbm_port_error_state(TBM_PORT_BUS_PASSIVE, 0x4u, NULL));
+    TEST_ASSERT_EQUAL_STRING("bus-off", tbm_port_bus_state_str(TBM_PORT_BUS_OFF));
+    TEST_ASSERT_EQUAL_STRING("unknown bus state", tbm_port_bus_state_str(TBM_PORT_BUS_STATE_COUNT_));
+}
+
+/* Frames of node a's FAULT BUS_ERROR with detail `detail` among those sent. */
+static int bus_error_faults(int a, uint16_t detail)
+{
+    tbm_proto_rx_t rx;
+    tbm_msg_t msg;
+    int i, found = 0;
+    tbm_proto_rx_init(&rx);
+    for (i = 0; i < n_sent; ++i) {
+        if (tbm_proto_decode(&rx, &sent[i], 0, &msg) == TBM_RX_OK && msg.type == TBM_MSG_FAULT &&
+            msg.source == (uint8_t)a && msg.code == (uint16_t)TBM_FAULT_BUS_ERROR && msg.detail == detail) {
+            found++;
+        }
+    }
+    return found;
+}
+
+/* Error-passive is reported and changes nothing else; bus-off stops node 0 at once (its setpoints'
+ * safe stop; nothing sent while off: the fake asserts it), the controller's restart sends FAULT
+ * BUS_ERROR (TBM_BUS_FAULT_BUS_OFF) and the next SYNC resumes it bumplessly (it holds the
+ * setpoints where the stop ramp left them, then controls). */
+static void test_bus_off_stops_the_node_and_the_restart_resumes_it(void)
+{
+    tbm_real_t held[TBM_MAX_MOTORS];
+    int i, guard;
+    uint16_t k = 0;
+    start_sample(k, 0);
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, run_until(1));
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] > (tbm_real_t)100.0);
+    /* error-passive: said, nothing stops */
+    fake[0].error_frames = 1;
+    fake[0].err_class = 0x4u;
+    fake[0].err_crtl = 0x20u;
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+    TEST_ASSERT_EQUAL_INT(1, last[0].bus_state_changed);
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_PASSIVE, last[0].bus_state);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_UINT32(0u, stats[0].bus_offs);
+    /* bus-off */
+    fake[0].error_frames = 1;
+    fake[0].err_class = 0x40u; /* CAN_ERR_BUSOFF */
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_OFF, last[0].bus_state);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, last[0].stop_started);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_UINT32(1u, stats[0].bus_offs);
+    TEST_ASSERT_TRUE(last[0].bus_off_discarded >= 1); /* the first stop setpoints (FAULT BUS_ERROR went out at the passive report) */
+    /* off the bus for 1.5 s (the stop ramp takes 1 s): samples go on without node 0 */
+    for (guard = 0; guard < 20000 && clock_us < 1600000u; ++guard) {
+        if (guard % 50 == 0) {
+            start_sample(++k, 0);
+        }
+        TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+        TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+    }
+    TEST_ASSERT_TRUE(clock_us >= 1600000u);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_TRUE(stats[0].bus_off_discarded > 5u);  /* a stop setpoint every SYNC period */
+    for (i = 0; i < nodes[0].info.n_own; ++i) {
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[i] == (tbm_real_t)0); /* the ramp ended at 0 */
+    }
+    TEST_ASSERT_EQUAL_INT(0, bus_error_faults(0, (uint16_t)TBM_BUS_FAULT_BUS_OFF));
+    /* the controller restarts (restart-ms): FAULT BUS_ERROR goes out, the stop holds until a SYNC */
+    fake[0].error_frames = 1;
+    fake[0].err_class = 0x100u; /* CAN_ERR_RESTARTED */
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_BUS_ACTIVE, last[0].bus_state);
+    TEST_ASSERT_EQUAL_INT(1, bus_error_faults(0, (uint16_t)TBM_BUS_FAULT_BUS_OFF));
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+    memcpy(held, nodes[0].last_setpoint_Nm, sizeof(held));
+    /* the next SYNC: node 0 joins (holds its drives' torques: 0 after the ramp), then controls */
+    /* the SYNC numbering moved on by more than TBM_PROTO_SYNC_MAX_GAP while the node was off: the
+     * jump is accepted at the TBM_PROTO_SYNC_CONFIRM-th consecutive SYNC (one more when the first
+     * SYNC's alive counter looks stale after the gap: rule 6 of tbm_proto.h) */
+    {
+        int syncs = 0;
+        while (tbm_bus_stop_state(&nodes[0]) != TBM_BUS_STOP_NONE && syncs < (int)TBM_PROTO_SYNC_CONFIRM + 2) {
+            const unsigned long done = stats[1].samples_done;
+            start_sample(++k, 0);
+            syncs++;
+            for (guard = 0; guard < 2000 && (stats[1].samples_done == done || fake[0].count > 0); ++guard) {
+                TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+                TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+            }
+        }
+        TEST_ASSERT_TRUE(syncs >= (int)TBM_PROTO_SYNC_CONFIRM && syncs <= (int)TBM_PROTO_SYNC_CONFIRM + 1);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[0]));
+    for (i = 0; i < nodes[0].info.n_own; ++i) {
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[i] == held[i]); /* no bump at the join */
+    }
+    {
+        const unsigned long done = stats[0].samples_done;
+        start_sample(++k, 0);
+        for (guard = 0; guard < 2000 && stats[0].samples_done == done; ++guard) {
+            TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &last[0]));
+            TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[1], &nodes[1], &stats[1], MAX_WAIT_US, &last[1]));
+        }
+        TEST_ASSERT_TRUE(stats[0].samples_done > done);
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] > (tbm_real_t)0); /* controlling again */
+    }
+}
+
 /* A trip raised on one node reaches the other through the loop: it latches and reports it. */
 static void test_trip_reaches_the_other_node_through_the_loop(void)
 {
@@ -540,5 +680,7 @@ int main(void)
     RUN_TEST(test_node_fail_sends_a_fault_before_it_stops);
     RUN_TEST(test_trip_reaches_the_other_node_through_the_loop);
     RUN_TEST(test_bad_arguments);
+    RUN_TEST(test_bus_state_from_error_frames);
+    RUN_TEST(test_bus_off_stops_the_node_and_the_restart_resumes_it);
     return UNITY_END();
 }

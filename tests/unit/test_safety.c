@@ -660,6 +660,73 @@ static void test_local_trip_latches_every_node(void)
     TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_bus_trip(NULL, TBM_FAULT_NONE, 0, 0u));
 }
 
+/* Bus-off (tbm_bus_bus_off, what tbm_node_pass calls on the port's report): the stop at once; a
+ * SYNC that reaches the node while it is still off does not resume it; the restart sends FAULT
+ * BUS_ERROR (TBM_BUS_FAULT_BUS_OFF) and the next valid SYNC resumes it. A watchdog stop becomes a
+ * bus-off stop, a latched trip stays latched, a node without CONFIG only notes it. */
+static void test_bus_off_stops_and_the_restart_resumes(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    tbm_can_frame_t f;
+    tbm_real_t last;
+    int k;
+    make_nodes(2, TBM_MODE_SEQUENTIAL);
+    equilibrium_meas(&m, W0);
+    for (k = 0; k < 3; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    last = s.torque[0];
+    TEST_ASSERT_TRUE(last > 100.0f);
+    tbm_bus_bus_off(&nodes[0], 1, now_us);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_events(&nodes[0])->stop_started);
+    k = nodes[0].out_count;
+    tbm_bus_bus_off(&nodes[0], 1, now_us + 5000u); /* the same report again: nothing (no new ramp) */
+    TEST_ASSERT_EQUAL_INT(k, nodes[0].out_count);
+    memset(&s, 0, sizeof(s));
+    (void)pump(3, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.setpoints[0]); /* the ramp's first setpoints (the port discards them) */
+    TEST_ASSERT_FLOAT_WITHIN(0.05f, last, s.torque[0]);
+    TEST_ASSERT_EQUAL_INT(0, s.faults[0][TBM_FAULT_BUS_ERROR]);
+    /* still off: a SYNC (a port that let one through) keeps the numbering, no resume, no solve */
+    for (k = 3; k < 6; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+        TEST_ASSERT_EQUAL_INT(0, s.seqs[0]);
+    }
+    /* back on the bus: FAULT BUS_ERROR, then the next SYNC resumes */
+    memset(&s, 0, sizeof(s));
+    tbm_bus_bus_off(&nodes[0], 0, now_us);
+    (void)pump(6, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.faults[0][TBM_FAULT_BUS_ERROR]);
+    TEST_ASSERT_EQUAL_INT((int)TBM_BUS_FAULT_BUS_OFF, s.fault_detail[0][TBM_FAULT_BUS_ERROR]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
+    sample(6, &m, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[0]));
+    for (k = 7; k < 12; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(1, s.setpoints[0]);
+        TEST_ASSERT_TRUE(s.seqs[0] > 0);
+    }
+    /* a watchdog stop becomes a bus-off stop; a latched trip stays latched */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_poll(&nodes[1], now_us + 3u * TS_US));
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_SYNC_LOSS, tbm_bus_stop_state(&nodes[1]));
+    tbm_bus_bus_off(&nodes[1], 1, now_us + 3u * TS_US);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[1]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_trip(&nodes[0], TBM_FAULT_BUS_ERROR, 1, now_us));
+    tbm_bus_bus_off(&nodes[0], 1, now_us);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    tbm_bus_bus_off(&nodes[0], 0, now_us);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    /* a node that never saw its CONFIG: nothing to stop, nothing sent but the FAULT at the restart */
+    make_nodes(2, TBM_MODE_SEQUENTIAL);
+    tbm_bus_bus_off(&nodes[0], 1, now_us);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_INT(0, tbm_bus_pop(&nodes[0], &f));
+    tbm_bus_bus_off(NULL, 1, 0u);
+}
+
 /* FAULT frames of the other nodes are counted and handed to the port in the events. */
 static void test_faults_of_other_nodes_are_counted(void)
 {
@@ -890,6 +957,7 @@ int main(void)
     RUN_TEST(test_trip_latches_until_a_reset_with_a_reason);
     RUN_TEST(test_local_trip_latches_every_node);
     RUN_TEST(test_faults_of_other_nodes_are_counted);
+    RUN_TEST(test_bus_off_stops_and_the_restart_resumes);
     RUN_TEST(test_every_fault_code_is_emitted);
     return UNITY_END();
 }

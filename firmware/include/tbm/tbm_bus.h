@@ -52,6 +52,9 @@
  *  - SYNC watchdog: no valid SYNC for sync_watchdog periods P (armed by the first SYNC) sends
  *    FAULT SYNC_TIMEOUT and stops (TBM_BUS_STOP_SYNC_LOSS); the next valid SYNC resumes with a
  *    bumpless restart from its measurements.
+ *  - Bus-off (the port reports it, tbm_bus_bus_off; tbm_node_pass does): TBM_BUS_STOP_BUS_OFF at
+ *    once; when the CAN controller is back on the bus, FAULT BUS_ERROR (detail
+ *    TBM_BUS_FAULT_BUS_OFF) and the first valid SYNC resumes with a bumpless restart.
  *  - TRIP (from the supervisor, another agent or tbm_bus_trip) latches (TBM_BUS_STOP_TRIP): FAULT
  *    SUPERVISOR (a supervisor's trip) or TRIP_LATCHED (detail: agent << 8 | code) once, the stop
  *    ramp, SYNCs only keep the numbering; a RESET frame with a reason (not TBM_RESET_NONE) clears
@@ -79,6 +82,10 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Detail of the FAULT BUS_ERROR that follows a bus-off (tbm_bus_bus_off); the other BUS_ERRORs
+ *  carry the error count, at most 255. */
+#define TBM_BUS_FAULT_BUS_OFF 0x100u
 
 /** Frames one node may queue within one sample. */
 #define TBM_BUS_OUTBOX 96
@@ -179,6 +186,7 @@ typedef struct {
     uint8_t absent[TBM_BUS_MAX_AGENTS];      /**< 1: agent j declared silent, not waited for */
     uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
     uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
+    uint8_t bus_off;                         /**< 1: the port reported bus-off, no restart yet (tbm_bus_bus_off) */
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
@@ -218,6 +226,17 @@ void tbm_bus_report_count(tbm_bus_node_t *node, uint32_t count);
 
 /** The port counts a CAN error frame / controller error. */
 void tbm_bus_count_bus_error(tbm_bus_node_t *node);
+
+/**
+ * The port reports that its CAN controller went bus-off (off = 1) or is back on the bus (off = 0,
+ * the controller restarted: Linux CAN_ERR_RESTARTED after restart-ms). Bus-off stops the node at
+ * once (TBM_BUS_STOP_BUS_OFF; the stop ramp of its setpoints, which the port cannot send while
+ * off; a SYNC watchdog stop becomes one; a latched trip stays latched). Back on the bus: FAULT
+ * BUS_ERROR with detail TBM_BUS_FAULT_BUS_OFF, and the first valid SYNC ends the stop with a
+ * bumpless restart. A repeated report of the same state does nothing; a node that never saw a
+ * CONFIG with its hash only notes the state (it sends nothing anyway).
+ */
+void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us);
 
 /** Raise a trip locally (e.g. the drive supervision of Remark 1): send TRIP (code, detail) from
  *  this agent and latch it like a received one. TBM_ERR_NULL, TBM_ERR_SETTING for a code out of range. */

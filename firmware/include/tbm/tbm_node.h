@@ -11,7 +11,17 @@
  * timeouts, sends again, and measures the compute time of the calls that solved; when a sample
  * ends, that time is reported to the node (tbm_bus_report_compute: it goes out in the next
  * STATUS), and so is the port's instruction count of the same calls (tbm_port_instructions,
- * tbm_bus_report_count: STATUS page 5, sent every sample by a port that counts). The caller owns the loop, so it decides when to stop (a signal, a reset) and what to
+ * tbm_bus_report_count: STATUS page 5, sent every sample by a port that counts).
+ *
+ * Bus-off: after the receive, a pass reads the port's bus state (tbm_port_bus_state). Bus-off
+ * stops the node (tbm_bus_bus_off: FAULT BUS_ERROR and the safe stop of its setpoints); while the
+ * port stays bus-off, everything the node queues is discarded, not sent (the controller cannot
+ * send, and the frames would go out stale after the restart); when the controller is back
+ * (restarted: Linux restart-ms, docs/safety.md), the node sends FAULT BUS_ERROR (detail
+ * TBM_BUS_FAULT_BUS_OFF) and resumes at the first valid SYNC, bumplessly. The node never restarts
+ * the controller itself.
+ *
+ * The caller owns the loop, so it decides when to stop (a signal, a reset) and what to
  * tell its user about the pass (tbm_node_pass_t). Like tbm_port.h it is linked with a port and
  * is not part of libtbm; it never prints and never allocates.
  *
@@ -54,6 +64,9 @@ typedef struct {
     unsigned long saturated;        /**< values sent clamped to their DBC range */
     unsigned long config_faults;    /**< CONFIG frames with another configuration hash (node off) */
     unsigned long faults_received;  /**< FAULT and TRIP frames of the other nodes */
+    unsigned long bus_offs;         /**< times the port went bus-off */
+    unsigned long bus_off_discarded; /**< frames the node queued while bus-off, discarded (never sent) */
+    tbm_port_bus_state_t bus_state; /**< the port's bus state at the last pass (tbm_port_bus_state) */
 } tbm_node_stats_t;
 
 /** What one pass did (cleared by every pass). */
@@ -76,6 +89,9 @@ typedef struct {
     int agent_silent;            /**< agent declared silent in this pass + 1 (0: none) */
     int trip_reset;              /**< 1: a RESET cleared the latched trip */
     int samples_finished_late;   /**< samples a SYNC ended (late sequences substituted) */
+    int bus_state_changed;       /**< 1: the port's bus state changed in this pass (to bus_state) */
+    tbm_port_bus_state_t bus_state; /**< the port's bus state after the receive */
+    int bus_off_discarded;       /**< frames discarded in this pass because the port is bus-off */
     int tx_full;                 /**< frames the port dropped on a full transmit queue in this pass */
     uint32_t tx_full_id;         /**< identifier of the last of them */
     tbm_err_t err;               /**< TBM_NODE_LIBRARY: the library's error code */

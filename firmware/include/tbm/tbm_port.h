@@ -26,7 +26,8 @@
  *         now = tbm_port_time_us();
  *         st = tbm_port_recv(&port, &f, tbm_bus_next_deadline(&node, now));
  *         if (st == TBM_PORT_FRAME)       tbm_bus_on_frame(&node, &f, tbm_port_time_us());
- *         if (st == TBM_PORT_ERROR_FRAME) tbm_bus_count_bus_error(&node);
+ *         if (st == TBM_PORT_ERROR_FRAME) tbm_bus_count_bus_error(&node);   // and tbm_port_bus_state():
+ *                                                                         // tbm_bus_bus_off on a change
  *         if (st == TBM_PORT_FAILURE)     break;
  *         tbm_bus_poll(&node, tbm_port_time_us());
  *         while (tbm_bus_pop(&node, &f))  tbm_port_send(&port, &f);
@@ -67,6 +68,17 @@ typedef enum {
     TBM_PORT_STATUS_COUNT_  /**< number of results (not a result) */
 } tbm_port_status_t;
 
+/** The CAN controller's error state (ISO 11898-1 fault confinement), as the port last saw it
+ *  (tbm_port_bus_state). */
+typedef enum {
+    TBM_PORT_BUS_ACTIVE = 0,   /**< error-active (error counters below 128, warning level included): normal */
+    TBM_PORT_BUS_PASSIVE,      /**< error-passive (a counter >= 128): still sends, the bus is in trouble */
+    TBM_PORT_BUS_OFF,          /**< bus-off (TEC > 255): sends and receives nothing until the controller
+                                    restarts (Linux: `ip link set DEV type can restart-ms MS`, or a manual
+                                    `ip link set DEV type can restart`) */
+    TBM_PORT_BUS_STATE_COUNT_  /**< number of states (not a state) */
+} tbm_port_bus_state_t;
+
 /** The step of the port that failed (for messages). */
 typedef enum {
     TBM_PORT_OP_NONE = 0,   /**< no failure */
@@ -106,6 +118,7 @@ typedef struct {
     uint32_t rx_ignored;         /**< frames received and dropped by the port (extended / remote frames, bad length) */
     uint32_t tx_frames;          /**< frames sent */
     uint32_t tx_dropped;         /**< frames dropped because the transmit queue stayed full (TBM_PORT_TX_FULL) */
+    tbm_port_bus_state_t bus_state; /**< the controller's state as the port last saw it (tbm_port_bus_state) */
     char ifname[TBM_PORT_IFNAME_MAX];  /**< the interface name, for messages */
 } tbm_port_t;
 
@@ -133,6 +146,28 @@ tbm_port_status_t tbm_port_send(tbm_port_t *port, const tbm_can_frame_t *f);
  * TBM_PORT_INTERRUPTED (a signal; treat as an early timeout) or TBM_PORT_FAILURE.
  */
 tbm_port_status_t tbm_port_recv(tbm_port_t *port, tbm_can_frame_t *f, uint32_t timeout_us);
+
+/**
+ * The CAN controller's error state. The Linux port follows the error frames tbm_port_recv returns
+ * (tbm_port_error_state: CAN_ERR_CRTL passive / active, CAN_ERR_BUSOFF, CAN_ERR_RESTARTED); an MCU
+ * port reads its controller's status (e.g. bxCAN ESR: BOFF, EPVF); the blank stub and the PIL port
+ * (SLCAN over a UART, no bus errors) always report TBM_PORT_BUS_ACTIVE. A port that is not open
+ * reports TBM_PORT_BUS_ACTIVE. tbm_node_pass stops the node on bus-off (tbm_bus_bus_off).
+ */
+tbm_port_bus_state_t tbm_port_bus_state(const tbm_port_t *port);
+
+/**
+ * For ports that receive SocketCAN-style error frames (the Linux port; the same encoding an MCU
+ * driver may produce): the state after an error frame of class err_class (CAN_ERR_* bits of
+ * linux/can/error.h) and data[0..7] (data[1]: the CAN_ERR_CRTL_* bits), given the state before.
+ * CAN_ERR_BUSOFF gives bus-off; CAN_ERR_RESTARTED, or CAN_ERR_CRTL_ACTIVE, error-active again;
+ * CAN_ERR_CRTL with RX / TX passive gives error-passive unless the controller is bus-off (only a
+ * restart ends that). Any other frame leaves the state as it was.
+ */
+tbm_port_bus_state_t tbm_port_error_state(tbm_port_bus_state_t prev, uint32_t err_class, const uint8_t *data);
+
+/** Name of a bus state, e.g. "bus-off"; never NULL. */
+const char *tbm_port_bus_state_str(tbm_port_bus_state_t st);
 
 /** Close the port (idempotent: a closed port, one whose open failed or a zero-initialised one is left alone). */
 void tbm_port_close(tbm_port_t *port);

@@ -213,6 +213,7 @@ typedef enum {
     TBM_BUS_STOP_NONE = 0,  /**< running */
     TBM_BUS_STOP_SYNC_LOSS, /**< safe stop of the SYNC watchdog: ends at the next valid SYNC (bumpless restart) */
     TBM_BUS_STOP_TRIP,      /**< a trip is latched: ends only with a RESET frame with a reason, then at the next SYNC */
+    TBM_BUS_STOP_BUS_OFF,   /**< the port reported bus-off (tbm_bus_bus_off): ends at the first valid SYNC after the CAN controller restarted (bumpless restart) */
     TBM_BUS_STOP_COUNT_     /**< number of stop states (not a state) */
 } tbm_bus_stop_t;
 

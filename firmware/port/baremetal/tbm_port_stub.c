@@ -109,6 +109,19 @@ void tbm_port_close(tbm_port_t *port)
  * Board driver: a free-running microsecond time base, e.g. a 32-bit timer at 1 MHz (then read
  * its counter register here) or the counter below that SysTick advances.
  */
+/*
+ * Board driver: read the controller's error state (bxCAN ESR: BOFF -> bus-off, EPVF -> passive;
+ * FDCAN PSR: BO, EP; FlexCAN ESR1: FLTCONF), or keep bus_state up to date from the error / bus-off
+ * interrupt. Recovery from bus-off is the controller's (bxCAN ABOM: automatic after 128 x 11
+ * recessive bits) or the driver's (leave and re-enter initialisation mode after a delay). The stub
+ * has no bus: always error-active.
+ */
+tbm_port_bus_state_t tbm_port_bus_state(const tbm_port_t *port)
+{
+    (void)port;
+    return TBM_PORT_BUS_ACTIVE;
+}
+
 uint32_t tbm_port_time_us(void)
 {
     return stub_time_us;

@@ -55,10 +55,20 @@ static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_p
     }
 }
 
-/* Send everything the node queued; a full transmit queue drops the frame (the port counts it). */
-static tbm_node_result_t flush(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_pass_t *pass)
+/* Send everything the node queued; a full transmit queue drops the frame (the port counts it).
+ * A bus-off port sends nothing: the frames are discarded (they would go out stale after the
+ * controller's restart). */
+static tbm_node_result_t flush(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_stats_t *stats,
+                               tbm_node_pass_t *pass)
 {
     tbm_can_frame_t f;
+    if (tbm_port_bus_state(port) == TBM_PORT_BUS_OFF) {
+        while (tbm_bus_pop(node, &f)) {
+            pass->bus_off_discarded++;
+            stats->bus_off_discarded++;
+        }
+        return TBM_NODE_OK;
+    }
     while (tbm_bus_pop(node, &f)) {
         const tbm_port_status_t st = tbm_port_send(port, &f);
         if (st == TBM_PORT_TX_FULL) {
@@ -69,6 +79,28 @@ static tbm_node_result_t flush(tbm_port_t *port, tbm_bus_node_t *node, tbm_node_
         }
     }
     return TBM_NODE_OK;
+}
+
+/* Follow the port's bus state: bus-off stops the node, the controller's restart resumes it. */
+static void follow_bus_state(const tbm_port_t *port, tbm_bus_node_t *node, tbm_node_stats_t *stats,
+                             tbm_node_pass_t *pass)
+{
+    const tbm_port_bus_state_t st = tbm_port_bus_state(port);
+    pass->bus_state = st;
+    if (st != stats->bus_state) {
+        const int off = st == TBM_PORT_BUS_OFF;
+        pass->bus_state_changed = 1;
+        if (off) {
+            stats->bus_offs++;
+        }
+        if (off || stats->bus_state == TBM_PORT_BUS_OFF) {
+            tbm_bus_bus_off(node, off, tbm_port_time_us());
+            if (tbm_bus_events(node)->stop_started != 0) {
+                pass->stop_started = tbm_bus_events(node)->stop_started;
+            }
+        }
+        stats->bus_state = st;
+    }
 }
 
 static tbm_node_result_t library_error(tbm_node_pass_t *pass, const char *call, tbm_err_t err)
@@ -154,7 +186,8 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
     default:
         return TBM_NODE_PORT_RECV;
     }
-    r = flush(port, node, pass);
+    follow_bus_state(port, node, stats, pass);
+    r = flush(port, node, stats, pass);
     if (r != TBM_NODE_OK) {
         return r;
     }
@@ -167,18 +200,20 @@ tbm_node_result_t tbm_node_pass(tbm_port_t *port, tbm_bus_node_t *node, tbm_node
         return library_error(pass, "tbm_bus_poll", err);
     }
     after_call(node, stats, pass, t0_us, t1_us, c1 - c0);
-    return flush(port, node, pass);
+    return flush(port, node, stats, pass);
 }
 
 tbm_node_result_t tbm_node_fail(tbm_port_t *port, tbm_bus_node_t *node, uint16_t detail)
 {
     tbm_node_pass_t pass;
+    tbm_node_stats_t stats;
     if (port == NULL || node == NULL) {
         return TBM_NODE_LIBRARY;
     }
     memset(&pass, 0, sizeof(pass));
+    memset(&stats, 0, sizeof(stats));
     tbm_bus_fail(node, detail);
-    return flush(port, node, &pass);
+    return flush(port, node, &stats, &pass);
 }
 
 const char *tbm_node_result_str(tbm_node_result_t r)

@@ -276,6 +276,7 @@ tbm_port_status_t tbm_port_recv(tbm_port_t *port, tbm_can_frame_t *f, uint32_t t
         if ((cf.can_id & CAN_ERR_FLAG) != 0u) {
             port->rx_error_frames++;
             port->last_error_class = (uint32_t)(cf.can_id & CAN_ERR_MASK);
+            port->bus_state = tbm_port_error_state(port->bus_state, port->last_error_class, cf.data);
             memset(f, 0, sizeof(*f));
             f->id = port->last_error_class;
             f->len = CAN_ERR_DLC;
@@ -294,6 +295,15 @@ tbm_port_status_t tbm_port_recv(tbm_port_t *port, tbm_can_frame_t *f, uint32_t t
         port->rx_frames++;
         return TBM_PORT_FRAME;
     }
+}
+
+tbm_port_bus_state_t tbm_port_bus_state(const tbm_port_t *port)
+{
+    /* the error frames (CAN_RAW_ERR_FILTER = CAN_ERR_MASK) carry every change the driver reports */
+    if (port == NULL || (port->flags & TBM_PORT_F_OPEN) == 0u) {
+        return TBM_PORT_BUS_ACTIVE;
+    }
+    return port->bus_state;
 }
 
 void tbm_port_close(tbm_port_t *port)

@@ -312,6 +312,13 @@ void tbm_port_close(tbm_port_t *port)
     port->flags = 0u;
 }
 
+/* SLCAN over the UART (the PIL bus) has no CAN controller and no bus errors: always error-active. */
+tbm_port_bus_state_t tbm_port_bus_state(const tbm_port_t *port)
+{
+    (void)port;
+    return TBM_PORT_BUS_ACTIVE;
+}
+
 uint32_t tbm_port_time_us(void)
 {
     hw_init();

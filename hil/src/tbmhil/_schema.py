@@ -167,6 +167,7 @@ BUS_STOP_NAMES: tuple[str, ...] = (
     'none',
     'sync_loss',
     'trip',
+    'bus_off',
 )
 # tbm_bus_config_t
 BUS_CONFIG_NAMES: tuple[str, ...] = (
@@ -400,7 +401,7 @@ ABI_FIXED: dict[str, int] = {
     'reset_reason_count': 4,
     'trip_cause_count': 4,
     'bus_state_count': 4,
-    'bus_stop_count': 3,
+    'bus_stop_count': 4,
     'bus_config_count': 3,
     'setting_type_count': 4,
 }

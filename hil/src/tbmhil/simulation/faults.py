@@ -190,6 +190,12 @@ def parse_fault(text: str) -> Fault:
     return Fault(spec=spec, kind=kind, at_s=at, duration_s=dur, **kw)
 
 
+def glitch(signal: str, value: float, at_s: float) -> Fault:
+    """The meas-glitch fault: at the sample at at_s the controller reads `value` instead of `signal`
+    (omega_m, load or omega_p_<i>, 1-based); the same Fault as `--fault meas-glitch:SIGNAL:VALUE@T`."""
+    return parse_fault(f"meas-glitch:{signal}:{float(value)!r}@{float(at_s)!r}")
+
+
 def fault_arg(text: str) -> Fault:
     """argparse type of --fault."""
     try:

@@ -62,19 +62,12 @@ class SimConfig:
     def overrides(self) -> dict[str, Any]:
         """The settings overrides of native.default_settings: the controller's and the partition."""
         return {**self.controller, **({"agent_of_motor": list(self.partition)} if self.partition else {})}
-    # One-sample measurement glitches (signal, value, t_s): at the sample at t_s the controller
-    # reads `value` instead of the measurement; signal is "omega_m", "load" or "omega_p_<i>" (1-based).
-    glitches: list[tuple[str, float, float]] = field(default_factory=list)
     # Drive failures (motor 1-based, t_s): from t_s on that motor's run-time torque limit is 0
     # (tbm_agent_set_limits on every agent; the in-process controller only).
     drive_fail: list[tuple[int, float]] = field(default_factory=list)
     rated_torque_Nm: float | None = None   # T_N of every motor for the supervisor (None: 1875 N m)
 
     def validate(self) -> None:
-        for sig, _, _ in self.glitches:
-            if not (sig in ("omega_m", "load") or (sig.startswith("omega_p_") and sig[8:].isdigit()
-                                                   and 1 <= int(sig[8:]) <= self.motors)):
-                raise ValueError(f"unknown glitch signal {sig!r}: omega_m, load or omega_p_1..{self.motors}")
         for motor, _ in self.drive_fail:
             if not 1 <= motor <= self.motors:
                 raise ValueError(f"drive-fail motor must be within 1..{self.motors}, got {motor}")
@@ -228,9 +221,6 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
     elif open_loop_torque is None:
         raise ValueError(f"scenario {cfg.scenario!r} has no open-loop torques: it needs a controller")
     progress = Progress(K, f"{label} {cfg.scenario}", enabled=cfg.progress)
-    glitch_at: dict[int, list[tuple[str, float]]] = {}
-    for sig, value, t_s in cfg.glitches:
-        glitch_at.setdefault(int(round(t_s / cfg.Ts_s)), []).append((sig, value))
     fail_at: dict[int, list[int]] = {}
     for motor, t_s in cfg.drive_fail:
         fail_at.setdefault(int(round(t_s / cfg.Ts_s)), []).append(motor - 1)
@@ -258,17 +248,9 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
                 if set_limits is None:
                     raise ValueError("drive failures need the in-process controller")
                 set_limits(limits)
-            # what the controller reads, not the plant's state: --fault meas-glitch (pf) and
-            # SimConfig.glitches
+            # what the controller reads, not the plant's state: the meas-glitch faults
+            # (--fault meas-glitch, faults.glitch)
             mwp, mwm, mload = pf.measure(t_k, wp, wm, float(load[k]))
-            for sig, value in glitch_at.get(k, []):
-                mwp = np.array(mwp, dtype=np.float64)
-                if sig == "omega_m":
-                    mwm = value
-                elif sig == "load":
-                    mload = value
-                else:
-                    mwp[int(sig[8:]) - 1] = value
             t0 = time.perf_counter()
             r = ctrl.step(k, mwp, mwm, mload, superv.ref(float(ref[k])))
             solve_us[k] = (time.perf_counter() - t0) * 1e6
