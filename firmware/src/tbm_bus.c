@@ -609,11 +609,42 @@ static tbm_err_t finish_late(tbm_bus_node_t *n, uint16_t sample)
     return finish_sample(n);
 }
 
+/* The motors of the agents declared silent leave the agent's torque-sharing mean (run-time limit 0,
+ * tbm_agent_set_limits, TBM_AGENT_SHARE_MIN_FRACTION): the live agents take the load over within
+ * their limits instead of holding their share of a mean that counts the silent drives' 0 N m; a
+ * member again gets the limits back that its motors had (a failed drive's 0 stays). */
+static void absent_limits(tbm_bus_node_t *n)
+{
+    tbm_real_t lim[TBM_MAX_MOTORS];
+    int i;
+    if (tbm_agent_limits(n->agent, lim) != TBM_OK) {
+        return;
+    }
+    for (i = 0; i < n->info.n_motors; ++i) {
+        const int j = n->agent->settings.agent_of_motor[i];
+        if (j == own_id(n) || j < 0 || j >= TBM_BUS_MAX_AGENTS) {
+            continue;
+        }
+        if (n->absent[j] && !n->absent_held[i]) {
+            n->absent_saved_Nm[i] = lim[i];
+            n->absent_held[i] = 1u;
+            lim[i] = (tbm_real_t)0;
+        } else if (!n->absent[j] && n->absent_held[i]) {
+            lim[i] = n->absent_saved_Nm[i];
+            n->absent_held[i] = 0u;
+        } else {
+            /* unchanged */
+        }
+    }
+    (void)tbm_agent_set_limits(n->agent, lim); /* within [0, T_max]: cannot fail */
+}
+
 /* Who spoke in the sample that ends: an agent without a sequence in TBM_BUS_SILENT_SAMPLES
  * samples in a row is declared silent (once); one that speaks again is a member again. */
 static void count_silence(tbm_bus_node_t *n)
 {
     int j;
+    int changed = 0;
     if (!exchanges(n)) {
         return;
     }
@@ -623,16 +654,21 @@ static void count_silence(tbm_bus_node_t *n)
         }
         if (n->heard[j]) {
             n->silent[j] = 0u;
+            changed |= n->absent[j] != 0u;
             n->absent[j] = 0u; /* rejoins at this SYNC */
         } else if (n->ran) {
             inc8(&n->silent[j]);
             if ((int)n->silent[j] >= TBM_BUS_SILENT_SAMPLES && !n->absent[j]) {
                 n->absent[j] = 1u;
+                changed = 1;
                 n->ev.agent_silent = j + 1;
                 send_fault(n, TBM_FAULT_AGENT_SILENT, (uint16_t)j);
             }
         }
         n->heard[j] = 0u;
+    }
+    if (changed) {
+        absent_limits(n);
     }
 }
 

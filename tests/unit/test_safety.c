@@ -484,6 +484,17 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
             /* its motors count as 0 N m (its drives dropped the stale setpoint) */
             TEST_ASSERT_TRUE(nodes[0].U[off] == 0.0f && nodes[0].U[nodes[0].info.agent_offset[2] - 1] == 0.0f);
             timeouts_while_absent += s.faults[0][TBM_FAULT_UPSTREAM_TIMEOUT];
+            /* and leave the sharing mean: their run-time limits at agent 1 are 0 */
+            {
+                tbm_real_t lim[N_MOT];
+                TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agents[0], lim));
+                TEST_ASSERT_TRUE(lim[0] == 1500.0f && lim[1] == 1500.0f && lim[2] == 0.0f && lim[3] == 0.0f);
+            }
+        }
+        if (k == 210) {
+            tbm_real_t lim[N_MOT];
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agents[0], lim));
+            TEST_ASSERT_TRUE(lim[2] == 1500.0f && lim[3] == 1500.0f); /* back as before */
         }
         if (rejoined_at < 0 && k >= 200 && !tbm_bus_agent_absent(&nodes[0], 1)) {
             rejoined_at = k;
@@ -529,6 +540,41 @@ static void test_dead_agent_the_others_go_on_and_it_rejoins(void)
      * less than a quarter of T_max per sample (a restart at its share of the load would step its
      * drives by about the 1100 N m they carry at the end, at once) */
     TEST_ASSERT_TRUE(bump < 0.25 * 1500.0);
+    /* agent 1 took the load over up to its limits (with the silent motors in the sharing mean it
+     * held 1329 N m and omega_m stayed 0.25 rad/s below the reference) */
+    TEST_ASSERT_TRUE(T_degraded > 1450.0);
+}
+
+/* A silent agent's motors get back the run-time limits they had when it is a member again: a
+ * failed drive's 0 stays 0. */
+static void test_a_rejoin_keeps_a_failed_drives_limit(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    tbm_real_t lim[N_MOT];
+    int k, absent = 0;
+    make_nodes(2, TBM_MODE_SEQUENTIAL);
+    equilibrium_meas(&m, W0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agents[0], lim));
+    lim[3] = (tbm_real_t)0; /* agent 2's second drive failed (set by the application) */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&agents[0], lim));
+    for (k = 0; k < 10; ++k) {
+        if (k == 3) {
+            live[1] = 0;
+        }
+        if (k == 6) {
+            live[1] = 1; /* the same node speaks again */
+        }
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_limits(&agents[0], lim));
+        if (tbm_bus_agent_absent(&nodes[0], 1)) {
+            TEST_ASSERT_TRUE(lim[2] == 0.0f && lim[3] == 0.0f);
+            absent++;
+        }
+    }
+    TEST_ASSERT_TRUE(absent >= 1);
+    TEST_ASSERT_FALSE(tbm_bus_agent_absent(&nodes[0], 1));
+    TEST_ASSERT_TRUE(lim[0] == 1500.0f && lim[1] == 1500.0f && lim[2] == 1500.0f && lim[3] == 0.0f);
 }
 
 /* A SYNC while the node still iterates ends that sample with what it has (setpoints sent for it)
@@ -953,6 +999,7 @@ int main(void)
     RUN_TEST(test_sync_window_and_confirmation);
     RUN_TEST(test_first_sync_of_a_node_takes_any_sample);
     RUN_TEST(test_dead_agent_the_others_go_on_and_it_rejoins);
+    RUN_TEST(test_a_rejoin_keeps_a_failed_drives_limit);
     RUN_TEST(test_sync_finishes_an_unfinished_sample);
     RUN_TEST(test_trip_latches_until_a_reset_with_a_reason);
     RUN_TEST(test_local_trip_latches_every_node);

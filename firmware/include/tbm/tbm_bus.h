@@ -39,7 +39,9 @@
  * Degraded operation: an agent from which no sequence arrived in TBM_BUS_SILENT_SAMPLES samples
  * in a row is declared silent (FAULT AGENT_SILENT, detail = its id, once): the node no longer
  * waits for it and takes its motors' torques as 0 (its drives drop a stale setpoint) in the
- * prediction and the commit. Its first sequence again makes it a member at the next SYNC.
+ * prediction and the commit, and sets their run-time limits to 0 (tbm_agent_set_limits), so that
+ * the torque sharing leaves them out and the live motors take the load over within their limits.
+ * Its first sequence again makes it a member at the next SYNC (the limits it had back).
  * Joining: a node whose first SYNC has no Reset (a restarted agent), or that ends a stop, restarts
  * its agent from the measurements with its drives' torques (its last setpoints; 0 for a fresh node,
  * whose drives dropped the stale setpoint) as u(k-1), holds them for that sample (SETPOINT, and a
@@ -184,6 +186,8 @@ typedef struct {
     uint8_t heard[TBM_BUS_MAX_AGENTS];       /**< a sequence frame of agent j arrived in this sample */
     uint8_t silent[TBM_BUS_MAX_AGENTS];      /**< samples in a row without a sequence of agent j */
     uint8_t absent[TBM_BUS_MAX_AGENTS];      /**< 1: agent j declared silent, not waited for */
+    uint8_t absent_held[TBM_MAX_MOTORS];     /**< 1: motor i's run-time limit is 0 because its agent is silent */
+    tbm_real_t absent_saved_Nm[TBM_MAX_MOTORS]; /**< its limit before, restored when the agent is a member again */
     uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
     uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
     uint8_t bus_off;                         /**< 1: the port reported bus-off, no restart yet (tbm_bus_bus_off) */
