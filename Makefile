@@ -101,7 +101,7 @@ APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
         pytest hil hil-setup vm-setup test \
-        cross cross-toolchain count count-gate count-baseline bench-tools bench bench-venv pil-setup pil pil-test demo faults clean distclean help FORCE
+        cross cross-toolchain count count-gate count-baseline bench-tools bench bench-venv pil-setup pil pil-test demo faults degraded clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
 
@@ -371,6 +371,12 @@ demo: all setup hil-setup vm-setup pil-setup
 FAULTS_ARGS ?=
 faults: all setup
 	$(TBM_LIB_ENV) $(VENV)/bin/python tools/faults_table.py --out $(BUILD)/faults --doc docs/faults.md $(FAULTS_ARGS)
+
+# The speed band the machine still holds in degraded operation (an agent dies, a drive fails: torque
+# lost or stuck) at the step scenario's load, nonlinear plant (tools/degraded_band.py): the table of
+# docs/safety.md; every run's figures in build/degraded/band.json. About half an hour.
+degraded: all setup
+	$(TBM_LIB_ENV) $(VENV)/bin/python tools/degraded_band.py --doc docs/safety.md --json $(BUILD)/degraded/band.json $(DEGRADED_ARGS)
 
 # ---------------------------------------------------------------------------
 # Bare-metal cross images (newlib-nano, no syscalls, no heap): $(1) = target
@@ -642,6 +648,7 @@ help:
 	@echo "make bench             first all, setup, bench-venv; >= 1000 agent QPs from closed loops, the project's solver (timed in C) against DAQP, OSQP, quadprog, proxsuite: build/bench/qp.json and the table in build/bench/qp.txt (tools/bench_qp.py)"
 	@echo "make demo              tbm-hil demo: set3 over vcan0 with two tbm-agent processes, outputs in out/ (in a VM without SocketCAN: 10 s there; DEMO_ARGS=--duration 60 for the full run); first all, setup, hil-setup, vm-setup, pil-setup"
 	@echo "make faults            every --fault kind once (sim: plant faults; run --loopback: bus faults, no VM), the table of docs/faults.md; first all, setup"
+	@echo "make degraded          the speed band held when an agent dies or a drive fails (tools/degraded_band.py, nonlinear plant), the table of docs/safety.md; first all, setup"
 	@echo "make clean             remove the build products (keeps build/third_party and .venv)"
 	@echo "make distclean         clean, then remove build/ (third-party code, stamps) and .venv"
 	@echo "make help              this list"

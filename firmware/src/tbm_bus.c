@@ -1013,8 +1013,8 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
 
 void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us)
 {
-    if (node == NULL || (off != 0) == (node->bus_off != 0u)) {
-        return;
+    if (node == NULL || (off != 0 && node->bus_off != 0u) || (off == 0 && node->bus_off == 0u)) {
+        return; /* no change */
     }
     memset(&node->ev, 0, sizeof(node->ev));
     node->bus_off = (uint8_t)(off != 0 ? 1u : 0u);
