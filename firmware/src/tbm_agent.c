@@ -820,6 +820,7 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
         c->ss_den = (tbm_real_t)den;
     }
     c->conv_tol_Nm = (tbm_real_t)s->conv_tol_Nm;
+    c->w_share = (tbm_real_t)s->w_share;
     {
         tbm_plaus_settings_t ps;
         ps.Ts_s = s->Ts_s;
@@ -929,6 +930,7 @@ uint32_t tbm_agent_cache_layout(void)
     LAYOUT_FIELD(T_min_Nm);
     LAYOUT_FIELD(condition);
     LAYOUT_FIELD(conv_tol_Nm);
+    LAYOUT_FIELD(w_share);
     LAYOUT_FIELD(config_hash);
     LAYOUT_FIELD(Ts_us);
     LAYOUT_FIELD(layout);
@@ -1393,8 +1395,9 @@ static void share_limits(const tbm_agent_cache_t *c, tbm_agent_work_t *w)
     }
     w->share_all = (tbm_real_t)0;
     w->share_in = (tbm_real_t)0;
-    if (c->settings.w_share > 0.0 && n_in > 0 && n_in < n_vis) {
-        const tbm_real_t w2 = (tbm_real_t)2 * (tbm_real_t)c->settings.w_share;
+    /* c->w_share, not the settings' double: no double arithmetic online (a single-precision MCU) */
+    if (c->w_share > (tbm_real_t)0 && n_in > 0 && n_in < n_vis) {
+        const tbm_real_t w2 = (tbm_real_t)2 * c->w_share;
         w->share_all = w2 / (tbm_real_t)n_vis;
         w->share_in = w2 / (tbm_real_t)n_in;
     }

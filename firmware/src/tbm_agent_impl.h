@@ -23,6 +23,7 @@ struct tbm_agent_cache {
     tbm_real_t ss_twist_u[TBM_MAX_MOTORS];    /**< equilibrium twist per N m of torque: q / k_t */
     tbm_real_t ss_twist_w[TBM_MAX_MOTORS];    /**< equilibrium twist per rad/s of omega_m: b_i i_m / k_t */
     tbm_real_t conv_tol_Nm;                   /**< eps of Algorithm 1 (settings.conv_tol_Nm), N m */
+    tbm_real_t w_share;                       /**< settings.w_share (the sharing without failed motors, online) */
     tbm_real_t A[TBM_MAX_NX * TBM_MAX_NX];    /**< discrete model in tbm_real_t */
     tbm_real_t B[TBM_MAX_NX * TBM_MAX_MOTORS];
     tbm_real_t E[TBM_MAX_NX];

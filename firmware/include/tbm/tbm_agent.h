@@ -123,7 +123,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX * TBM_MAX_NX + TBM_MAX_NX * TBM_MAX_MOTORS + 2 * TBM_MAX_NX + \
                                    TBM_MAX_NY * TBM_MAX_NY + TBM_MAX_NZ * TBM_MAX_NP +                     \
                                    TBM_MAX_NZ * TBM_MAX_NU + TBM_MAX_BLOCKS * TBM_MAX_BLOCKS +            \
-                                   6 * TBM_MAX_MOTORS + 2) +                                              \
+                                   6 * TBM_MAX_MOTORS + 3) +                                              \
      sizeof(int) * (size_t)(14 + TBM_MAX_MOTORS + 2 * TBM_MAX_NU + TBM_MAX_AGENTS + 1 + TBM_MAX_BLOCKS) +  \
      (size_t)TBM_MAX_MOTORS + 16u)
 
