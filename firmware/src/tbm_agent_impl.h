@@ -23,6 +23,7 @@ struct tbm_agent_cache {
     tbm_real_t ss_twist_u[TBM_MAX_MOTORS];    /**< equilibrium twist per N m of torque: q / k_t */
     tbm_real_t ss_twist_w[TBM_MAX_MOTORS];    /**< equilibrium twist per rad/s of omega_m: b_i i_m / k_t */
     tbm_real_t conv_tol_Nm;                   /**< eps of Algorithm 1 (settings.conv_tol_Nm), N m */
+    tbm_real_t w_share;                       /**< settings.w_share (the sharing without failed motors, online) */
     tbm_real_t A[TBM_MAX_NX * TBM_MAX_NX];    /**< discrete model in tbm_real_t */
     tbm_real_t B[TBM_MAX_NX * TBM_MAX_MOTORS];
     tbm_real_t E[TBM_MAX_NX];
@@ -70,6 +71,12 @@ struct tbm_agent_work {
     tbm_real_t T_lim_Nm[TBM_MAX_MOTORS]; /**< run-time torque limit of every motor (tbm_agent_set_limits), N m */
     tbm_real_t lb[TBM_MAX_NZ];       /**< the QP box of the next solves: the cache's, narrowed by T_lim_Nm */
     tbm_real_t ub[TBM_MAX_NZ];
+    /* Torque sharing without the failed motors (tbm_agent_set_limits): 2 w_share / n_vis and
+     * 2 w_share / n_in (n_in: the visible motors still counted); share_in = 0: every visible motor
+     * counts, no correction (the normal path). */
+    tbm_real_t share_all;
+    tbm_real_t share_in;
+    unsigned char share_out[TBM_MAX_MOTORS]; /**< 1: a visible motor left out of the sharing mean */
     tbm_agent_state_t state;
 };
 

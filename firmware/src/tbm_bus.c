@@ -609,11 +609,42 @@ static tbm_err_t finish_late(tbm_bus_node_t *n, uint16_t sample)
     return finish_sample(n);
 }
 
+/* The motors of the agents declared silent leave the agent's torque-sharing mean (run-time limit 0,
+ * tbm_agent_set_limits, TBM_AGENT_SHARE_MIN_FRACTION): the live agents take the load over within
+ * their limits instead of holding their share of a mean that counts the silent drives' 0 N m; a
+ * member again gets the limits back that its motors had (a failed drive's 0 stays). */
+static void absent_limits(tbm_bus_node_t *n)
+{
+    tbm_real_t lim[TBM_MAX_MOTORS];
+    int i;
+    if (tbm_agent_limits(n->agent, lim) != TBM_OK) {
+        return;
+    }
+    for (i = 0; i < n->info.n_motors; ++i) {
+        const int j = n->agent->settings.agent_of_motor[i];
+        if (j == own_id(n) || j < 0 || j >= TBM_BUS_MAX_AGENTS) {
+            continue;
+        }
+        if (n->absent[j] && !n->absent_held[i]) {
+            n->absent_saved_Nm[i] = lim[i];
+            n->absent_held[i] = 1u;
+            lim[i] = (tbm_real_t)0;
+        } else if (!n->absent[j] && n->absent_held[i]) {
+            lim[i] = n->absent_saved_Nm[i];
+            n->absent_held[i] = 0u;
+        } else {
+            /* unchanged */
+        }
+    }
+    (void)tbm_agent_set_limits(n->agent, lim); /* within [0, T_max]: cannot fail */
+}
+
 /* Who spoke in the sample that ends: an agent without a sequence in TBM_BUS_SILENT_SAMPLES
  * samples in a row is declared silent (once); one that speaks again is a member again. */
 static void count_silence(tbm_bus_node_t *n)
 {
     int j;
+    int changed = 0;
     if (!exchanges(n)) {
         return;
     }
@@ -623,16 +654,21 @@ static void count_silence(tbm_bus_node_t *n)
         }
         if (n->heard[j]) {
             n->silent[j] = 0u;
+            changed |= n->absent[j] != 0u;
             n->absent[j] = 0u; /* rejoins at this SYNC */
         } else if (n->ran) {
             inc8(&n->silent[j]);
             if ((int)n->silent[j] >= TBM_BUS_SILENT_SAMPLES && !n->absent[j]) {
                 n->absent[j] = 1u;
+                changed = 1;
                 n->ev.agent_silent = j + 1;
                 send_fault(n, TBM_FAULT_AGENT_SILENT, (uint16_t)j);
             }
         }
         n->heard[j] = 0u;
+    }
+    if (changed) {
+        absent_limits(n);
     }
 }
 
@@ -762,14 +798,14 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             return TBM_OK;
         }
         node->last_sync_us = now_us;
-        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP) {
-            /* latched: the SYNC only keeps the numbering and paces the stop setpoints */
+        if (node->stop == (uint8_t)TBM_BUS_STOP_TRIP || node->bus_off != 0u) {
+            /* latched (or still bus-off): the SYNC only keeps the numbering and paces the stop setpoints */
             node->sample = msg.sample;
             node->have_sync = 1;
             send_stop_setpoints(node, now_us);
             return TBM_OK;
         }
-        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
+        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS || node->stop == (uint8_t)TBM_BUS_STOP_BUS_OFF) {
             node->stop = (uint8_t)TBM_BUS_STOP_NONE; /* a valid SYNC again: bumpless restart */
             node->join = 1u;
         }
@@ -973,6 +1009,25 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
     node->trip_code = (uint16_t)code;
     enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
     return TBM_OK;
+}
+
+void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us)
+{
+    if (node == NULL || (off != 0 && node->bus_off != 0u) || (off == 0 && node->bus_off == 0u)) {
+        return; /* no change */
+    }
+    memset(&node->ev, 0, sizeof(node->ev));
+    node->bus_off = (uint8_t)(off != 0 ? 1u : 0u);
+    if (off == 0) {
+        send_fault(node, TBM_FAULT_BUS_ERROR, (uint16_t)TBM_BUS_FAULT_BUS_OFF); /* heard again */
+    } else if (node->config == TBM_BUS_CONFIG_OK) {
+        if (node->stop == (uint8_t)TBM_BUS_STOP_SYNC_LOSS) {
+            node->stop = (uint8_t)TBM_BUS_STOP_BUS_OFF; /* the ramp goes on; ends after the restart */
+        }
+        enter_stop(node, TBM_BUS_STOP_BUS_OFF, now_us);
+    } else {
+        /* off the bus anyway (no CONFIG with this node's hash): nothing to stop */
+    }
 }
 
 void tbm_bus_fail(tbm_bus_node_t *node, uint16_t detail)

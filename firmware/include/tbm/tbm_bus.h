@@ -39,7 +39,9 @@
  * Degraded operation: an agent from which no sequence arrived in TBM_BUS_SILENT_SAMPLES samples
  * in a row is declared silent (FAULT AGENT_SILENT, detail = its id, once): the node no longer
  * waits for it and takes its motors' torques as 0 (its drives drop a stale setpoint) in the
- * prediction and the commit. Its first sequence again makes it a member at the next SYNC.
+ * prediction and the commit, and sets their run-time limits to 0 (tbm_agent_set_limits), so that
+ * the torque sharing leaves them out and the live motors take the load over within their limits.
+ * Its first sequence again makes it a member at the next SYNC (the limits it had back).
  * Joining: a node whose first SYNC has no Reset (a restarted agent), or that ends a stop, restarts
  * its agent from the measurements with its drives' torques (its last setpoints; 0 for a fresh node,
  * whose drives dropped the stale setpoint) as u(k-1), holds them for that sample (SETPOINT, and a
@@ -52,6 +54,9 @@
  *  - SYNC watchdog: no valid SYNC for sync_watchdog periods P (armed by the first SYNC) sends
  *    FAULT SYNC_TIMEOUT and stops (TBM_BUS_STOP_SYNC_LOSS); the next valid SYNC resumes with a
  *    bumpless restart from its measurements.
+ *  - Bus-off (the port reports it, tbm_bus_bus_off; tbm_node_pass does): TBM_BUS_STOP_BUS_OFF at
+ *    once; when the CAN controller is back on the bus, FAULT BUS_ERROR (detail
+ *    TBM_BUS_FAULT_BUS_OFF) and the first valid SYNC resumes with a bumpless restart.
  *  - TRIP (from the supervisor, another agent or tbm_bus_trip) latches (TBM_BUS_STOP_TRIP): FAULT
  *    SUPERVISOR (a supervisor's trip) or TRIP_LATCHED (detail: agent << 8 | code) once, the stop
  *    ramp, SYNCs only keep the numbering; a RESET frame with a reason (not TBM_RESET_NONE) clears
@@ -79,6 +84,10 @@
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/** Detail of the FAULT BUS_ERROR that follows a bus-off (tbm_bus_bus_off); the other BUS_ERRORs
+ *  carry the error count, at most 255. */
+#define TBM_BUS_FAULT_BUS_OFF 0x100u
 
 /** Frames one node may queue within one sample. */
 #define TBM_BUS_OUTBOX 96
@@ -177,8 +186,11 @@ typedef struct {
     uint8_t heard[TBM_BUS_MAX_AGENTS];       /**< a sequence frame of agent j arrived in this sample */
     uint8_t silent[TBM_BUS_MAX_AGENTS];      /**< samples in a row without a sequence of agent j */
     uint8_t absent[TBM_BUS_MAX_AGENTS];      /**< 1: agent j declared silent, not waited for */
+    uint8_t absent_held[TBM_MAX_MOTORS];     /**< 1: motor i's run-time limit is 0 because its agent is silent */
+    tbm_real_t absent_saved_Nm[TBM_MAX_MOTORS]; /**< its limit before, restored when the agent is a member again */
     uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
     uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
+    uint8_t bus_off;                         /**< 1: the port reported bus-off, no restart yet (tbm_bus_bus_off) */
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
@@ -218,6 +230,17 @@ void tbm_bus_report_count(tbm_bus_node_t *node, uint32_t count);
 
 /** The port counts a CAN error frame / controller error. */
 void tbm_bus_count_bus_error(tbm_bus_node_t *node);
+
+/**
+ * The port reports that its CAN controller went bus-off (off = 1) or is back on the bus (off = 0,
+ * the controller restarted: Linux CAN_ERR_RESTARTED after restart-ms). Bus-off stops the node at
+ * once (TBM_BUS_STOP_BUS_OFF; the stop ramp of its setpoints, which the port cannot send while
+ * off; a SYNC watchdog stop becomes one; a latched trip stays latched). Back on the bus: FAULT
+ * BUS_ERROR with detail TBM_BUS_FAULT_BUS_OFF, and the first valid SYNC ends the stop with a
+ * bumpless restart. A repeated report of the same state does nothing; a node that never saw a
+ * CONFIG with its hash only notes the state (it sends nothing anyway).
+ */
+void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us);
 
 /** Raise a trip locally (e.g. the drive supervision of Remark 1): send TRIP (code, detail) from
  *  this agent and latch it like a received one. TBM_ERR_NULL, TBM_ERR_SETTING for a code out of range. */
