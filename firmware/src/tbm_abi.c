@@ -82,6 +82,9 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_BUS_STOP_COUNT: return TBM_BUS_STOP_COUNT_;
     case TBM_ABI_BUS_CONFIG_COUNT: return TBM_BUS_CONFIG_COUNT_;
     case TBM_ABI_SETTING_TYPE_COUNT: return TBM_SETTING_TYPE_COUNT_;
+    case TBM_ABI_DRIVES_COUNT: return TBM_DRIVES_COUNT_;
+    case TBM_ABI_CIA402_STATE_COUNT: return TBM_CIA402_STATE_COUNT_;
+    case TBM_ABI_CIA402_FAULT_COUNT: return TBM_CIA402_FAULT_COUNT_;
     case TBM_ABI_LIMIT_COUNT_:
     default: return -1;
     }
@@ -205,6 +208,9 @@ static const abi_field_t agent_settings_fields[] = {
     ABI_FIELD(tbm_agent_settings_t, plaus_rate_factor),
     ABI_FIELD(tbm_agent_settings_t, plaus_load_rise_s),
     ABI_FIELD(tbm_agent_settings_t, plaus_cross_tol_rad_s),
+    ABI_FIELD(tbm_agent_settings_t, drives),
+    ABI_FIELD(tbm_agent_settings_t, drive_node_id_base),
+    ABI_FIELD(tbm_agent_settings_t, drive_rated_torque_mNm),
 };
 
 static const abi_field_t meas_fields[] = {

@@ -627,6 +627,13 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
     h = fnv_int(h, s->qp_max_iterations);
     h = fnv_int(h, s->max_iterations);
     h = fnv_double(h, s->conv_tol_Nm);
+    /* The drives only when they are not native, so that the hash of a native configuration is
+     * what it was before the CiA 402 drives existed. */
+    if (s->drives != (int)TBM_DRIVES_NATIVE) {
+        h = fnv_int(h, s->drives);
+        h = fnv_int(h, s->drive_node_id_base);
+        h = fnv_int(h, s->drive_rated_torque_mNm);
+    }
     *hash = h;
     return TBM_OK;
 }

@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* Algorithm 1 over CAN: the sequencing state machine of one agent node. */
+#include <math.h>
 #include <string.h>
 #include "tbm/tbm_bus.h"
 
@@ -61,6 +62,78 @@ static void send_fault(tbm_bus_node_t *n, tbm_fault_t code, uint16_t detail)
         queue(n, &f, 1);
         inc8(&n->status.faults);
     }
+}
+
+/* A fault episode of own drive i that began: FAULT DRIVE (detail: motor << 8 | reason), once. */
+static void drive_faults(tbm_bus_node_t *n, int i)
+{
+    tbm_cia402_fault_t why;
+    if (tbm_cia402_take_fault(&n->drive[i], &why)) {
+        const int m = n->info.own_motor[i];
+        send_fault(n, TBM_FAULT_DRIVE, (uint16_t)(((uint32_t)m << 8) | (uint32_t)why));
+        n->ev.drive_fault = m + 1;
+    }
+}
+
+/* The own setpoints (N m, own-motor order) to the drives: one SETPOINT group (native), or one
+ * RPDO1 per own drive (cia402; a sample passes for the drive's TPDO timeout). Counts the values
+ * clamped. Returns the frames queued, -1 if the group does not fit in TBM_PROTO_MAX_FRAMES. */
+static int send_setpoints(tbm_bus_node_t *n, const tbm_real_t *own)
+{
+    tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
+    int i, count;
+    if (n->cia402) {
+        for (i = 0; i < n->info.n_own; ++i) {
+            tbm_cia402_drive_t *d = &n->drive[i];
+            const uint32_t sat0 = d->saturated;
+            tbm_cia402_tick(d);
+            drive_faults(n, i);
+            if (tbm_cia402_pack_rpdo(d, own[i], 1, &frames[0]) == 1) {
+                queue(n, frames, 1);
+            }
+            n->ev.saturated += (int)(d->saturated - sat0);
+        }
+        return n->info.n_own;
+    }
+    {
+        const uint32_t sat0 = n->tx.saturated;
+        count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, own, n->info.n_own, frames,
+                                        TBM_PROTO_MAX_FRAMES);
+        if (count > 0) {
+            queue(n, frames, count);
+        }
+        n->ev.saturated += (int)(n->tx.saturated - sat0);
+    }
+    return count;
+}
+
+/* The own motors' CiA 402 drives (setting drives = cia402): node-ID base + motor index, rated
+ * torque from the setting (mN m), the motor's limits with 0 in them (a stop ramps to 0 even
+ * below T_min). */
+static tbm_err_t init_drives(tbm_bus_node_t *n)
+{
+    const tbm_agent_settings_t *st = &n->agent->settings;
+    const int base = st->drive_node_id_base;
+    const int mnm = st->drive_rated_torque_mNm > 0 ? st->drive_rated_torque_mNm : TBM_CIA402_RATED_DEFAULT_MNM;
+    const tbm_real_t rated = (tbm_real_t)mnm / (tbm_real_t)1000;
+    int i;
+    if (st->drives == (int)TBM_DRIVES_NATIVE) {
+        return TBM_OK;
+    }
+    if (st->drives != (int)TBM_DRIVES_CIA402 || base < TBM_CIA402_NODE_ID_MIN ||
+        base > TBM_CIA402_NODE_ID_MAX - (n->info.n_motors - 1)) {
+        return TBM_ERR_SETTING;
+    }
+    n->cia402 = 1u;
+    for (i = 0; i < n->info.n_own; ++i) {
+        const int m = n->info.own_motor[i];
+        const tbm_real_t lo = n->info.T_min_Nm[m] < (tbm_real_t)0 ? n->info.T_min_Nm[m] : (tbm_real_t)0;
+        const tbm_err_t err = tbm_cia402_drive_init(&n->drive[i], base + m, rated, lo, n->info.T_max_Nm[m]);
+        if (err != TBM_OK) {
+            return err;
+        }
+    }
+    return TBM_OK;
 }
 
 void tbm_bus_settings_default(tbm_bus_settings_t *s)
@@ -173,7 +246,7 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     tbm_proto_rx_init(&node->rx);
     node->state = TBM_BUS_IDLE;
     node->status.mode = (uint8_t)agent->settings.mode;
-    return TBM_OK;
+    return init_drives(node);
 }
 
 /* Sequences the agent needs before solving iteration p. */
@@ -278,21 +351,16 @@ static tbm_err_t solve_and_send(tbm_bus_node_t *n, uint32_t now_us)
  * then 0; one SETPOINT group, sent now. */
 static void send_stop_setpoints(tbm_bus_node_t *n, uint32_t now_us)
 {
-    tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
     const uint32_t t = elapsed(now_us, n->stop_start_us);
     const tbm_real_t left = t >= n->set.stop_time_us
                                 ? (tbm_real_t)0
                                 : (tbm_real_t)1 - (tbm_real_t)t / (tbm_real_t)n->set.stop_time_us;
-    int i, count;
+    int i;
     for (i = 0; i < n->info.n_own; ++i) {
         const tbm_real_t v = n->stop_from_Nm[i] * left;
         n->last_setpoint_Nm[i] = v > (tbm_real_t)0 ? v : (tbm_real_t)0;
     }
-    count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, n->last_setpoint_Nm, n->info.n_own,
-                                    frames, TBM_PROTO_MAX_FRAMES);
-    if (count > 0) {
-        queue(n, frames, count);
-    }
+    (void)send_setpoints(n, n->last_setpoint_Nm);
     n->stop_sent_us = now_us;
     n->ev.stop_setpoints = 1;
 }
@@ -327,22 +395,17 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     tbm_real_t own[TBM_MAX_MOTORS];
     tbm_real_t applied[TBM_MAX_MOTORS];
     tbm_can_frame_t frames[TBM_PROTO_MAX_FRAMES];
-    int i, count;
-    uint32_t sat0;
+    int i;
+    uint32_t sat;
     tbm_err_t err;
 
     err = tbm_agent_first_torques(a, own);
     if (err != TBM_OK) {
         return err;
     }
-    sat0 = n->tx.saturated;
-    count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, own, n->info.n_own, frames,
-                                    TBM_PROTO_MAX_FRAMES);
-    if (count < 0) {
+    if (send_setpoints(n, own) < 0) {
         return TBM_ERR_SIZE;
     }
-    n->ev.saturated += (int)(n->tx.saturated - sat0);
-    queue(n, frames, count);
     /* Applied torques of every motor: own exact, the others' from the first block of their
      * last sequence (what their drives receive, up to the setpoint quantisation). */
     err = tbm_agent_applied_torques(a, n->U, applied);
@@ -366,7 +429,11 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     for (i = 1; i < (int)TBM_RX_CLASS_COUNT_; ++i) {
         n->status.rejects[i] = sat8(n->rx.rejects[i]);
     }
-    n->status.saturated = sat8(n->tx.saturated);
+    sat = n->tx.saturated;
+    for (i = 0; i < (int)n->cia402 * n->info.n_own; ++i) {
+        sat += n->drive[i].saturated; /* the RPDOs' clamped target torques */
+    }
+    n->status.saturated = sat8(sat);
     {
         /* never silent about rejected frames: one FAULT per sample that had any */
         uint32_t total = 0u;
@@ -462,11 +529,7 @@ static tbm_err_t join_sample(tbm_bus_node_t *n)
     if (err != TBM_OK) {
         return err;
     }
-    count = tbm_proto_pack_setpoint(&n->tx, n->set.kind, own_id(n), n->sample, n->last_setpoint_Nm, n->info.n_own,
-                                    frames, TBM_PROTO_MAX_FRAMES);
-    if (count > 0) {
-        queue(n, frames, count);
-    }
+    (void)send_setpoints(n, n->last_setpoint_Nm);
     if (exchanges(n)) {
         /* Say so: the held torques over the horizon as this sample's final sequence, so that the
          * others wait for this agent from the next SYNC on and start from where its drives are;
@@ -747,6 +810,20 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
     current = node->have_sync ? node->sample : (uint16_t)0xFFFFu;
     if (!node->have_sync) {
         node->rx.sync_any = 1u;
+    }
+    if (node->cia402) {
+        /* the own drives' TPDO1: not the protocol's (no E2E header) */
+        int i;
+        for (i = 0; i < node->info.n_own; ++i) {
+            const int r = tbm_cia402_on_tpdo(&node->drive[i], f);
+            if (r != 0) {
+                if (r > 0) {
+                    node->ev.drive_tpdo = 1;
+                    drive_faults(node, i);
+                }
+                return TBM_OK;
+            }
+        }
     }
     verdict = tbm_proto_decode(&node->rx, f, current, &msg);
     if (verdict != TBM_RX_OK) {
@@ -1033,6 +1110,25 @@ int tbm_bus_rx_ids(const tbm_bus_node_t *node, uint32_t *ids, int max)
             ADD_ID(tbm_proto_id(TBM_MSG_SEQ, node->set.kind, j));
         }
     }
+    if (node->cia402) {
+        for (j = 0; j < node->info.n_own; ++j) {
+            ADD_ID(tbm_cia402_tpdo_id((int)node->drive[j].node_id));
+        }
+    }
 #undef ADD_ID
     return count; /* may exceed max: the caller's list was too short */
+}
+
+const tbm_cia402_drive_t *tbm_bus_drive(const tbm_bus_node_t *node, int i)
+{
+    if (node == NULL || !node->cia402 || i < 0 || i >= node->info.n_own) {
+        return NULL;
+    }
+    return &node->drive[i];
+}
+
+tbm_real_t tbm_bus_drive_torque_Nm(const tbm_bus_node_t *node, int i)
+{
+    const tbm_cia402_drive_t *d = tbm_bus_drive(node, i);
+    return d != NULL ? tbm_cia402_torque_Nm(d) : (tbm_real_t)NAN;
 }

@@ -133,6 +133,7 @@ static const char msg_fault_9[] = "an agent is silent; going on without it";
 static const char msg_fault_10[] = "trip latched; setpoints ramp to 0 until reset";
 static const char msg_fault_11[] = "the node stops on an error";
 static const char msg_fault_12[] = "implausible measurements";
+static const char msg_fault_13[] = "a CiA 402 drive reports a fault";
 static const char msg_fault_unknown[] = "unknown fault";
 static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_0,
@@ -148,6 +149,7 @@ static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_10,
     msg_fault_11,
     msg_fault_12,
+    msg_fault_13,
 };
 
 const char *tbm_fault_str(tbm_fault_t fault)
@@ -182,12 +184,14 @@ static const char msg_trip_cause_0[] = "not tripped";
 static const char msg_trip_cause_1[] = "torque above 0.8 T_N for too long";
 static const char msg_trip_cause_2[] = "torque above T_N";
 static const char msg_trip_cause_3[] = "cutterhead overspeed";
+static const char msg_trip_cause_4[] = "drive fault";
 static const char msg_trip_cause_unknown[] = "unknown trip cause";
 static const char *const trip_cause_msg[TBM_TRIP_CAUSE_COUNT_] = {
     msg_trip_cause_0,
     msg_trip_cause_1,
     msg_trip_cause_2,
     msg_trip_cause_3,
+    msg_trip_cause_4,
 };
 
 const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause)
@@ -196,6 +200,72 @@ const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause)
         return msg_trip_cause_unknown;
     }
     return trip_cause_msg[trip_cause];
+}
+
+static const char msg_drives_0[] = "native";
+static const char msg_drives_1[] = "cia402";
+static const char msg_drives_unknown[] = "unknown";
+static const char *const drives_msg[TBM_DRIVES_COUNT_] = {
+    msg_drives_0,
+    msg_drives_1,
+};
+
+const char *tbm_drives_str(tbm_drives_t drives)
+{
+    if ((unsigned)drives >= (unsigned)TBM_DRIVES_COUNT_) {
+        return msg_drives_unknown;
+    }
+    return drives_msg[drives];
+}
+
+static const char msg_cia402_state_0[] = "unknown";
+static const char msg_cia402_state_1[] = "not_ready_to_switch_on";
+static const char msg_cia402_state_2[] = "switch_on_disabled";
+static const char msg_cia402_state_3[] = "ready_to_switch_on";
+static const char msg_cia402_state_4[] = "switched_on";
+static const char msg_cia402_state_5[] = "operation_enabled";
+static const char msg_cia402_state_6[] = "quick_stop_active";
+static const char msg_cia402_state_7[] = "fault_reaction_active";
+static const char msg_cia402_state_8[] = "fault";
+static const char msg_cia402_state_unknown[] = "unknown";
+static const char *const cia402_state_msg[TBM_CIA402_STATE_COUNT_] = {
+    msg_cia402_state_0,
+    msg_cia402_state_1,
+    msg_cia402_state_2,
+    msg_cia402_state_3,
+    msg_cia402_state_4,
+    msg_cia402_state_5,
+    msg_cia402_state_6,
+    msg_cia402_state_7,
+    msg_cia402_state_8,
+};
+
+const char *tbm_cia402_state_str(tbm_cia402_state_t cia402_state)
+{
+    if ((unsigned)cia402_state >= (unsigned)TBM_CIA402_STATE_COUNT_) {
+        return msg_cia402_state_unknown;
+    }
+    return cia402_state_msg[cia402_state];
+}
+
+static const char msg_cia402_fault_0[] = "none";
+static const char msg_cia402_fault_1[] = "statusword";
+static const char msg_cia402_fault_2[] = "silent";
+static const char msg_cia402_fault_3[] = "dropped";
+static const char msg_cia402_fault_unknown[] = "unknown";
+static const char *const cia402_fault_msg[TBM_CIA402_FAULT_COUNT_] = {
+    msg_cia402_fault_0,
+    msg_cia402_fault_1,
+    msg_cia402_fault_2,
+    msg_cia402_fault_3,
+};
+
+const char *tbm_cia402_fault_str(tbm_cia402_fault_t cia402_fault)
+{
+    if ((unsigned)cia402_fault >= (unsigned)TBM_CIA402_FAULT_COUNT_) {
+        return msg_cia402_fault_unknown;
+    }
+    return cia402_fault_msg[cia402_fault];
 }
 
 static const char name_Ts_s[] = "Ts_s";
@@ -264,6 +334,15 @@ static const char help_plaus_load_rise_s[] = "the fastest a load can sweep its w
 static const char name_plaus_cross_tol_rad_s[] = "plaus_cross_tol_rad_s";
 static const char unit_plaus_cross_tol_rad_s[] = "rad/s";
 static const char help_plaus_cross_tol_rad_s[] = "|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple";
+static const char name_drives[] = "drives";
+static const char unit_drives[] = "";
+static const char help_drives[] = "drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor, tbm_cia402.h)";
+static const char name_drive_node_id_base[] = "drive_node_id_base";
+static const char unit_drive_node_id_base[] = "";
+static const char help_drive_node_id_base[] = "CANopen node-ID of motor 1's CiA 402 drive; motor i has base + i - 1 (at most 127)";
+static const char name_drive_rated_torque_mNm[] = "drive_rated_torque_mNm";
+static const char unit_drive_rated_torque_mNm[] = "mN m";
+static const char help_drive_rated_torque_mNm[] = "rated torque T_N of every motor in mN m, as CiA 402 0x6076 (the per mille base of 0x6071/0x6077); 0: 1875000 (TBM_SUPERV_T_N_DEFAULT_NM)";
 static const int block_len_default[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
 
 #if TBM_MAX_HORIZON < 300
@@ -629,6 +708,54 @@ static const tbm_setting_t settings[TBM_SETTING_COUNT] = {
         .def_count = 0,
         .error = TBM_ERR_SETTING,
     },
+    {
+        .name = name_drives,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, drives),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 1.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 1.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_drive_node_id_base,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, drive_node_id_base),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = 127.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 127.0,
+        .def = 32.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_drive_rated_torque_mNm,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, drive_rated_torque_mNm),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = (double)INT_MAX,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = (double)INT_MAX,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
 };
 
 static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
@@ -654,6 +781,9 @@ static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
     {unit_plaus_rate_factor, help_plaus_rate_factor},
     {unit_plaus_load_rise_s, help_plaus_load_rise_s},
     {unit_plaus_cross_tol_rad_s, help_plaus_cross_tol_rad_s},
+    {unit_drives, help_drives},
+    {unit_drive_node_id_base, help_drive_node_id_base},
+    {unit_drive_rated_torque_mNm, help_drive_rated_torque_mNm},
 };
 
 const tbm_setting_t *tbm_schema_setting(int index)

@@ -856,12 +856,29 @@ static int emit_plausibility(void)
     return n;
 }
 
+static int emit_drive(void)
+{
+    tbm_can_frame_t f;
+    make_nodes(1, TBM_MODE_CENTRALIZED);
+    settings.drives = (int)TBM_DRIVES_CIA402;
+    make_node(0);
+    memset(&f, 0, sizeof(f));
+    f.id = tbm_cia402_tpdo_id(settings.drive_node_id_base + 1); /* motor 2's drive */
+    f.len = 8u;
+    f.data[0] = 0x08u; /* statusword: Fault */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&nodes[0], &f, 0u));
+    TEST_ASSERT_EQUAL_INT(2, tbm_bus_events(&nodes[0])->drive_fault);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&nodes[0], &f, 0u)); /* the same episode: once */
+    TEST_ASSERT_EQUAL_INT(0, tbm_bus_events(&nodes[0])->drive_fault);
+    return count_code(0, TBM_FAULT_DRIVE, 0);
+}
+
 /* One scenario per fault code, in the schema's order: a new code without one fails to compile. */
 static const emit_fn EMITTERS[] = {
     NULL, /* NONE */
     emit_meas_timeout, emit_upstream_timeout, emit_qp_nonfinite, emit_bus_error, emit_rejects, emit_config,
     emit_supervisor, emit_sync_timeout, emit_agent_silent, emit_trip_latched, emit_node_error,
-    emit_plausibility,
+    emit_plausibility, emit_drive,
 };
 typedef char emitters_cover_every_code[(sizeof(EMITTERS) / sizeof(EMITTERS[0]) == TBM_FAULT_CODE_COUNT_) ? 1 : -1];
 

@@ -17,6 +17,7 @@
 #include "tbm/tbm_settings.h"
 #include "tbm/tbm_coord.h"
 #include "tbm/tbm_proto.h"
+#include "tbm/tbm_cia402.h"
 #include "tbm/tbm_bus.h"
 #include "tbm/tbm_abi.h"
 #include "tbm/tbm_machine.h"

@@ -84,6 +84,9 @@ typedef struct {
     double plaus_rate_factor;              /**< margin on the speeds' rigid-body rate bound */
     double plaus_load_rise_s;              /**< fastest sweep of the load's whole range, s */
     double plaus_cross_tol_rad_s;          /**< |omega_m - mean omega_p,i / i_m,i| allowed, rad/s */
+    int drives;                            /**< tbm_drives_t: the nodes' drive protocol (tbm_cia402.h) */
+    int drive_node_id_base;                /**< CANopen node-ID of motor 1's CiA 402 drive (motor i: base + i) */
+    int drive_rated_torque_mNm;            /**< T_N of every motor (0x6076), mN m; 0: TBM_CIA402_RATED_DEFAULT_MNM */
 } tbm_agent_settings_t;
 
 /** One sample's measurements and reference. */

@@ -68,12 +68,21 @@
  * CONFIG (detail: the low 16 bits of the node's own hash), drops the sample in progress and keeps
  * the node off until a CONFIG with its hash arrives.
  *
+ * Drives (setting drives, tbm_cia402.h): native sends the SETPOINT group; cia402 sends instead,
+ * wherever a SETPOINT group would go (end of sample, join, stop ramp), one RPDO1 per own motor to
+ * its drive (node-ID drive_node_id_base + motor index), with the controlword of the drive's power
+ * state machine and the target torque only in Operation enabled, and reads the drives' TPDO1
+ * (statusword, actual torque and speed: tbm_bus_drive). A drive fault (statusword fault bit, a
+ * silent TPDO, leaving Operation enabled) sends FAULT DRIVE (detail: motor << 8 | reason) once per
+ * episode.
+ *
  * The node never reads a clock: every entry point takes the time (us, any epoch, wrapping) as an
  * argument, and frames to send are queued for the caller (the port) to transmit.
  */
 #ifndef TBM_BUS_H
 #define TBM_BUS_H
 
+#include "tbm/tbm_cia402.h"
 #include "tbm/tbm_proto.h"
 
 #ifdef __cplusplus
@@ -123,6 +132,9 @@ typedef struct {
     int fault_trip;             /**< 1 if it was a TRIP */
     int fault_code;             /**< its tbm_fault_t */
     int fault_detail;           /**< its detail */
+    int drive_tpdo;             /**< 1 if a TPDO of an own CiA 402 drive arrived */
+    int drive_fault;            /**< own motor (0-based, among all motors) + 1 of a CiA 402 drive fault
+                                     begun in this call (FAULT DRIVE sent; 0: none) */
 } tbm_bus_events_t;
 
 /** One agent node. Caller-owned; the agent must outlive the node. */
@@ -180,6 +192,8 @@ typedef struct {
     uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
     uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
+    uint8_t cia402;                          /**< 1: setting drives = cia402 (RPDO1 per own motor, not SETPOINT) */
+    tbm_cia402_drive_t drive[TBM_MAX_MOTORS]; /**< own motors' CiA 402 drives (index: own motor, 0..n_own-1) */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
 
@@ -238,6 +252,15 @@ tbm_bus_config_t tbm_bus_config_state(const tbm_bus_node_t *node);
 
 /** What the last call did; cleared at the start of every tbm_bus_on_frame / tbm_bus_poll. */
 const tbm_bus_events_t *tbm_bus_events(const tbm_bus_node_t *node);
+
+/** Own drive i (0..n_own-1, in own-motor order) of a node with drives = cia402; NULL for a node
+ *  with native drives or i out of range. Its measured torque (0x6077) and motor speed (0x606C):
+ *  tbm_cia402_torque_Nm / tbm_cia402_velocity_rad_s. */
+const tbm_cia402_drive_t *tbm_bus_drive(const tbm_bus_node_t *node, int i);
+
+/** Measured torque of own drive i (CiA 402 0x6077), N m; NaN when unknown (native drives, no or a
+ *  stale TPDO, i out of range). For the per-motor trip rule in the node. */
+tbm_real_t tbm_bus_drive_torque_Nm(const tbm_bus_node_t *node, int i);
 
 /** Identifiers this node needs to receive (for kernel filters): writes at most max and returns how
  *  many there are (more than max means the list was too short). */

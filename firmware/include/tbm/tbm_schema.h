@@ -178,6 +178,7 @@ typedef enum {
     TBM_FAULT_TRIP_LATCHED,     /**< a trip is latched: setpoints ramp to 0 until RESET (detail: the trip's code) */
     TBM_FAULT_NODE_ERROR,       /**< the node stops on an error (detail: the tbm_err_t or the port's error) */
     TBM_FAULT_PLAUSIBILITY,     /**< a measured signal failed its plausibility checks k samples in a row (detail: the signal, tbm_plaus.h) */
+    TBM_FAULT_DRIVE,            /**< a CiA 402 drive of this agent faulted or went silent (detail: motor (0-based) << 8 | tbm_cia402_fault_t, tbm_cia402.h) */
     TBM_FAULT_CODE_COUNT_       /**< number of fault codes (not a code) */
 } tbm_fault_t;
 
@@ -196,6 +197,7 @@ typedef enum {
     TBM_TRIP_OVERLOAD,    /**< measured torque above overload_fraction T_N for longer than overload_time_s */
     TBM_TRIP_PEAK,        /**< measured torque above T_N (or not finite) */
     TBM_TRIP_OVERSPEED,   /**< omega_m above the output limit plus the overspeed margin (every motor trips) */
+    TBM_TRIP_DRIVE_FAULT, /**< the motor's CiA 402 drive reports a fault (statusword bit 3; tbm_superv_drive_fault) */
     TBM_TRIP_CAUSE_COUNT_ /**< number of causes (not a cause) */
 } tbm_trip_cause_t;
 
@@ -232,6 +234,36 @@ typedef enum {
     TBM_SETTING_LIST,       /**< an int array with its count in another int field; every entry within [min, max] */
     TBM_SETTING_TYPE_COUNT_ /**< number of types (not a type) */
 } tbm_setting_type_t;
+
+/** How a node talks to its drives (setting `drives`). */
+typedef enum {
+    TBM_DRIVES_NATIVE = 0, /**< the project's SETPOINT frames (N m), one group per agent */
+    TBM_DRIVES_CIA402,     /**< CiA 402 drives: RPDO1 (controlword, target torque in per mille of T_N) per motor, TPDO1 back (tbm_cia402.h) */
+    TBM_DRIVES_COUNT_      /**< number of drive protocols (not a protocol) */
+} tbm_drives_t;
+
+/** The CiA 402 power state of a drive as the controller decodes it from the statusword 0x6041 (tbm_cia402_decode). */
+typedef enum {
+    TBM_CIA402_UNKNOWN = 0,        /**< no statusword yet, its TPDO timed out, or a bit pattern CiA 402 does not define */
+    TBM_CIA402_NOT_READY,          /**< Not ready to switch on (xxxx xxxx x0xx 0000) */
+    TBM_CIA402_SWITCH_ON_DISABLED, /**< Switch on disabled (xxxx xxxx x1xx 0000) */
+    TBM_CIA402_READY,              /**< Ready to switch on (xxxx xxxx x01x 0001) */
+    TBM_CIA402_SWITCHED_ON,        /**< Switched on (xxxx xxxx x01x 0011) */
+    TBM_CIA402_OPERATION_ENABLED,  /**< Operation enabled (xxxx xxxx x01x 0111): the only state in which torque is sent */
+    TBM_CIA402_QUICK_STOP,         /**< Quick stop active (xxxx xxxx x00x 0111) */
+    TBM_CIA402_FAULT_REACTION,     /**< Fault reaction active (xxxx xxxx x0xx 1111) */
+    TBM_CIA402_FAULT,              /**< Fault (xxxx xxxx x0xx 1000) */
+    TBM_CIA402_STATE_COUNT_        /**< number of states (not a state) */
+} tbm_cia402_state_t;
+
+/** Why the controller saw a CiA 402 drive fail (tbm_cia402_drive_t.fault_reason). */
+typedef enum {
+    TBM_CIA402_FAULT_NONE = 0,   /**< no fault seen */
+    TBM_CIA402_FAULT_STATUSWORD, /**< the statusword's fault bit (Fault or Fault reaction active) */
+    TBM_CIA402_FAULT_SILENT,     /**< no TPDO for TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples: the state is unknown */
+    TBM_CIA402_FAULT_DROPPED,    /**< the drive left Operation enabled without being told to (quick stop, switch-on disabled) */
+    TBM_CIA402_FAULT_COUNT_      /**< number of reasons (not a reason) */
+} tbm_cia402_fault_t;
 
 /** Structs whose size and members a binding can query (tbm_abi.h). */
 typedef enum {
@@ -305,6 +337,9 @@ typedef enum {
     TBM_ABI_BUS_STOP_COUNT,       /**< values of tbm_bus_stop_t */
     TBM_ABI_BUS_CONFIG_COUNT,     /**< values of tbm_bus_config_t */
     TBM_ABI_SETTING_TYPE_COUNT,   /**< values of tbm_setting_type_t */
+    TBM_ABI_DRIVES_COUNT,         /**< values of tbm_drives_t */
+    TBM_ABI_CIA402_STATE_COUNT,   /**< values of tbm_cia402_state_t */
+    TBM_ABI_CIA402_FAULT_COUNT,   /**< values of tbm_cia402_fault_t */
     TBM_ABI_LIMIT_COUNT_          /**< number of values (not a value) */
 } tbm_abi_limit_t;
 
@@ -321,7 +356,7 @@ typedef enum {
 /* ---- settings table (tbm_settings.h) ------------------------------------------------------ */
 
 /** Settings of tbm_agent_settings_t settable by name (tbm_schema_setting()). */
-#define TBM_SETTING_COUNT 22
+#define TBM_SETTING_COUNT 25
 
 /** One setting of tbm_agent_settings_t: where it is, its range, its default and its text. */
 typedef struct {
@@ -375,6 +410,15 @@ const char *tbm_reset_reason_str(tbm_reset_reason_t reset_reason);
 
 /** Message for a trip cause; never NULL. */
 const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause);
+
+/** Name of a drive protocol ("native", "cia402"); never NULL ("unknown"). */
+const char *tbm_drives_str(tbm_drives_t drives);
+
+/** Name of a CiA 402 state, e.g. "operation_enabled"; never NULL ("unknown"). */
+const char *tbm_cia402_state_str(tbm_cia402_state_t cia402_state);
+
+/** Name of a drive fault reason; never NULL ("unknown"). */
+const char *tbm_cia402_fault_str(tbm_cia402_fault_t cia402_fault);
 
 #ifdef __cplusplus
 }

@@ -140,6 +140,7 @@ FAULT_NAMES: tuple[str, ...] = (
     'trip_latched',
     'node_error',
     'plausibility',
+    'drive',
 )
 # tbm_reset_reason_t
 RESET_REASON_NAMES: tuple[str, ...] = (
@@ -154,6 +155,7 @@ TRIP_CAUSE_NAMES: tuple[str, ...] = (
     'overload',
     'peak',
     'overspeed',
+    'drive_fault',
 )
 # tbm_bus_state_t
 BUS_STATE_NAMES: tuple[str, ...] = (
@@ -180,6 +182,30 @@ SETTING_TYPE_NAMES: tuple[str, ...] = (
     'double',
     'bool',
     'list',
+)
+# tbm_drives_t
+DRIVES_NAMES: tuple[str, ...] = (
+    'native',
+    'cia402',
+)
+# tbm_cia402_state_t
+CIA402_STATE_NAMES: tuple[str, ...] = (
+    'unknown',
+    'not_ready',
+    'switch_on_disabled',
+    'ready',
+    'switched_on',
+    'operation_enabled',
+    'quick_stop',
+    'fault_reaction',
+    'fault',
+)
+# tbm_cia402_fault_t
+CIA402_FAULT_NAMES: tuple[str, ...] = (
+    'none',
+    'statusword',
+    'silent',
+    'dropped',
 )
 
 # ---- limits (the overridable maxima: defaults) ----
@@ -283,6 +309,9 @@ ABI_LIMITS: tuple[str, ...] = (
     'bus_stop_count',
     'bus_config_count',
     'setting_type_count',
+    'drives_count',
+    'cia402_state_count',
+    'cia402_fault_count',
 )
 
 # ---- controller settings (tbm_schema_setting order) ----
@@ -375,6 +404,18 @@ SETTINGS: tuple[Setting, ...] = (
             min=0.0, max=float("inf"), min_open=True, max_open=False, bus_max=float("inf"), max_limit='',
             unit='rad/s', range='> 0',
             help="|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple"),
+    Setting('drives', 'int', default=0.0,
+            min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
+            unit='', range='0..1',
+            help='drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor, tbm_cia402.h)'),
+    Setting('drive_node_id_base', 'int', default=32.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help="CANopen node-ID of motor 1's CiA 402 drive; motor i has base + i - 1 (at most 127)"),
+    Setting('drive_rated_torque_mNm', 'int', default=0.0,
+            min=0.0, max=2147483647.0, min_open=False, max_open=False, bus_max=2147483647.0, max_limit='',
+            unit='mN m', range='>= 0',
+            help='rated torque T_N of every motor in mN m, as CiA 402 0x6076 (the per mille base of 0x6071/0x6077); 0: 1875000 (TBM_SUPERV_T_N_DEFAULT_NM)'),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----
@@ -389,20 +430,23 @@ ABI_FIXED: dict[str, int] = {
     'can_max_len': 64,
     'bus_timeout_min_us': 1,
     'bus_timeout_max_us': 60000000,
-    'setting_count': 22,
+    'setting_count': 25,
     'err_count': 16,
     'mode_count': 4,
     'agent_state_count': 4,
     'qp_status_count': 3,
     'msg_type_count': 10,
     'rx_class_count': 8,
-    'fault_code_count': 13,
+    'fault_code_count': 14,
     'reset_reason_count': 4,
-    'trip_cause_count': 4,
+    'trip_cause_count': 5,
     'bus_state_count': 4,
     'bus_stop_count': 3,
     'bus_config_count': 3,
     'setting_type_count': 4,
+    'drives_count': 2,
+    'cia402_state_count': 9,
+    'cia402_fault_count': 4,
 }
 
 # ---- STATUS page signals of the DBC -> tbm_status_t members ("rejects.<rx class>") ----
@@ -531,6 +575,9 @@ STRUCTS: dict[str, Struct] = {
         Field('plaus_rate_factor', 'double', '', ()),
         Field('plaus_load_rise_s', 'double', '', ()),
         Field('plaus_cross_tol_rad_s', 'double', '', ()),
+        Field('drives', 'int', '', ()),
+        Field('drive_node_id_base', 'int', '', ()),
+        Field('drive_rated_torque_mNm', 'int', '', ()),
     )),
     'meas': Struct('tbm_meas_t', 'Meas', False, (
         Field('omega_p_rad_s', 'real', '', (lambda L: L["max_motors"],)),
