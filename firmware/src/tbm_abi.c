@@ -37,6 +37,7 @@ size_t tbm_abi_sizeof(tbm_abi_struct_t which)
     case TBM_ABI_MEAS_ASM: return sizeof(tbm_meas_asm_t);
     case TBM_ABI_BUS_NODE: return sizeof(tbm_bus_node_t);
     case TBM_ABI_BUS_SETTINGS: return sizeof(tbm_bus_settings_t);
+    case TBM_ABI_CIA402_DRIVE: return sizeof(tbm_cia402_drive_t);
     case TBM_ABI_STRUCT_COUNT_:
     default: return 0;
     }
@@ -379,6 +380,29 @@ static const abi_field_t bus_settings_fields[] = {
     ABI_FIELD(tbm_bus_settings_t, stop_time_us),
 };
 
+static const abi_field_t cia402_drive_fields[] = {
+    ABI_FIELD(tbm_cia402_drive_t, node_id),
+    ABI_FIELD(tbm_cia402_drive_t, rated_Nm),
+    ABI_FIELD(tbm_cia402_drive_t, lo_pm),
+    ABI_FIELD(tbm_cia402_drive_t, hi_pm),
+    ABI_FIELD(tbm_cia402_drive_t, state),
+    ABI_FIELD(tbm_cia402_drive_t, statusword),
+    ABI_FIELD(tbm_cia402_drive_t, controlword),
+    ABI_FIELD(tbm_cia402_drive_t, torque_pm),
+    ABI_FIELD(tbm_cia402_drive_t, velocity),
+    ABI_FIELD(tbm_cia402_drive_t, have_tpdo),
+    ABI_FIELD(tbm_cia402_drive_t, age),
+    ABI_FIELD(tbm_cia402_drive_t, fault_reason),
+    ABI_FIELD(tbm_cia402_drive_t, fault_active),
+    ABI_FIELD(tbm_cia402_drive_t, resets_left),
+    ABI_FIELD(tbm_cia402_drive_t, fault_new),
+    ABI_FIELD(tbm_cia402_drive_t, faults),
+    ABI_FIELD(tbm_cia402_drive_t, resets),
+    ABI_FIELD(tbm_cia402_drive_t, refused),
+    ABI_FIELD(tbm_cia402_drive_t, nonfinite),
+    ABI_FIELD(tbm_cia402_drive_t, saturated),
+};
+
 static const struct {
     const abi_field_t *fields;
     int count;
@@ -411,6 +435,7 @@ static const struct {
     {meas_asm_fields, (int)(sizeof(meas_asm_fields) / sizeof(meas_asm_fields[0]))},
     {NULL, 0},
     {bus_settings_fields, (int)(sizeof(bus_settings_fields) / sizeof(bus_settings_fields[0]))},
+    {cia402_drive_fields, (int)(sizeof(cia402_drive_fields) / sizeof(cia402_drive_fields[0]))},
 };
 
 int tbm_abi_field_count(tbm_abi_struct_t which)

@@ -108,6 +108,14 @@ int tbm_superv_step(tbm_superv_t *st, const tbm_superv_config_t *cfg, double t_s
     return count;
 }
 
+int tbm_superv_drive_fault(tbm_superv_t *st, const tbm_superv_config_t *cfg, int motor, double t_s)
+{
+    if (st == NULL || cfg == NULL || !superv_config_ok(cfg) || motor < 0 || motor >= cfg->n_motors) {
+        return -1;
+    }
+    return trip(st, motor, TBM_TRIP_DRIVE_FAULT, t_s);
+}
+
 tbm_real_t tbm_superv_ref(tbm_superv_t *st, const tbm_superv_config_t *cfg, tbm_real_t ref_rad_s)
 {
     tbm_real_t lo, hi, r;

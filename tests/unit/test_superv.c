@@ -140,6 +140,24 @@ static void test_setpoint_violations_are_counted(void)
     TEST_ASSERT_EQUAL_UINT32(3u, st.violations);
 }
 
+/* A drive's fault (CiA 402 statusword) latches DRIVE_FAULT on its motor only, once, until reset. */
+static void test_drive_fault_latches_on_its_motor(void)
+{
+    TEST_ASSERT_EQUAL_INT(1, tbm_superv_drive_fault(&st, &cfg, 1, 2.5));
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_DRIVE_FAULT, st.cause[1]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, st.cause[0]);
+    TEST_ASSERT_EQUAL_DOUBLE(2.5, st.at_s[1]);
+    TEST_ASSERT_EQUAL_INT(0, tbm_superv_drive_fault(&st, &cfg, 1, 3.0)); /* latched */
+    TEST_ASSERT_EQUAL_INT(1, st.tripped);
+    TEST_ASSERT_EQUAL_INT(-1, tbm_superv_drive_fault(&st, &cfg, N_MOT, 3.0));
+    TEST_ASSERT_EQUAL_INT(-1, tbm_superv_drive_fault(&st, &cfg, -1, 3.0));
+    TEST_ASSERT_EQUAL_INT(-1, tbm_superv_drive_fault(NULL, &cfg, 0, 3.0));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_superv_reset_trip(&st, &cfg, 1));
+    TEST_ASSERT_EQUAL_INT(1, tbm_superv_drive_fault(&st, &cfg, 1, 4.0));
+    TEST_ASSERT_EQUAL_UINT32(2u, st.trips);
+    TEST_ASSERT_EQUAL_STRING("drive fault", tbm_trip_cause_str(TBM_TRIP_DRIVE_FAULT));
+}
+
 int main(void)
 {
     UNITY_BEGIN();
@@ -150,5 +168,6 @@ int main(void)
     RUN_TEST(test_overspeed_trips_every_motor);
     RUN_TEST(test_reference_clamped_and_counted);
     RUN_TEST(test_setpoint_violations_are_counted);
+    RUN_TEST(test_drive_fault_latches_on_its_motor);
     return UNITY_END();
 }

@@ -295,6 +295,7 @@ typedef enum {
     TBM_ABI_MEAS_ASM,         /**< tbm_meas_asm_t */
     TBM_ABI_BUS_NODE,         /**< tbm_bus_node_t (opaque: size only) */
     TBM_ABI_BUS_SETTINGS,     /**< tbm_bus_settings_t */
+    TBM_ABI_CIA402_DRIVE,     /**< tbm_cia402_drive_t */
     TBM_ABI_STRUCT_COUNT_     /**< number of structs (not a struct) */
 } tbm_abi_struct_t;
 

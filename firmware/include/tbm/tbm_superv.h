@@ -84,6 +84,14 @@ tbm_real_t tbm_superv_ref(tbm_superv_t *st, const tbm_superv_config_t *cfg, tbm_
 /** Count the setpoints (n values, N m) outside [0, T_max,i] or not finite; returns this call's count. */
 int tbm_superv_check_setpoints(tbm_superv_t *st, const tbm_superv_config_t *cfg, const tbm_real_t *setpoint_Nm);
 
+/**
+ * Motor i's drive reports a fault at time t_s (s): the CiA 402 statusword's fault bit, seen by the
+ * supervisor in the drive's TPDO (tbm_cia402_on_tpdo, tbm_cia402_take_fault). Latches
+ * TBM_TRIP_DRIVE_FAULT like a trip of the rule; returns 1 if the motor tripped now, 0 if it was
+ * latched already, -1 for misuse (NULL, a motor out of range).
+ */
+int tbm_superv_drive_fault(tbm_superv_t *st, const tbm_superv_config_t *cfg, int motor, double t_s);
+
 /** Clear motor i's latched trip (the explicit reset); TBM_ERR_SIZE for a motor out of range. */
 tbm_err_t tbm_superv_reset_trip(tbm_superv_t *st, const tbm_superv_config_t *cfg, int motor);
 
