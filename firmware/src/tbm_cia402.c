@@ -127,10 +127,14 @@ int16_t tbm_cia402_torque_to_pm(tbm_real_t torque_Nm, tbm_real_t rated_Nm, int16
     /* saturate before rounding: pm may be far outside int16 (or inf) */
     if (!(pm >= (tbm_real_t)lo_pm)) {
         out = lo_pm;
-        c = pm < (tbm_real_t)lo_pm - (tbm_real_t)0.5 ? 1 : 0;
+        if (pm < (tbm_real_t)lo_pm - (tbm_real_t)0.5) {
+            c = 1; /* more than rounding moved it */
+        }
     } else if (!(pm <= (tbm_real_t)hi_pm)) {
         out = hi_pm;
-        c = pm > (tbm_real_t)hi_pm + (tbm_real_t)0.5 ? 1 : 0;
+        if (pm > (tbm_real_t)hi_pm + (tbm_real_t)0.5) {
+            c = 1;
+        }
     } else {
         out = (int16_t)round_half_away(pm);
     }
@@ -280,7 +284,8 @@ void tbm_cia402_tick(tbm_cia402_drive_t *d)
     if (d->age < 255u) {
         d->age++;
     }
-    if (d->have_tpdo && d->age >= (uint8_t)TBM_CIA402_TPDO_TIMEOUT_SAMPLES) {
+    /* age counts this sample too: the TPDO of the sample it arrived in makes age 1 here */
+    if (d->have_tpdo && d->age > (uint8_t)TBM_CIA402_TPDO_TIMEOUT_SAMPLES) {
         d->have_tpdo = 0u;
         d->state = (uint8_t)TBM_CIA402_UNKNOWN;
         begin_fault(d, TBM_CIA402_FAULT_SILENT);

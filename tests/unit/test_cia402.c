@@ -234,8 +234,9 @@ static void test_a_silent_drive_goes_unknown_and_gets_no_torque(void)
     tbm_cia402_tick(&d); /* no TPDO ever: not a fault episode (it never ran) */
     TEST_ASSERT_EQUAL_INT(0, tbm_cia402_take_fault(&d, &why));
     feed(0x0027u);
-    for (k = 1u; k < TBM_CIA402_TPDO_TIMEOUT_SAMPLES; ++k) {
-        tbm_cia402_tick(&d);
+    tbm_cia402_tick(&d); /* the sample of that TPDO */
+    for (k = 0u; k < TBM_CIA402_TPDO_TIMEOUT_SAMPLES - 1u; ++k) {
+        tbm_cia402_tick(&d); /* samples without one */
         TEST_ASSERT_EQUAL_INT(TBM_CIA402_OPERATION_ENABLED, d.state);
     }
     tbm_cia402_tick(&d);
@@ -356,6 +357,10 @@ static void make_node(int drives, int base)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
 }
 
+static tbm_proto_rx_t watch;      /* a listener: the node's FAULT frames */
+static int drive_fault_frames;     /* FAULT DRIVE frames run_sample saw since sample 0 */
+static int last_drive_detail;
+
 /* CONFIG, SYNC and MEAS of sample k; returns the RPDOs the node queued (SETPOINT frames counted). */
 static int run_sample(uint16_t k, tbm_can_frame_t *rpdo, int *setpoints)
 {
@@ -367,6 +372,9 @@ static int run_sample(uint16_t k, tbm_can_frame_t *rpdo, int *setpoints)
     uint32_t hash;
     if (k == 0u) {
         tbm_proto_tx_init(&sup);
+        tbm_proto_rx_init(&watch);
+        watch.sync_any = 1u;
+        drive_fault_frames = 0;
     }
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_config_hash(&params, &agent.settings, &hash));
     (void)lp_equilibrium(&params, 4.0, 90e3, x);
@@ -381,10 +389,15 @@ static int run_sample(uint16_t k, tbm_can_frame_t *rpdo, int *setpoints)
     }
     *setpoints = 0;
     while (tbm_bus_pop(&node, &f)) {
+        tbm_msg_t msg;
         if (f.id >= TBM_CIA402_RPDO1_BASE + 0x20u && f.id < TBM_CIA402_RPDO1_BASE + 0x20u + N_MOT) {
             rpdo[n++] = f;
         } else if (f.id == tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 0)) {
             (*setpoints)++;
+        } else if (tbm_proto_decode(&watch, &f, k, &msg) == TBM_RX_OK && msg.type == TBM_MSG_FAULT &&
+                   msg.code == TBM_FAULT_DRIVE) {
+            drive_fault_frames++;
+            last_drive_detail = msg.detail;
         }
     }
     return n;
@@ -440,6 +453,37 @@ static void test_node_sends_rpdos_instead_of_setpoints_and_reads_tpdos(void)
     }
 }
 
+/* A drive whose TPDO stops: after TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples the node sends FAULT
+ * DRIVE (SILENT) once and no torque to it; the others keep theirs. */
+static void test_node_reports_a_silent_drive_and_stops_its_torque(void)
+{
+    tbm_can_frame_t rpdo[N_MOT], f;
+    int sp, i;
+    uint16_t k;
+    make_node((int)TBM_DRIVES_CIA402, 0x20);
+    (void)run_sample(0, rpdo, &sp);
+    for (k = 1u; k <= 2u + TBM_CIA402_TPDO_TIMEOUT_SAMPLES; ++k) {
+        for (i = 0; i < N_MOT; ++i) {
+            if (i == 1 && k > 1u) {
+                continue; /* motor 2's drive falls silent after sample 1 */
+            }
+            f = tpdo(0x20 + i, 0x0027u, 0, 0);
+            TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&node, &f, 1000u + k * 10000u - 100u));
+        }
+        TEST_ASSERT_EQUAL_INT(N_MOT, run_sample(k, rpdo, &sp));
+        if (k >= 1u + TBM_CIA402_TPDO_TIMEOUT_SAMPLES) {
+            TEST_ASSERT_EQUAL_INT(TBM_CIA402_UNKNOWN, node.drive[1].state);
+            TEST_ASSERT_EQUAL_INT(0, rpdo_pm(&rpdo[1]));
+        } else {
+            TEST_ASSERT_TRUE(rpdo_pm(&rpdo[1]) > 0);
+        }
+        TEST_ASSERT_TRUE(rpdo_pm(&rpdo[0]) > 0);
+    }
+    TEST_ASSERT_EQUAL_INT(1, drive_fault_frames); /* once per episode */
+    TEST_ASSERT_EQUAL_INT((1 << 8) | TBM_CIA402_FAULT_SILENT, last_drive_detail);
+    TEST_ASSERT_EQUAL_UINT32(0u, node.drive[0].faults);
+}
+
 static void test_native_node_keeps_setpoints_and_cia402_settings_are_checked(void)
 {
     tbm_can_frame_t rpdo[N_MOT];
@@ -493,6 +537,7 @@ int main(void)
     RUN_TEST(test_rpdo_counts_nan_and_saturation_and_never_exceeds_t_max);
     RUN_TEST(test_tpdo_unpacks_torque_and_velocity_and_checks_id_and_length);
     RUN_TEST(test_node_sends_rpdos_instead_of_setpoints_and_reads_tpdos);
+    RUN_TEST(test_node_reports_a_silent_drive_and_stops_its_torque);
     RUN_TEST(test_native_node_keeps_setpoints_and_cia402_settings_are_checked);
     return UNITY_END();
 }

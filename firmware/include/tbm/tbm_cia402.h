@@ -38,8 +38,9 @@
  * enable clear it sends Shutdown (torque off, the drive stays powered). The target torque is sent
  * only in Operation enabled with enable set; otherwise it is 0 and the setpoint counts as refused.
  *
- * A drive whose TPDO has not arrived for TBM_CIA402_TPDO_TIMEOUT_SAMPLES calls of tbm_cia402_tick
- * (one per sample) is in state UNKNOWN (fault reason SILENT): no torque until its TPDO is back.
+ * A drive whose TPDO has not arrived in TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples in a row (calls of
+ * tbm_cia402_tick, one per sample, after that sample's TPDO would have arrived) is in state UNKNOWN
+ * (fault reason SILENT): no torque until its TPDO is back.
  *
  * Pure: no clock, no heap, fixed sizes; the state is caller-owned.
  */
@@ -160,8 +161,8 @@ int tbm_cia402_pack_rpdo(tbm_cia402_drive_t *d, tbm_real_t torque_Nm, int enable
  */
 int tbm_cia402_on_tpdo(tbm_cia402_drive_t *d, const tbm_can_frame_t *f);
 
-/** One sample passed (call once per sample): a drive without a TPDO for
- *  TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples goes UNKNOWN and begins a fault episode (SILENT). */
+/** One sample passed (call once per sample, before its RPDO): a drive without a TPDO in
+ *  TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples in a row goes UNKNOWN and begins a fault episode (SILENT). */
 void tbm_cia402_tick(tbm_cia402_drive_t *d);
 
 /** 1 if a fault episode began since the last call (and clear that), else 0; reason in *reason. */
