@@ -7,6 +7,7 @@
 #   tbmhil/_lib/libtbm_double.so  the C library, double build    (build/host-double/libtbm.so)
 #   tbmhil/_lib/tbm-agent         the agent daemon, float build   (build/host/bin/tbm-agent)
 #   tbmhil/_data/tbm.dbc          the protocol's DBC (generated into firmware/proto/ by tools/gen_dbc.py)
+#   tbmhil/_data/tbm_drive.eds    the CiA 402 drives' EDS (firmware/proto/tbm_drive.eds)
 #   tbmhil/_data/vcan_up.sh       tools/vcan_up.sh (brings vcan0 up; the VM fallback and `tbm-hil run` as root)
 # with the Makefile's host compile-time settings (HOST_DEFS). The Makefile stays the strict build
 # (warnings as errors, symbol and call-graph checks); tests/test_wheel.py checks that the two
@@ -66,7 +67,8 @@ foreach(lib tbm tbm_double)
 endforeach()
 
 install(TARGETS tbm tbm_double LIBRARY DESTINATION tbmhil/_lib)
-install(FILES "${TBM_FIRMWARE_DIR}/proto/tbm.dbc" "${TBM_FIRMWARE_DIR}/../tools/vcan_up.sh" DESTINATION tbmhil/_data)
+install(FILES "${TBM_FIRMWARE_DIR}/proto/tbm.dbc" "${TBM_FIRMWARE_DIR}/proto/tbm_drive.eds"
+        "${TBM_FIRMWARE_DIR}/../tools/vcan_up.sh" DESTINATION tbmhil/_data)
 
 # The agent daemon needs the Linux SocketCAN port; elsewhere the wheel has the libraries only.
 option(TBM_BUILD_AGENT "build the agent daemon tbm-agent (Linux only)" ON)

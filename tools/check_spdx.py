@@ -45,7 +45,7 @@ class Rule:
     """How the files matching ``patterns`` carry the tag (``style``), or why they need not."""
 
     patterns: tuple[str, ...]
-    style: str            # "c" | "hash" | "dbc" | "exempt"
+    style: str            # "c" | "hash" | "dbc" | "eds" | "exempt"
     why: str = ""
 
 
@@ -59,9 +59,10 @@ RULES: tuple[Rule, ...] = (
     Rule(("*.py", "*.sh", "*.toml", "Makefile", "*.mk", ".gitignore", "*requirements*.txt", "*constraints*.txt",
           "CMakeLists.txt", "*/CMakeLists.txt", "tests/data/*.txt", "tools/misra_deviations.txt"), "hash"),
     Rule(("*.dbc",), "dbc"),
+    Rule(("*.eds",), "eds"),
 )
 
-LINE = {"c": f"/* {TAG} */", "hash": f"# {TAG}"}
+LINE = {"c": f"/* {TAG} */", "hash": f"# {TAG}", "eds": f"; {TAG}"}   # eds: CiA 306 comment lines
 
 #: Generated files (path patterns) and their generators, which write the tag.
 GENERATED = {

@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Where the package finds its files: the C library, the DBC, the agent daemon, tools/vcan_up.sh.
+"""Where the package finds its files: the C library, the DBC, the drives' EDS, the agent daemon,
+tools/vcan_up.sh.
 
 Each is looked up in this order, the first that exists wins:
 
@@ -9,6 +10,7 @@ file                     override (environment)  the package's own copy         
 C library, float build   ``$TBM_LIB``            ``tbmhil/_lib/libtbm.so``         ``build/host/libtbm.so``
 C library, double build  ``$TBM_LIB_DOUBLE``     ``tbmhil/_lib/libtbm_double.so``  ``build/host-double/libtbm.so``
 protocol DBC             ``$TBM_DBC``            ``tbmhil/_data/tbm.dbc``          ``firmware/proto/tbm.dbc``
+CiA 402 drive EDS        ``$TBM_DRIVE_EDS``      ``tbmhil/_data/tbm_drive.eds``    ``firmware/proto/tbm_drive.eds``
 agent daemon             ``$TBM_AGENT``          ``tbmhil/_lib/tbm-agent``         ``build/host/bin/tbm-agent``
 vcan0 setup script       (none)                  ``tbmhil/_data/vcan_up.sh``       ``tools/vcan_up.sh``
 =======================  ======================  ================================  ===============================
@@ -52,6 +54,11 @@ def library_path(double: bool = False) -> Path:
     if double:
         return _locate("TBM_LIB_DOUBLE", PACKAGE_DIR / "_lib" / "libtbm_double.so", "build/host-double/libtbm.so")
     return _locate("TBM_LIB", PACKAGE_DIR / "_lib" / "libtbm.so", "build/host/libtbm.so")
+
+
+def drive_eds_path() -> Path:
+    """The EDS of the CiA 402 drives (firmware/proto/tbm_drive.eds): the HIL's simulated drives load it."""
+    return _locate("TBM_DRIVE_EDS", PACKAGE_DIR / "_data" / "tbm_drive.eds", "firmware/proto/tbm_drive.eds")
 
 
 def dbc_path() -> Path:

@@ -63,6 +63,9 @@ LOCKSTEP_AGENT_TIMEOUT_MS = 1500.0
 LOCKSTEP_SYNC_PERIOD_MS = 60000.0
 SEND_TIMEOUT_S = 2.0         # a full transmit queue for this long is a bus failure, not a wait
 FRAME_TYPES = ("config", "sync", "meas", "seq", "setpoint", "status", "fault")
+#: with --drives cia402 the drives' RPDO1 / TPDO1 frames are counted as "pdo" (bus.frames.pdo)
+PDO_TYPE = "pdo"
+DRIVES_CIA402 = schema.DRIVES_NAMES.index("cia402")
 #: bus faults the harness injects itself (its own SYNC frames): on SocketCAN too
 HARNESS_FAULTS = ("sync-loss", "sync-jump")
 
@@ -241,8 +244,9 @@ class BusController:
         self.frames_tx = 0
         self.frames_rx = 0
         self.error_frames = 0
-        self.tx_by_type = {t: 0 for t in FRAME_TYPES}
-        self.rx_by_type = {t: 0 for t in FRAME_TYPES}
+        self.frame_types = FRAME_TYPES
+        self.tx_by_type = {t: 0 for t in self.frame_types}
+        self.rx_by_type = {t: 0 for t in self.frame_types}
         self.shapes: list[tuple[int, bool]] = []
         self.late: dict[str, int] = {"setpoint": 0, "seq": 0, "status": 0}
         self.foreign = 0
@@ -251,7 +255,7 @@ class BusController:
         self.overruns = 0
         K = self.K
         nan = np.full
-        self.s_frames = {t: np.zeros(K) for t in FRAME_TYPES}
+        self.s_frames = {t: np.zeros(K) for t in self.frame_types}
         self.s_rejected = np.zeros(K)
         self.s_bus_time = np.zeros(K)
         self.s_round_trip = nan(K, np.nan)
@@ -286,7 +290,31 @@ class BusController:
         self.supervisor: list[dict[str, Any]] = []      # what the harness saw: {at_s, by}
         self._bus_faults = [f for f in cfg.faults if not f.plant]
         self.s_counts: dict[str, FloatArray] = {}
+        # --drives cia402 (attach_drives): the simulated CiA 402 drives and the plant they measure
+        self.drives: Any = None
+        self.plant: Any = None
+        self._sync_lost = False
+        self._collect: list[protocol.Frame] | None = None
 
+    def attach_drives(self, drives: Any, plant: Any) -> None:
+        """The plant's drives are CiA 402 devices (tbmhil.bus.cia402.DriveBank): the agents' RPDOs go to
+        them, their TPDOs go out at every SYNC, and their torque commands are the plant's setpoints."""
+        self.drives, self.plant = drives, plant
+        self.frame_types = FRAME_TYPES + (PDO_TYPE,)
+        for d in (self.tx_by_type, self.rx_by_type):
+            d[PDO_TYPE] = 0
+        self.s_frames[PDO_TYPE] = np.zeros(self.K)
+        for i in list(drives.rpdo_ids) + list(drives.tpdo_ids):
+            self.types[i] = PDO_TYPE
+
+    def send_raw(self, can_id: int, data: bytes) -> None:
+        """A classic frame of one of the simulated drives (their canopen network's output): collected
+        while the sample's frames are built (the TPDOs right after SYNC), else sent now."""
+        f = protocol.Frame(int(can_id), bytes(data))
+        if self._collect is not None:
+            self._collect.append(f)
+        else:
+            self._send([f])
     # -- frames ---------------------------------------------------------------------------------
 
     def _frame_time(self, f: protocol.Frame) -> float:
@@ -348,6 +376,9 @@ class BusController:
         typ = self._account(f)
         if typ:
             self.rx_by_type[typ] += 1
+        if self.drives is not None and typ == PDO_TYPE:
+            self._on_pdo(f, ts)
+            return
         late = False
         if typ in self.late and len(f.data) > 2:
             # byte 2: the sample counter's low 8 bits (tbm_proto.h common header). A frame of a sample whose
@@ -362,6 +393,23 @@ class BusController:
             self._deferred.append((f, ts, self.period, late, self._priming))
             return
         self._process(f, ts, self.period, late, self._priming)
+
+    def _on_pdo(self, f: protocol.Frame, ts: float) -> None:
+        """An agent's RPDO1 to a drive: the drive takes it (canopen) while the sample is open; a late
+        one still reaches the drive (as on a real bus) and is counted late. An agent's setpoints are
+        complete when every one of its drives has its RPDO of the sample."""
+        motor = self.drives.on_frame(f.id, f.data, ts)
+        if motor is None or self._priming:
+            return
+        if not self.open:
+            self.late["setpoint"] += 1
+            return
+        k = self.period
+        for a in self.agents:
+            if motor in a.motors and not self._sp_done[a.index] and all(self.drives.received(m) for m in a.motors):
+                self._sp_done[a.index] = True
+                if all(self._sp_done) and 0 <= k < self.K:
+                    self.s_round_trip[k] = (ts - self._t_sync) * 1e6
 
     def _process_deferred(self) -> None:
         todo, self._deferred = self._deferred, []
@@ -482,6 +530,7 @@ class BusController:
                 lost = True
         if not lost:
             frames.append(self.enc.sync(k, reset=(k == 0)))
+            frames += self._drives_sync(k)
         before = self.enc.saturated
         frames += self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
                                 [float(v) for v in np.asarray(omega_p).ravel()])
@@ -494,9 +543,23 @@ class BusController:
                   "(counted in the summary's meas_saturated)", file=sys.stderr)
         return frames
 
+    def _drives_sync(self, k: int) -> list[protocol.Frame]:
+        """The drives' TPDO1 at SYNC(k), sent right after it: the plant's drive torques and motor speeds."""
+        if self.drives is None:
+            return []
+        p = self.plant
+        self._collect = []
+        try:
+            self.drives.sync(k * self.Ts, p.torque_drive, np.asarray(p.params.q) * p.omega_p)
+            return self._collect
+        finally:
+            self._collect = None
+
     def _open(self, k: int) -> None:
         self.period = k
         self.open = True
+        if self.drives is not None:
+            self.drives.begin_sample()
         self._sp = [[] for _ in range(self.M)]
         self._sp_done = [False] * self.M
         self._st_done = [False] * self.M
@@ -593,6 +656,10 @@ class BusController:
         for a in self.agents:
             u[a.motors] = a.last_setpoint
             fresh[a.motors] = self._sp_done[a.index]
+        if self.drives is not None:
+            # the drives' torque commands (0 outside Operation enabled); a drive without its RPDO keeps its target
+            u = np.asarray(self.drives.commands(), dtype=np.float64)
+            fresh = np.array([self.drives.received(i) for i in range(self.n)], dtype=bool)
         self._t_return = self._clock()
         extra = self._counters(k) if self.faults_cfg else {}
         return StepResult(u, int(self.s_seq_iter[k]), 0.0, extra, fresh)
@@ -617,6 +684,17 @@ class BusController:
                 if name != "frames":
                     c[f"bus.{name}"] = float(v)
         return {f"count.{name}": v for name, v in c.items()}
+
+    def take_drive_faults(self) -> list[tuple[int, float]]:
+        """(motor 0-based, t_s) of the drive faults (statusword fault bit) since the last call, for the
+        machine's supervisor (simulation/loop.py: tbm_superv_drive_fault)."""
+        if self.drives is None:
+            return []
+        out = []
+        for ev in self.drives.take_faults():
+            out.append((ev.motor, ev.at_s))
+            self.supervisor.append({"at_s": ev.at_s, "by": f"supervisor: drive {ev.motor + 1} fault ({ev.reason})"})
+        return out
 
     def fault_events(self) -> tuple[dict[int, float], list[dict[str, Any]], list[dict[str, Any]]]:
         """(the bus faults' first action times by index among the bus faults, the nodes' FAULT/TRIP
@@ -663,10 +741,10 @@ class BusController:
     def series(self) -> dict[str, FloatArray]:
         """Per-sample columns for the trace (names under bus.*, grouped under /bus in the rerun trace)."""
         out: dict[str, FloatArray] = {}
-        for t in FRAME_TYPES:
+        for t in self.frame_types:
             out[f"bus.frames.{t}"] = self.s_frames[t].copy()
         out["bus.frames.rejected"] = self.s_rejected.copy()
-        out["bus.frames_per_sample"] = np.sum([self.s_frames[t] for t in FRAME_TYPES], axis=0)
+        out["bus.frames_per_sample"] = np.sum([self.s_frames[t] for t in self.frame_types], axis=0)
         out["bus.load_pct"] = 100.0 * self.s_bus_time / self.Ts
         out["bus.round_trip_us"] = self.s_round_trip.copy()
         out["bus.deadline_miss"] = self.s_miss.copy()
@@ -728,6 +806,7 @@ class BusController:
             "faults": len(self.faults), "fault_list": self.faults[:50],
             "agent_status": agent_status,
             "meas_saturated": self.enc.saturated,
+            "drives": self.drives.summary() if self.drives is not None else {"protocol": "native"},
             "wall_time_s": wall,
             "realtime_factor": duration / wall,
         }
@@ -855,6 +934,9 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             procs.start()
         ctrl = BusController(cfg, bc, bus, owners, scen.steps, plant.torque_drive,
                              native.config_hash(drive, settings, lib), log, procs, expect_counts, alive)
+        if int(settings.drives) == DRIVES_CIA402:
+            from .cia402 import DriveBank
+            ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, drive.T_max_Nm, ctrl.send_raw, lib), plant)
         try:
             pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
             trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})",

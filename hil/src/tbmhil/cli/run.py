@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .._schema import DRIVES_NAMES
 from .common import (
     EXIT_FAILURE,
     EXIT_OK,
@@ -51,6 +52,10 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                         "process, on an in-memory CAN bus with arbitration, bit rates and a virtual clock; every "
                         "frame passes the fault injector (docs/faults.md)")
     b.add_argument("--candump", default=None, metavar="FILE", help="write all traffic as a `candump -l` log")
+    b.add_argument("--drives", choices=("native", "cia402"), default=None,
+                   help="the drives: native (the agents' SETPOINT frames, default) or cia402 (simulated CiA 402 "
+                        "drives on the canopen package, one per motor, node-ID drive_node_id_base + motor - 1; the "
+                        "agents send RPDO1 and read TPDO1; sets the controller setting drives)")
     b.add_argument("--attach", action="store_true",
                    help="talk to agents that are already running on IFACE instead of starting them")
     b.add_argument("--no-vm", action="store_true",
@@ -98,6 +103,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..output.trace import summarize
     cfg = sim_config(args)
     args.fd = cfg.fd       # from the machine file, if one is given
+    if args.drives is not None:
+        cfg.controller["drives"] = DRIVES_NAMES.index(args.drives)   # the agents get it as --set drives=N
     bc = bus_config(args)
     if args.pil:
         return cmd_pil(args, cfg, bc)

@@ -146,6 +146,7 @@ class Lib:
             "tbm_superv_step": (i32, [P(self.Superv), P(self.SupervConfig), dbl, dbl, real_p, real]),
             "tbm_superv_ref": (real, [P(self.Superv), P(self.SupervConfig), real]),
             "tbm_superv_check_setpoints": (i32, [P(self.Superv), P(self.SupervConfig), real_p]),
+            "tbm_superv_drive_fault": (i32, [P(self.Superv), P(self.SupervConfig), i32, dbl]),
             "tbm_trip_cause_str": (C.c_char_p, [i32]),
             "tbm_agent_info": (i32, [P(self.Agent), P(self.AgentInfo)]),
             "tbm_coord_init": (i32, [P(self.Coord), P(P(self.Agent)), i32, i32]),
@@ -746,6 +747,17 @@ class Supervisor:
                 self.trips.append({"motor": i + 1, "cause": str(self.lib.dll.tbm_trip_cause_str(c).decode()),
                                    "at_s": float(self.st.at_s[i])})
 
+    def drive_fault(self, motor: int, t_s: float) -> bool:
+        """Motor `motor` (0-based)'s drive reports a fault (the CiA 402 statusword's fault bit) at t_s:
+        latched as the trip cause "drive fault" (tbm_superv_drive_fault); True if it tripped now."""
+        r = int(self.lib.dll.tbm_superv_drive_fault(C.byref(self.st), C.byref(self.cfg), int(motor), float(t_s)))
+        if r < 0:
+            raise ValueError(f"tbm_superv_drive_fault: bad motor {motor}")
+        if r:
+            self.trips.append({"motor": motor + 1, "cause": str(self.lib.dll.tbm_trip_cause_str(
+                int(self.st.cause[motor])).decode()), "at_s": float(self.st.at_s[motor])})
+        return bool(r)
+
     def check_setpoints(self, setpoint_Nm: ArrayLike) -> int:
         t = self.lib.real_array(setpoint_Nm, self.n)
         return int(self.lib.dll.tbm_superv_check_setpoints(C.byref(self.st), C.byref(self.cfg), self.lib.ptr(t)))
@@ -821,6 +833,24 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_bus_report_compute": (None, [P(lib.BusNode), u32]),
         "tbm_bus_count_bus_error": (None, [P(lib.BusNode)]),
         "tbm_bus_rx_ids": (i32, [P(lib.BusNode), P(u32), i32]),
+        # CiA 402 drives as the controller sees them (tbm_cia402.h)
+        "tbm_cia402_rpdo_id": (u32, [i32]),
+        "tbm_cia402_tpdo_id": (u32, [i32]),
+        "tbm_cia402_drive_init": (i32, [P(lib.Cia402Drive), i32, real, real, real]),
+        "tbm_cia402_decode": (i32, [u16]),
+        "tbm_cia402_torque_to_pm": (C.c_int16, [real, real, C.c_int16, C.c_int16, P(i32)]),
+        "tbm_cia402_pm_to_Nm": (real, [C.c_int16, real]),
+        "tbm_cia402_next_controlword": (u16, [P(lib.Cia402Drive), i32]),
+        "tbm_cia402_pack_rpdo": (i32, [P(lib.Cia402Drive), real, i32, fp]),
+        "tbm_cia402_on_tpdo": (i32, [P(lib.Cia402Drive), fp]),
+        "tbm_cia402_tick": (None, [P(lib.Cia402Drive)]),
+        "tbm_cia402_take_fault": (i32, [P(lib.Cia402Drive), P(i32)]),
+        "tbm_cia402_clear_faults": (None, [P(lib.Cia402Drive)]),
+        "tbm_cia402_torque_Nm": (real, [P(lib.Cia402Drive)]),
+        "tbm_cia402_velocity_rad_s": (real, [P(lib.Cia402Drive)]),
+        "tbm_cia402_state_str": (C.c_char_p, [i32]),
+        "tbm_cia402_fault_str": (C.c_char_p, [i32]),
+        "tbm_drives_str": (C.c_char_p, [i32]),
     }
     for fname, (res, args) in protos.items():
         fn = getattr(lib.dll, fname)

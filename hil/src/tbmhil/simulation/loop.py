@@ -272,6 +272,9 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
             t0 = time.perf_counter()
             r = ctrl.step(k, mwp, mwm, mload, superv.ref(float(ref[k])))
             solve_us[k] = (time.perf_counter() - t0) * 1e6
+            # CiA 402 drives (tbm-hil run --drives cia402): a drive's fault reaches the supervisor
+            for motor, at_s in getattr(ctrl, "take_drive_faults", lambda: [])():
+                superv.drive_fault(motor, at_s)
             u = r.torque_Nm
             fresh = r.fresh
             iters[k] = r.iterations_used
