@@ -186,6 +186,7 @@ static void test_fault_resets_are_edges_limited_per_episode_and_reported_once(vo
     tbm_can_frame_t f;
     tbm_cia402_fault_t why = TBM_CIA402_FAULT_NONE;
     int k, resets = 0;
+    uint16_t prev = 0u;
     feed(0x0027u);
     TEST_ASSERT_EQUAL_INT(1, tbm_cia402_pack_rpdo(&d, (tbm_real_t)500, 1, &f));
     feed(0x0008u); /* fault */
@@ -195,6 +196,9 @@ static void test_fault_resets_are_edges_limited_per_episode_and_reported_once(vo
     for (k = 0; k < 20; ++k) {
         TEST_ASSERT_EQUAL_INT(1, tbm_cia402_pack_rpdo(&d, (tbm_real_t)500, 1, &f));
         TEST_ASSERT_EQUAL_INT(0, rpdo_pm(&f)); /* never torque in Fault */
+        /* an edge: never bit 7 in two RPDOs in a row */
+        TEST_ASSERT_FALSE((prev & TBM_CIA402_CW_FAULT_RESET) != 0u && (rpdo_cw(&f) & TBM_CIA402_CW_FAULT_RESET) != 0u);
+        prev = rpdo_cw(&f);
         if (rpdo_cw(&f) == TBM_CIA402_CW_FAULT_RESET) {
             resets++;
             TEST_ASSERT_TRUE(k == 0 || (d.resets > 0u));
