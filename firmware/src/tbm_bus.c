@@ -889,6 +889,13 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             node->ev.trip_reset = 1;
             node->ev.reset_reason = (int)msg.code;
         }
+        if (msg.code != (uint16_t)TBM_RESET_NONE && msg.code < (uint16_t)TBM_RESET_REASON_COUNT_) {
+            /* the operator's reset also gives the own drives their fault resets again */
+            int i;
+            for (i = 0; i < (int)node->cia402 * node->info.n_own; ++i) {
+                tbm_cia402_clear_faults(&node->drive[i]);
+            }
+        }
         return TBM_OK;
     case TBM_MSG_NONE:
     case TBM_MSG_SETPOINT:

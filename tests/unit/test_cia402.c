@@ -488,6 +488,34 @@ static void test_node_reports_a_silent_drive_and_stops_its_torque(void)
     TEST_ASSERT_EQUAL_UINT32(0u, node.drive[0].faults);
 }
 
+/* A drive that stays in Fault: the node gives up after TBM_CIA402_FAULT_RESETS_MAX resets; a RESET
+ * frame with a reason (the operator's) allows them again. */
+static void test_node_fault_resets_end_and_a_reset_frame_allows_them_again(void)
+{
+    tbm_can_frame_t rpdo[N_MOT], f;
+    tbm_proto_tx_t sup;
+    int sp, resets = 0;
+    uint16_t k;
+    make_node((int)TBM_DRIVES_CIA402, 0x20);
+    (void)run_sample(0, rpdo, &sp);
+    for (k = 1u; k < 12u; ++k) {
+        f = tpdo(0x20, 0x0008u, 0, 0); /* motor 1's drive: Fault, every sample */
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&node, &f, 1000u + k * 10000u - 100u));
+        (void)run_sample(k, rpdo, &sp);
+        resets += (rpdo_cw(&rpdo[0]) & TBM_CIA402_CW_FAULT_RESET) != 0u;
+    }
+    TEST_ASSERT_EQUAL_INT((int)TBM_CIA402_FAULT_RESETS_MAX, resets);
+    TEST_ASSERT_EQUAL_INT(1, drive_fault_frames);
+    tbm_proto_tx_init(&sup);
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_reset(&sup, 12u, TBM_RESET_OPERATOR, 0u, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&node, &f, 1000u + 12u * 10000u - 200u));
+    f = tpdo(0x20, 0x0008u, 0, 0);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&node, &f, 1000u + 12u * 10000u - 100u));
+    (void)run_sample(12u, rpdo, &sp);
+    TEST_ASSERT_EQUAL_HEX16(TBM_CIA402_CW_FAULT_RESET, rpdo_cw(&rpdo[0]));
+    TEST_ASSERT_EQUAL_INT(2, drive_fault_frames); /* still faulted after the reset: a new episode */
+}
+
 static void test_native_node_keeps_setpoints_and_cia402_settings_are_checked(void)
 {
     tbm_can_frame_t rpdo[N_MOT];
@@ -542,6 +570,7 @@ int main(void)
     RUN_TEST(test_tpdo_unpacks_torque_and_velocity_and_checks_id_and_length);
     RUN_TEST(test_node_sends_rpdos_instead_of_setpoints_and_reads_tpdos);
     RUN_TEST(test_node_reports_a_silent_drive_and_stops_its_torque);
+    RUN_TEST(test_node_fault_resets_end_and_a_reset_frame_allows_them_again);
     RUN_TEST(test_native_node_keeps_setpoints_and_cia402_settings_are_checked);
     return UNITY_END();
 }

@@ -74,7 +74,8 @@
  * state machine and the target torque only in Operation enabled, and reads the drives' TPDO1
  * (statusword, actual torque and speed: tbm_bus_drive). A drive fault (statusword fault bit, a
  * silent TPDO, leaving Operation enabled) sends FAULT DRIVE (detail: motor << 8 | reason) once per
- * episode.
+ * episode; the node sends at most TBM_CIA402_FAULT_RESETS_MAX fault resets per episode, and a RESET
+ * frame with a reason (the operator's) allows them again (tbm_cia402_clear_faults).
  *
  * The node never reads a clock: every entry point takes the time (us, any epoch, wrapping) as an
  * argument, and frames to send are queued for the caller (the port) to transmit.

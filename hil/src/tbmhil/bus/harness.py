@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _schema as schema
 from ..control import native
 from ..output.trace import Trace
-from ..simulation.faults import PlantFaults
+from ..simulation.faults import CIA402_KINDS, PlantFaults
 from ..simulation.loop import SimConfig, StepResult, fault_summary, prepare, run_loop
 from . import busload, protocol, vm
 from .agents import AgentError, AgentProcesses, AgentSpec, agent_argv, agent_path, check_agent, partition
@@ -174,6 +174,16 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
             print(f"tbm-hil: warning: realtime agent timeouts (measurements {meas:g} ms, step {step:g} ms x "
                   f"2 p_max M = {2 * cfg.iterations * M}) do not fit in Ts = {1e3 * cfg.Ts_s:g} ms (an agent "
                   f"refuses timeouts beyond measurement + 2 p_max step = Ts)", file=sys.stderr)
+    cia = int(cfg.controller.get("drives", 0)) == DRIVES_CIA402
+    for f in cfg.faults:
+        if f.kind in CIA402_KINDS and not cia:
+            raise ValueError(f"--fault {f.spec!r}: acts on the simulated CiA 402 drives: needs --drives cia402")
+    if cia:
+        d = native.SETTINGS["drive_node_id_base"].default
+        base = int(cfg.controller.get("drive_node_id_base", d if isinstance(d, (int, float)) else 0))
+        if base + cfg.motors - 1 > 127:
+            raise ValueError(f"--drives cia402: node-IDs {base}..{base + cfg.motors - 1} of the drives leave 1..127 "
+                             "(--set drive_node_id_base)")
     if bc.loopback and bc.attach:
         raise ValueError("--loopback runs the agents in this process: no --attach")
     wire = [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS]
@@ -295,6 +305,7 @@ class BusController:
         self.plant: Any = None
         self._sync_lost = False
         self._collect: list[protocol.Frame] | None = None
+        self.plant_faults: PlantFaults | None = None   # drive-fault acts on the CiA 402 drives (run_bus sets it)
 
     def attach_drives(self, drives: Any, plant: Any) -> None:
         """The plant's drives are CiA 402 devices (tbmhil.bus.cia402.DriveBank): the agents' RPDOs go to
@@ -548,6 +559,8 @@ class BusController:
         if self.drives is None:
             return []
         p = self.plant
+        if self.plant_faults is not None:
+            self.plant_faults.cia402(k * self.Ts, self.drives)
         self._collect = []
         try:
             self.drives.sync(k * self.Ts, p.torque_drive, np.asarray(p.params.q) * p.omega_p)
@@ -939,6 +952,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, drive.T_max_Nm, ctrl.send_raw, lib), plant)
         try:
             pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
+            ctrl.plant_faults = pf
             trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})",
                              plant_faults=pf)
             ctrl.finish()

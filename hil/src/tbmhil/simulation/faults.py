@@ -10,6 +10,8 @@ plant (`sim` and `run`)
   drive-overshoot:M:FACTOR@T drive M delivers FACTOR x its setpoint from T
   meas-glitch:SIGNAL:VALUE@T one sample of a measurement replaced by VALUE (SIGNAL omega_m, omega_p_<i>, load)
   load-step:NM@T             the load torque rises by NM (N m) from T (the load sensor measures it)
+  drive-fault:M@T            CiA 402 drive M faults at T (statusword fault bit, no torque); with +D its cause
+                             clears at T + D and a fault reset brings it back (`run --drives cia402` only)
 bus (`run`; every frame passes the injector on the loopback bus, `run --loopback`)
   drop:P[:CLASS]             each frame (of CLASS: SEQ, MEAS, SETPOINT, SYNC) lost with probability P
   delay:MS                   every frame sent MS later
@@ -37,7 +39,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-PLANT_KINDS = ("drive-fail", "drive-stuck", "drive-overshoot", "meas-glitch", "load-step")
+PLANT_KINDS = ("drive-fail", "drive-stuck", "drive-overshoot", "meas-glitch", "load-step", "drive-fault")
+#: plant kinds that act on the simulated CiA 402 drives (bus/cia402.py), not on Plant.set_drive_fault
+CIA402_KINDS = ("drive-fault",)
 BUS_KINDS = ("drop", "delay", "corrupt", "replay", "kill-agent", "restart-agent", "babble", "spoof",
              "sync-loss", "sync-jump")
 KINDS = PLANT_KINDS + BUS_KINDS
@@ -53,14 +57,14 @@ RECOVERY_TOL_RAD_S = 0.1
 
 _ARGS = {  # kind -> argument names (parsed in order)
     "drive-fail": ("motor",), "drive-stuck": ("motor", "value"), "drive-overshoot": ("motor", "value"),
-    "meas-glitch": ("signal", "value"), "load-step": ("value",),
+    "meas-glitch": ("signal", "value"), "load-step": ("value",), "drive-fault": ("motor",),
     "drop": ("p", "cls?"), "delay": ("ms",), "corrupt": ("p",), "replay": ("p",),
     "kill-agent": ("agent",), "restart-agent": ("agent",), "babble": ("ident",), "spoof": ("ident",),
     "sync-loss": (), "sync-jump": ("value",),
 }
 FORMS = {"drive-fail": "drive-fail:M@T", "drive-stuck": "drive-stuck:M:NM@T",
          "drive-overshoot": "drive-overshoot:M:FACTOR@T", "meas-glitch": "meas-glitch:SIGNAL:VALUE@T",
-         "load-step": "load-step:NM@T", "drop": "drop:P[:CLASS]", "delay": "delay:MS", "corrupt": "corrupt:P",
+         "load-step": "load-step:NM@T", "drive-fault": "drive-fault:M@T", "drop": "drop:P[:CLASS]", "delay": "delay:MS", "corrupt": "corrupt:P",
          "replay": "replay:P", "kill-agent": "kill-agent:I@T", "restart-agent": "restart-agent:I@T",
          "babble": "babble:ID@T", "spoof": "spoof:ID@T", "sync-loss": "sync-loss@T", "sync-jump": "sync-jump:N@T"}
 _SPEC = re.compile(r"^(?P<body>[^@]+?)(?:@(?P<at>[^+]+)(?:\+(?P<dur>.+))?)?$")
@@ -257,10 +261,22 @@ class PlantFaults:
         for i in range(plant.n):
             mode, value = "ok", 0.0
             for f in self.faults:
-                if f.motor == i + 1 and f.kind.startswith("drive-") and self._on(f, t):
+                if f.motor == i + 1 and f.kind.startswith("drive-") and f.kind not in CIA402_KINDS and self._on(f, t):
                     self._mark(f, t)
                     mode, value = f.kind.removeprefix("drive-"), f.value
             plant.set_drive_fault(i, mode, value)
+
+
+    def cia402(self, t: float, drives: Any) -> None:
+        """The drive-fault faults at t on the simulated CiA 402 drives (cia402.DriveBank): the cause of
+        the fault is present while the fault is active."""
+        for i, d in enumerate(drives.drives):
+            on = False
+            for f in self.faults:
+                if f.kind in CIA402_KINDS and f.motor == i + 1 and self._on(f, t):
+                    self._mark(f, t)
+                    on = True
+            d.set_fault(on)
 
 
 # -- the summary ----------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..control import native
 from ..output.trace import Progress, Trace
 from ..params import MeshNonlinearity
-from .faults import Fault, PlantFaults, report, validate_faults
+from .faults import CIA402_KINDS, Fault, PlantFaults, report, validate_faults
 from .plant import DRIVE_STALE_TIMEOUT_S
 from .scenarios import SCENARIOS, Scenario, make_scenario
 
@@ -333,6 +333,9 @@ def fault_summary(trace: Trace, cfg: SimConfig, pf: PlantFaults, ctrl: Any) -> N
 
 def build_sim(cfg: SimConfig) -> tuple[native.DriveParams, Scenario, Any, InProcessController | None, dict[str, Any]]:
     """Everything a run in this process needs; bad settings fail here, before the run."""
+    for f in cfg.faults:
+        if f.kind in CIA402_KINDS:
+            raise ValueError(f"--fault {f.spec!r}: acts on simulated CiA 402 drives: `tbm-hil run --drives cia402`")
     lib, drive, scen, plant = prepare(cfg)
     meta: dict[str, Any] = {"precision": "double" if lib.double else "float", "transport": "in-process"}
     ctrl: InProcessController | None = None
