@@ -93,6 +93,7 @@ class SimDrive:
         self.rpdo = self.node.rpdo[1]
         self.tpdo = self.node.tpdo[1]
         self.rpdo.add_callback(self._on_rpdo)
+        self.node.add_write_callback(self._on_write)   # 0x6040 by RPDO or by SDO
         self.state = "switch_on_disabled"   # after the drive's own initialisation (not ready -> SOD)
         self._last_cw = 0
         self.fault_cause = False            # set_fault(True): the cause of a fault is present
@@ -123,11 +124,16 @@ class SimDrive:
     # -- the controller's RPDO ------------------------------------------------------------------
 
     def _on_rpdo(self, pdo: Any) -> None:
-        """canopen unpacked RPDO1: copy it into the object dictionary and apply the controlword."""
+        """canopen unpacked RPDO1: into the object dictionary (the controlword acts as it is written)."""
         for var in pdo.map:
             self._set_od(var.index, int(var.raw))
         self.rpdos += 1
-        self._controlword(self._od(0x6040))
+
+    def _on_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
+        """A write to the object dictionary (LocalNode callback, before it is stored): the controlword
+        drives the state machine, whether it came by RPDO or by SDO."""
+        if index == 0x6040:
+            self._controlword(int.from_bytes(data, "little"))
 
     def _controlword(self, cw: int) -> None:
         """The device side of the CiA 402 state machine (transitions 2-12, 15, 16 of the standard)."""
