@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes as C
 import uuid
+from typing import Any
 
 import canopen
 import numpy as np
@@ -64,13 +65,13 @@ def _bank(lib: native.Lib, n: int = 2) -> tuple[cia402.DriveBank, list[tuple[int
 
 
 def test_eds_loads_in_canopen_with_the_mapping_the_c_module_packs(lib: native.Lib) -> None:
-    od = canopen.import_od(EDS, node_id=0x25)
+    od: Any = canopen.import_od(EDS, node_id=0x25)   # Any: canopen types its entries as a union
     for index, dtype in ((0x6040, canopen.objectdictionary.UNSIGNED16), (0x6041, canopen.objectdictionary.UNSIGNED16),
                          (0x6060, canopen.objectdictionary.INTEGER8), (0x6061, canopen.objectdictionary.INTEGER8),
                          (0x6071, canopen.objectdictionary.INTEGER16), (0x6076, canopen.objectdictionary.UNSIGNED32),
                          (0x6077, canopen.objectdictionary.INTEGER16), (0x606C, canopen.objectdictionary.INTEGER32)):
         assert od[index].data_type == dtype, hex(index)
-    node = canopen.LocalNode(0x25, od)
+    node: Any = canopen.LocalNode(0x25, od)
     net = cia402.DriveNetwork(lambda i, d: None)
     net.add_node(node)
     node.rpdo.read(from_od=True)

@@ -336,13 +336,13 @@ static const char unit_plaus_cross_tol_rad_s[] = "rad/s";
 static const char help_plaus_cross_tol_rad_s[] = "|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple";
 static const char name_drives[] = "drives";
 static const char unit_drives[] = "";
-static const char help_drives[] = "drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor, tbm_cia402.h)";
+static const char help_drives[] = "drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor)";
 static const char name_drive_node_id_base[] = "drive_node_id_base";
 static const char unit_drive_node_id_base[] = "";
 static const char help_drive_node_id_base[] = "CANopen node-ID of motor 1's CiA 402 drive; motor i has base + i - 1 (at most 127)";
 static const char name_drive_rated_torque_mNm[] = "drive_rated_torque_mNm";
 static const char unit_drive_rated_torque_mNm[] = "mN m";
-static const char help_drive_rated_torque_mNm[] = "rated torque T_N of every motor in mN m, as CiA 402 0x6076 (the per mille base of 0x6071/0x6077); 0: 1875000 (TBM_SUPERV_T_N_DEFAULT_NM)";
+static const char help_drive_rated_torque_mNm[] = "rated torque T_N of every motor as CiA 402 0x6076, mN m; 0: 1875000 (T_N of the design)";
 static const int block_len_default[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
 
 #if TBM_MAX_HORIZON < 300

@@ -408,7 +408,7 @@ SETTINGS: tuple[Setting, ...] = (
     Setting('drives', 'int', default=0.0,
             min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
             unit='', range='0..1',
-            help='drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor, tbm_cia402.h)'),
+            help='drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor)'),
     Setting('drive_node_id_base', 'int', default=32.0,
             min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
             unit='', range='1..127',
@@ -416,7 +416,7 @@ SETTINGS: tuple[Setting, ...] = (
     Setting('drive_rated_torque_mNm', 'int', default=0.0,
             min=0.0, max=2147483647.0, min_open=False, max_open=False, bus_max=2147483647.0, max_limit='',
             unit='mN m', range='>= 0',
-            help='rated torque T_N of every motor in mN m, as CiA 402 0x6076 (the per mille base of 0x6071/0x6077); 0: 1875000 (TBM_SUPERV_T_N_DEFAULT_NM)'),
+            help='rated torque T_N of every motor as CiA 402 0x6076, mN m; 0: 1875000 (T_N of the design)'),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----

@@ -34,7 +34,7 @@ import ctypes as C
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence, cast
 
 import canopen
 
@@ -66,7 +66,7 @@ def rated_torque_mNm(settings: Any) -> int:
     return v if v > 0 else RATED_DEFAULT_MNM
 
 
-class DriveNetwork(canopen.Network):  # type: ignore[misc]
+class DriveNetwork(canopen.Network):
     """A canopen Network without a bus of its own: frames go out through ``send(can_id, data)``, frames
     come in through :meth:`canopen.Network.notify` (canopen's documented hook for a custom backend)."""
 
@@ -85,7 +85,8 @@ class SimDrive:
 
     def __init__(self, network: canopen.Network, node_id: int, rated_mNm: int, eds: str | Path | None = None) -> None:
         self.node_id = int(node_id)
-        self.node = canopen.LocalNode(self.node_id, str(eds or _resources.drive_eds_path()))
+        # Any: canopen's annotations are partial (untyped read(), SDO entries a union)
+        self.node: Any = cast(Any, canopen.LocalNode(self.node_id, str(eds or _resources.drive_eds_path())))
         network.add_node(self.node)    # associates the node with the network
         self.node.sdo[0x6076].raw = int(rated_mNm)
         self.node.rpdo.read(from_od=True)
@@ -310,7 +311,7 @@ class DriveBank:
         """Whether motor's drive received its RPDO in this sample."""
         return self._got[motor]
 
-    def sync(self, t_s: float, torque_drive_Nm: Sequence[float], omega_motor_rad_s: Sequence[float]) -> None:
+    def sync(self, t_s: float, torque_drive_Nm: Iterable[float], omega_motor_rad_s: Iterable[float]) -> None:
         """SYNC at t_s: every drive sends its TPDO1 with its torque (N m) and motor speed (rad/s)."""
         self.t_s = float(t_s)
         for d, T, w in zip(self.drives, torque_drive_Nm, omega_motor_rad_s):

@@ -254,7 +254,7 @@ class BusController:
         self.frames_tx = 0
         self.frames_rx = 0
         self.error_frames = 0
-        self.frame_types = FRAME_TYPES
+        self.frame_types: tuple[str, ...] = FRAME_TYPES
         self.tx_by_type = {t: 0 for t in self.frame_types}
         self.rx_by_type = {t: 0 for t in self.frame_types}
         self.shapes: list[tuple[int, bool]] = []
@@ -949,7 +949,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
                              native.config_hash(drive, settings, lib), log, procs, expect_counts, alive)
         if int(settings.drives) == DRIVES_CIA402:
             from .cia402 import DriveBank
-            ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, drive.T_max_Nm, ctrl.send_raw, lib), plant)
+            ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, [float(v) for v in drive.T_max_Nm],
+                                                       ctrl.send_raw, lib), plant)
         try:
             pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
             ctrl.plant_faults = pf

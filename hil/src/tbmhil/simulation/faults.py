@@ -64,7 +64,8 @@ _ARGS = {  # kind -> argument names (parsed in order)
 }
 FORMS = {"drive-fail": "drive-fail:M@T", "drive-stuck": "drive-stuck:M:NM@T",
          "drive-overshoot": "drive-overshoot:M:FACTOR@T", "meas-glitch": "meas-glitch:SIGNAL:VALUE@T",
-         "load-step": "load-step:NM@T", "drive-fault": "drive-fault:M@T", "drop": "drop:P[:CLASS]", "delay": "delay:MS", "corrupt": "corrupt:P",
+         "load-step": "load-step:NM@T", "drive-fault": "drive-fault:M@T",
+         "drop": "drop:P[:CLASS]", "delay": "delay:MS", "corrupt": "corrupt:P",
          "replay": "replay:P", "kill-agent": "kill-agent:I@T", "restart-agent": "restart-agent:I@T",
          "babble": "babble:ID@T", "spoof": "spoof:ID@T", "sync-loss": "sync-loss@T", "sync-jump": "sync-jump:N@T"}
 _SPEC = re.compile(r"^(?P<body>[^@]+?)(?:@(?P<at>[^+]+)(?:\+(?P<dur>.+))?)?$")
