@@ -143,6 +143,7 @@ def test_a_canopen_master_drives_the_drive_by_sdo_over_a_virtual_bus() -> None:
     try:
         drive = cia402.SimDrive(slave_net, 0x30, RATED_MNM)
         remote = master_net.add_node(0x30, EDS)
+        remote.sdo.RESPONSE_TIMEOUT = 10.0   # a loaded host: the server thread may be slow to answer
         assert remote.sdo[0x6041].raw == cia402.STATUSWORD["switch_on_disabled"]
         assert remote.sdo[0x6076].raw == RATED_MNM
         for cw, want in ((0x06, "ready_to_switch_on"), (0x07, "switched_on"), (0x0F, "operation_enabled")):
