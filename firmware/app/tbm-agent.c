@@ -174,6 +174,10 @@ static void report_pass(const tbm_agentd_config_t *o, const tbm_node_pass_t *pas
     if (pass->trip_reset) {
         tbm_agentd_msg("agent %ld: trip reset by the supervisor: restarting at the next SYNC", o->id);
     }
+    if (pass->drive_fault > 0) {
+        tbm_agentd_msg("agent %ld: the CiA 402 drive of motor %d faulted: FAULT DRIVE sent, fault resets follow", o->id,
+            pass->drive_fault);
+    }
     if (pass->agent_silent > 0) {
         tbm_agentd_msg("agent %ld: agent %d sent no sequence for %d samples: going on without it", o->id,
             pass->agent_silent, TBM_BUS_SILENT_SAMPLES);

@@ -510,6 +510,43 @@ static void test_trip_reaches_the_other_node_through_the_loop(void)
     TEST_ASSERT_TRUE(stats[1].faults_received >= 1u);
 }
 
+/* drives = cia402: the port's filters let the own drives' TPDO1 in (tbm_bus_rx_ids) and no other
+ * drive's; a drive fault shows in the pass (drive_fault) and goes out as FAULT DRIVE. */
+static void test_cia402_drive_fault_passes_the_port_filter_and_is_reported(void)
+{
+    tbm_agent_settings_t s;
+    tbm_bus_settings_t bs;
+    tbm_can_frame_t f;
+    tbm_node_pass_t pass;
+    int i, faults = 0;
+    tbm_port_close(&ports[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, N_NODES, TBM_MODE_SEQUENTIAL));
+    s.drives = (int)TBM_DRIVES_CIA402;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[0], &caches[0], 0, &params, &s, &build));
+    tbm_bus_settings_default(&bs);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &agents[0], &bs));
+    fakes_open = 0; /* node 0's fake port again, with the new filters */
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_OK, tbm_node_open(&ports[0], &nodes[0], "vcan0", &stats[0]));
+    TEST_ASSERT_EQUAL_INT(0, ports[0].handle);
+    memset(&f, 0, sizeof(f));
+    f.id = tbm_cia402_tpdo_id(s.drive_node_id_base + N_MOT / N_NODES); /* the next agent's first drive */
+    f.len = 8u;
+    f.data[0] = 0x08u; /* statusword: Fault */
+    deliver(0, &f);
+    TEST_ASSERT_EQUAL_INT(0, fake[0].count); /* filtered out */
+    f.id = tbm_cia402_tpdo_id(s.drive_node_id_base + 1); /* agent 1 owns motors 1 and 2 */
+    deliver(0, &f);
+    TEST_ASSERT_EQUAL_INT(1, fake[0].count);
+    n_sent = 0;
+    TEST_ASSERT_EQUAL_INT(TBM_NODE_OK, tbm_node_pass(&ports[0], &nodes[0], &stats[0], MAX_WAIT_US, &pass));
+    TEST_ASSERT_EQUAL_INT(TBM_PORT_FRAME, pass.rx);
+    TEST_ASSERT_EQUAL_INT(2, pass.drive_fault);
+    for (i = 0; i < n_sent; ++i) {
+        faults += sent[i].id == tbm_proto_id(TBM_MSG_FAULT, TBM_BUS_CLASSIC, 0) ? 1 : 0;
+    }
+    TEST_ASSERT_EQUAL_INT(1, faults);
+}
+
 static void test_bad_arguments(void)
 {
     tbm_port_t p;
@@ -539,6 +576,7 @@ int main(void)
     RUN_TEST(test_library_error_ends_the_pass);
     RUN_TEST(test_node_fail_sends_a_fault_before_it_stops);
     RUN_TEST(test_trip_reaches_the_other_node_through_the_loop);
+    RUN_TEST(test_cia402_drive_fault_passes_the_port_filter_and_is_reported);
     RUN_TEST(test_bad_arguments);
     return UNITY_END();
 }

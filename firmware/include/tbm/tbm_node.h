@@ -75,6 +75,8 @@ typedef struct {
     int stop_started;            /**< tbm_bus_stop_t begun in this pass (0: none) */
     int agent_silent;            /**< agent declared silent in this pass + 1 (0: none) */
     int trip_reset;              /**< 1: a RESET cleared the latched trip */
+    int drive_fault;             /**< motor (0-based) + 1 of an own CiA 402 drive whose fault began in this
+                                      pass (FAULT DRIVE sent; tbm_bus_events_t.drive_fault); 0: none */
     int samples_finished_late;   /**< samples a SYNC ended (late sequences substituted) */
     int tx_full;                 /**< frames the port dropped on a full transmit queue in this pass */
     uint32_t tx_full_id;         /**< identifier of the last of them */

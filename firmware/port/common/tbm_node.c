@@ -42,6 +42,9 @@ static void after_call(tbm_bus_node_t *node, tbm_node_stats_t *stats, tbm_node_p
         pass->agent_silent = ev->agent_silent;
     }
     pass->trip_reset |= ev->trip_reset;
+    if (ev->drive_fault != 0) {
+        pass->drive_fault = ev->drive_fault;
+    }
     pass->samples_finished_late += ev->sample_finished_late;
     if (ev->sample_done) {
         tbm_bus_report_compute(node, stats->compute_us); /* goes out in the next sample's STATUS */
