@@ -88,6 +88,8 @@ typedef struct {
     int stop_started;            /**< tbm_bus_stop_t begun in this pass (0: none) */
     int agent_silent;            /**< agent declared silent in this pass + 1 (0: none) */
     int trip_reset;              /**< 1: a RESET cleared the latched trip */
+    int drive_fault;             /**< motor (0-based) + 1 of an own CiA 402 drive whose fault began in this
+                                      pass (FAULT DRIVE sent; tbm_bus_events_t.drive_fault); 0: none */
     int samples_finished_late;   /**< samples a SYNC ended (late sequences substituted) */
     int bus_state_changed;       /**< 1: the port's bus state changed in this pass (to bus_state) */
     tbm_port_bus_state_t bus_state; /**< the port's bus state after the receive */

@@ -140,6 +140,7 @@ FAULT_NAMES: tuple[str, ...] = (
     'trip_latched',
     'node_error',
     'plausibility',
+    'drive',
 )
 # tbm_reset_reason_t
 RESET_REASON_NAMES: tuple[str, ...] = (
@@ -154,6 +155,7 @@ TRIP_CAUSE_NAMES: tuple[str, ...] = (
     'overload',
     'peak',
     'overspeed',
+    'drive_fault',
 )
 # tbm_bus_state_t
 BUS_STATE_NAMES: tuple[str, ...] = (
@@ -181,6 +183,30 @@ SETTING_TYPE_NAMES: tuple[str, ...] = (
     'double',
     'bool',
     'list',
+)
+# tbm_drives_t
+DRIVES_NAMES: tuple[str, ...] = (
+    'native',
+    'cia402',
+)
+# tbm_cia402_state_t
+CIA402_STATE_NAMES: tuple[str, ...] = (
+    'unknown',
+    'not_ready',
+    'switch_on_disabled',
+    'ready',
+    'switched_on',
+    'operation_enabled',
+    'quick_stop',
+    'fault_reaction',
+    'fault',
+)
+# tbm_cia402_fault_t
+CIA402_FAULT_NAMES: tuple[str, ...] = (
+    'none',
+    'statusword',
+    'silent',
+    'dropped',
 )
 
 # ---- limits (the overridable maxima: defaults) ----
@@ -245,6 +271,7 @@ ABI_STRUCTS: tuple[str, ...] = (
     'meas_asm',
     'bus_node',
     'bus_settings',
+    'cia402_drive',
 )
 ABI_LIMITS: tuple[str, ...] = (
     'real_size',
@@ -284,6 +311,9 @@ ABI_LIMITS: tuple[str, ...] = (
     'bus_stop_count',
     'bus_config_count',
     'setting_type_count',
+    'drives_count',
+    'cia402_state_count',
+    'cia402_fault_count',
 )
 
 # ---- controller settings (tbm_schema_setting order) ----
@@ -376,6 +406,18 @@ SETTINGS: tuple[Setting, ...] = (
             min=0.0, max=float("inf"), min_open=True, max_open=False, bus_max=float("inf"), max_limit='',
             unit='rad/s', range='> 0',
             help="|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple"),
+    Setting('drives', 'int', default=0.0,
+            min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
+            unit='', range='0..1',
+            help='drive protocol: 0 native (SETPOINT frames), 1 cia402 (RPDO1/TPDO1 per motor)'),
+    Setting('drive_node_id_base', 'int', default=32.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help="CANopen node-ID of motor 1's CiA 402 drive; motor i has base + i - 1 (at most 127)"),
+    Setting('drive_rated_torque_mNm', 'int', default=0.0,
+            min=0.0, max=2147483647.0, min_open=False, max_open=False, bus_max=2147483647.0, max_limit='',
+            unit='mN m', range='>= 0',
+            help='rated torque T_N of every motor as CiA 402 0x6076, mN m; 0: 1875000 (T_N of the design)'),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----
@@ -390,20 +432,23 @@ ABI_FIXED: dict[str, int] = {
     'can_max_len': 64,
     'bus_timeout_min_us': 1,
     'bus_timeout_max_us': 60000000,
-    'setting_count': 22,
+    'setting_count': 25,
     'err_count': 16,
     'mode_count': 4,
     'agent_state_count': 4,
     'qp_status_count': 3,
     'msg_type_count': 10,
     'rx_class_count': 8,
-    'fault_code_count': 13,
+    'fault_code_count': 14,
     'reset_reason_count': 4,
-    'trip_cause_count': 4,
+    'trip_cause_count': 5,
     'bus_state_count': 4,
     'bus_stop_count': 4,
     'bus_config_count': 3,
     'setting_type_count': 4,
+    'drives_count': 2,
+    'cia402_state_count': 9,
+    'cia402_fault_count': 4,
 }
 
 # ---- STATUS page signals of the DBC -> tbm_status_t members ("rejects.<rx class>") ----
@@ -538,6 +583,9 @@ STRUCTS: dict[str, Struct] = {
         Field('plaus_rate_factor', 'double', '', ()),
         Field('plaus_load_rise_s', 'double', '', ()),
         Field('plaus_cross_tol_rad_s', 'double', '', ()),
+        Field('drives', 'int', '', ()),
+        Field('drive_node_id_base', 'int', '', ()),
+        Field('drive_rated_torque_mNm', 'int', '', ()),
     )),
     'meas': Struct('tbm_meas_t', 'Meas', False, (
         Field('omega_p_rad_s', 'real', '', (lambda L: L["max_motors"],)),
@@ -697,5 +745,27 @@ STRUCTS: dict[str, Struct] = {
         Field('sync_period_us', 'uint32', '', ()),
         Field('sync_watchdog', 'uint32', '', ()),
         Field('stop_time_us', 'uint32', '', ()),
+    )),
+    'cia402_drive': Struct('tbm_cia402_drive_t', 'Cia402Drive', False, (
+        Field('node_id', 'uint8', '', ()),
+        Field('rated_Nm', 'real', '', ()),
+        Field('lo_pm', 'int16', '', ()),
+        Field('hi_pm', 'int16', '', ()),
+        Field('state', 'uint8', '', ()),
+        Field('statusword', 'uint16', '', ()),
+        Field('controlword', 'uint16', '', ()),
+        Field('torque_pm', 'int16', '', ()),
+        Field('velocity', 'int32', '', ()),
+        Field('have_tpdo', 'uint8', '', ()),
+        Field('age', 'uint8', '', ()),
+        Field('fault_reason', 'uint8', '', ()),
+        Field('fault_active', 'uint8', '', ()),
+        Field('resets_left', 'uint8', '', ()),
+        Field('fault_new', 'uint8', '', ()),
+        Field('faults', 'uint32', '', ()),
+        Field('resets', 'uint32', '', ()),
+        Field('refused', 'uint32', '', ()),
+        Field('nonfinite', 'uint32', '', ()),
+        Field('saturated', 'uint32', '', ()),
     )),
 }
