@@ -106,6 +106,27 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
     assert [str(mode[i]).lower() for i in sorted(mode)] == list(native.COORDINATIONS)
 
 
+def test_dbc_cycle_times_and_send_types() -> None:
+    """GenMsgCycleTime / GenMsgSendType: the frames of every sample cycle at Ts (the schema's default),
+    CONFIG every proto_config_period samples, the triggered and event frames have no cycle time."""
+    ts_ms = round(1e3 * float(native.SETTINGS["Ts_s"].default))
+    config_ms = round(native.limits()["proto_config_period"] * 1e3 * float(native.SETTINGS["Ts_s"].default))
+    text = protocol.dbc_path().read_text()
+    assert 'BA_DEF_ BO_  "GenMsgCycleTime" INT' in text and 'BA_DEF_ BO_  "GenMsgSendType" ENUM' in text
+    cyclic = {"SYNC": ts_ms, "MEAS": ts_ms, "SETPOINT": ts_ms, "STATUS": ts_ms, "CONFIG": config_ms}
+    seen = set()
+    for m in MESSAGES:
+        layout = protocol._layout(m.name)[0].removesuffix("_FD")
+        seen.add(layout)
+        if layout in cyclic:
+            assert (m.send_type, m.cycle_time) == ("Cyclic", cyclic[layout]), m.name
+        else:
+            assert layout in ("SEQ", "TRIP", "FAULT", "RESET"), m.name
+            assert (m.send_type, m.cycle_time) == ("Event", None), m.name
+    assert seen == set(cyclic) | {"SEQ", "TRIP", "FAULT", "RESET"}
+    assert ts_ms == 10 and config_ms == 1000   # the values the README and docs/protocol.md quote
+
+
 def test_priority_follows_criticality() -> None:
     order = ["TRIP", "FAULT_0", "FAULT_15", "RESET", "CONFIG", "SYNC", "SETPOINT_0", "SETPOINT_FD_15", "MEAS",
              "MEAS_FD", "SEQ_0", "SEQ_FD_15", "STATUS_0", "STATUS_15"]

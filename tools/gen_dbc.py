@@ -50,6 +50,23 @@ VALUES_CLASSIC = SCHEMA.limit("TBM_PROTO_VALUES_CLASSIC")
 VALUES_FD = SCHEMA.limit("TBM_PROTO_VALUES_FD")
 MAX_MOTORS = SCHEMA.limit("TBM_MAX_MOTORS")   # motors the MEAS layout can carry (the default maximum)
 VERSION = SCHEMA.limit("TBM_PROTO_VERSION")
+CONFIG_PERIOD = SCHEMA.limit("TBM_PROTO_CONFIG_PERIOD")   # samples between two CONFIG frames
+# The cycle of the cyclic messages: the schema's default sample time Ts (a machine file may set another Ts;
+# its frames then cycle at that Ts, which a DBC cannot know).
+_TS_DEFAULT = next(s.default for s in SCHEMA.settings if s.name == "Ts_s")
+assert isinstance(_TS_DEFAULT, float), "the schema's Ts_s default is a number"
+TS_MS = 1e3 * _TS_DEFAULT
+
+# How each layout is sent (GenMsgSendType, GenMsgCycleTime): the samples between two frames of the message
+# (None: event-driven, no cycle time). SYNC, MEAS, SETPOINT and STATUS (one page per agent) go out every
+# sample, CONFIG every TBM_PROTO_CONFIG_PERIOD samples. SEQ is sent on the upstream agent's sequence, 1..p_max
+# times a sample and never in decentralized or centralized coordination: triggered, not periodic. TRIP, FAULT
+# and RESET are events.
+SEND_PERIOD_SAMPLES: dict[str, int | None] = {
+    "sync": 1, "meas": 1, "setpoint": 1, "status": 1, "config": CONFIG_PERIOD,
+    "seq": None, "fault": None, "reset": None,
+}
+SEND_TYPES = ("Cyclic", "Event")
 
 
 def _factor(name: str) -> float:
@@ -106,6 +123,7 @@ class Msg:
     receivers: tuple[str, ...]
     signals: tuple[Sig, ...]
     comment: str
+    cycle_ms: int | None = None    # GenMsgCycleTime; None: an event message (GenMsgSendType Event)
 
 
 def _clean(x: float) -> float:
@@ -254,6 +272,15 @@ _LAYOUTS = {"fault": lambda fd: fault_signals(), "config": lambda fd: config_sig
             "setpoint": setpoint_signals, "status": lambda fd: status_signals()}
 
 
+def cycle_ms(layout: str) -> int | None:
+    """GenMsgCycleTime of a message of this layout, ms (None: an event message); a layout not classified in
+    SEND_PERIOD_SAMPLES is an error, so that a new message cannot go out without a send type."""
+    if layout not in SEND_PERIOD_SAMPLES:
+        raise SystemExit(f"layout {layout!r} has no send type: add it to SEND_PERIOD_SAMPLES in tools/gen_dbc.py")
+    period = SEND_PERIOD_SAMPLES[layout]
+    return None if period is None else int(round(period * TS_MS))
+
+
 def messages() -> list[Msg]:
     """The schema's [[proto.message]]s: the supervisor's, and the per-agent ones for every agent."""
     others = lambda a: tuple(n for n in NODES if n != f"AGENT{a}")  # noqa: E731
@@ -262,13 +289,15 @@ def messages() -> list[Msg]:
     for d in PROTO["message"]:
         fd = bool(d.get("fd", False))
         sigs = tuple(_LAYOUTS[d["layout"]](fd))
+        cycle = cycle_ms(d["layout"])
         if not d.get("per_agent", False):
-            out.append(Msg(d["name"], int(d["id"]), int(d["length"]), fd, SUPERVISOR, agents, sigs, d["comment"]))
+            out.append(Msg(d["name"], int(d["id"]), int(d["length"]), fd, SUPERVISOR, agents, sigs, d["comment"],
+                           cycle))
             continue
         for a in range(AGENTS):
             receivers = (SUPERVISOR,) if d["layout"] == "status" else others(a)
             out.append(Msg(f"{d['name']}_{a}", int(d["id"]) + a, int(d["length"]), fd, f"AGENT{a}", receivers, sigs,
-                           d["comment"].format(a=a)))
+                           d["comment"].format(a=a), cycle))
     ids = [m.frame_id for m in out]
     if len(set(ids)) != len(ids) or max(ids) > 0x7FF:
         raise SystemExit("the schema's message identifiers overlap or exceed 11 bits")
@@ -332,10 +361,14 @@ def render() -> str:
         'BA_DEF_  "DBName" STRING ;',
         f"BA_DEF_ BO_  \"VFrameFormat\" ENUM  {frame_formats};",
         'BA_DEF_ BO_  "CANFD_BRS" ENUM  "0","1";',
+        'BA_DEF_ BO_  "GenMsgCycleTime" INT 0 65535;',
+        'BA_DEF_ BO_  "GenMsgSendType" ENUM  ' + ",".join(_q(x) for x in SEND_TYPES) + ";",
         'BA_DEF_DEF_  "BusType" "CAN FD";',
         'BA_DEF_DEF_  "DBName" "";',
         'BA_DEF_DEF_  "VFrameFormat" "StandardCAN";',
         'BA_DEF_DEF_  "CANFD_BRS" "1";',
+        'BA_DEF_DEF_  "GenMsgCycleTime" 0;',
+        f'BA_DEF_DEF_  "GenMsgSendType" {_q(SEND_TYPES[1])};',
         'BA_ "BusType" "CAN FD";',
         'BA_ "DBName" "tbm";',
     ]
@@ -343,6 +376,11 @@ def render() -> str:
         if m.fd:
             lines.append(f'BA_ "VFrameFormat" BO_ {m.frame_id} 14;')
             lines.append(f'BA_ "CANFD_BRS" BO_ {m.frame_id} 1;')
+    for m in msgs:
+        # the event messages keep the defaults (Event, no cycle time)
+        if m.cycle_ms is not None:
+            lines.append(f'BA_ "GenMsgSendType" BO_ {m.frame_id} {SEND_TYPES.index("Cyclic")};')
+            lines.append(f'BA_ "GenMsgCycleTime" BO_ {m.frame_id} {m.cycle_ms};')
     for m in msgs:
         for s in m.signals:
             if s.choices:
