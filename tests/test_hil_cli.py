@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""`tbm-hil run` and the bus harness without CAN: options, the VM decision, the candump writer, the trace's
+"""`tbm-hil run` and the bus harness without CAN: options, the VM decision, the CAN log writers, the trace's
 bus series, and BusController against an in-memory bus whose "agents" are the in-process controller.
 
 The runs over vcan0 with real tbm-agent processes are in tests/hil (marked hil, `make hil`).
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from tbmhil.bus import protocol, vm
-from tbmhil.bus.canlog import CandumpLog, parse_line, read_candump
+from tbmhil.bus.canlog import LOG_FORMATS, CanLog, read_log
 from tbmhil.bus.harness import (
     LOCKSTEP_AGENT_TIMEOUT_MS,
     LOCKSTEP_SYNC_PERIOD_MS,
@@ -74,7 +74,7 @@ def test_run_help_lists_the_bus_options(cli: Any) -> None:
     r = cli("run", "--help")
     assert r.returncode == 0
     for opt in ("--bus IFACE", "--fd", "--timing {lockstep,realtime}", "--mode {lockstep,realtime}", "--candump FILE",
-                "--attach", "--no-vm",
+                "--log FILE", "--attach", "--no-vm",
                 "--scenario", "--summary", "--rrd", "--csv", "--plot"):
         assert opt in r.stdout, opt
 
@@ -113,7 +113,7 @@ def test_realtime_agent_timeouts_fit_in_Ts() -> None:
     validate_run(cfg, BusConfig(timing="realtime"), check_daemon=False)
 
 
-# ---- candump ------------------------------------------------------------------------------------
+# ---- CAN logs ------------------------------------------------------------------------------------
 
 
 def _one_frame_each() -> list[protocol.Frame]:
@@ -129,30 +129,62 @@ def _one_frame_each() -> list[protocol.Frame]:
     return out
 
 
-def test_candump_lines_round_trip_and_sort(tmp_path: Path) -> None:
-    frames = _one_frame_each()
-    log = CandumpLog("vcan0")
+def _filled_log(frames: list[protocol.Frame]) -> CanLog:
+    log = CanLog("vcan0")
     t0 = 1.7e9
     for i, f in enumerate(frames):
-        log.add(t0 + (len(frames) - i) * 1e-3, f)     # added out of order
-    p = tmp_path / "x.log"
-    assert log.write(p) == len(frames)
-    back = read_candump(p)
-    assert [f for _, _, f in back] == frames[::-1]
-    assert all(ch == "vcan0" for _, ch, _ in back)
-    lines = p.read_text().splitlines()
-    assert lines[0].startswith("(1700000000.") and " vcan0 " in lines[0]
-    assert any("##1" in ln for ln in lines) and any(ln.split()[2][3:5] != "##" for ln in lines)
-    with pytest.raises(ValueError):
-        parse_line("vcan0 123#00")
+        log.add(t0 + (len(frames) - i) * 1e-3, f, rx=i % 2 == 1)     # added out of order; odd ones received
+    return log
 
 
-def test_candump_lines_decode_with_cantools(tmp_path: Path) -> None:
-    """Every message type, classic and FD, decodes with cantools' candump -l reader (what `cantools decode` uses)."""
+@pytest.mark.parametrize("ext", sorted(LOG_FORMATS))
+def test_log_round_trip_sorted_with_direction(tmp_path: Path, ext: str) -> None:
+    """Every format, written by python-can's writer, reads back with python-can's reader: the frames in time
+    order, FD flags, the direction, and every frame decodes with cantools from the DBC."""
     frames = _one_frame_each()
-    log = CandumpLog("vcan0")
+    p = tmp_path / f"x{ext}"
+    assert _filled_log(frames).write(p) == len(frames)
+    back = read_log(p)
+    assert len(back) == len(frames)
+    want = list(enumerate(frames))[::-1]                  # sorted by time: the last added first
+    db = protocol.database()
+    for m, (i, f) in zip(back, want):
+        assert (m.arbitration_id, bytes(m.data), bool(m.is_fd)) == (f.id, f.data, f.fd)
+        assert bool(m.bitrate_switch) == f.fd
+        assert m.is_rx == (i % 2 == 1), (ext, i)
+        db.decode_message(m.arbitration_id, bytes(m.data))   # strict: raises on a wrong length or layout
+    times = [m.timestamp for m in back]
+    assert times == sorted(times) and times[-1] - times[0] == pytest.approx((len(frames) - 1) * 1e-3, abs=1e-5)
+    if ext == ".log":
+        lines = p.read_text().splitlines()
+        assert lines[0].startswith("(1700000000.") and " vcan0 " in lines[0]
+        assert any("##1" in ln for ln in lines) and {ln.split()[-1] for ln in lines} == {"R", "T"}
+    if ext == ".asc":
+        text = p.read_text()
+        assert "CANFD" in text and " Rx " in text and " Tx " in text
+
+
+def test_log_unknown_extension_is_an_error(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"unknown CAN log format '\.txt'.*\.log.*\.asc.*\.blf"):
+        _filled_log(_one_frame_each()).write(tmp_path / "x.txt")
+    with pytest.raises(ValueError, match="unknown CAN log format"):
+        validate_run(_cfg(), BusConfig(logs=["run.trc"]), check_daemon=False)
+    validate_run(_cfg(), BusConfig(logs=["run.asc", "run.blf"], candump="any.name"), check_daemon=False)
+
+
+def test_cli_log_option_unknown_extension_exit_2(cli: Any, tmp_path: Path) -> None:
+    r = cli("run", "--loopback", "--duration", "0.05", "--log", str(tmp_path / "x.pcap"))
+    assert r.returncode == 2 and "unknown CAN log format '.pcap'" in r.stderr, r.stderr
+    assert not (tmp_path / "x.pcap").exists()
+
+
+def test_log_candump_decodes_with_cantools(tmp_path: Path) -> None:
+    """Every message type, classic and FD, decodes with cantools' candump -l reader (what `cantools decode` uses),
+    direction field included."""
+    frames = _one_frame_each()
+    log = CanLog("vcan0")
     for i, f in enumerate(frames):
-        log.add(1.7e9 + i * 1e-3, f)
+        log.add(1.7e9 + i * 1e-3, f, rx=False)
     p = tmp_path / "x.log"
     log.write(p)
     db = protocol.database()
@@ -308,7 +340,8 @@ def test_bus_controller_lockstep_matches_sim(fd: bool, tmp_path: Path) -> None:
     cfg = _cfg()
     fake = FakeBus(cfg, fd)
     log = tmp_path / "fake.log"
-    r = run_bus(cfg, BusConfig(fd=fd, candump=str(log)), bus=fake)
+    r = run_bus(cfg, BusConfig(fd=fd, candump=str(log), logs=[str(tmp_path / "fake.asc"), str(tmp_path / "fake.blf")]),
+                bus=fake)
     ref = run_sim(_cfg())
     t = r.trace
     # the fake's controller is the in-process engine on the harness's own (C-packed) frames: identical
@@ -327,7 +360,14 @@ def test_bus_controller_lockstep_matches_sim(fd: bool, tmp_path: Path) -> None:
     bus = "FD 1/5 Mbit/s" if fd else "classic 500 kbit/s"
     assert s["bus_load_bitrate"] == bus and s["bus_load_pct"] == pytest.approx(
         float(np.mean(t.extra["bus.load_pct"])))
-    assert len(read_candump(log)) == s["frames_tx"] + s["frames_rx"]
+    for p in (log, tmp_path / "fake.asc", tmp_path / "fake.blf"):
+        back = read_log(p)
+        assert len(back) == s["frames_tx"] + s["frames_rx"], p
+        assert sum(1 for m in back if not m.is_rx) == s["frames_tx"], p
+        assert {m.arbitration_id for m in back if not m.is_rx} >= {0x080}           # SYNC: sent by the harness
+        assert all(m.arbitration_id >= 0x100 for m in back if m.is_rx)              # SETPOINT, STATUS: received
+    assert [x["path"] for x in s["can_logs"]] == [str(tmp_path / "fake.asc"), str(tmp_path / "fake.blf"), str(log)]
+    assert {x["frames"] for x in s["can_logs"]} == {s["frames_tx"] + s["frames_rx"]}
 
 
 def test_agents_with_another_configuration_fail_the_run_at_once() -> None:

@@ -17,6 +17,7 @@ import pytest
 
 from cantools_encoder import CantoolsEncoder, _mux_values
 from tbmhil.bus import busload, protocol
+from tbmhil.bus.canlog import CanLog
 from tbmhil.control import native
 
 REPO = Path(__file__).resolve().parents[1]
@@ -251,8 +252,11 @@ def _all_frames() -> list[protocol.Frame]:
 
 def test_candump_log_decodes_completely(tmp_path: Path) -> None:
     frames = _all_frames()
-    log = "\n".join(f.candump(0.001 * i, "vcan0") for i, f in enumerate(frames)) + "\n"
-    (tmp_path / "tbm.log").write_text(log)
+    canlog = CanLog("vcan0")     # python-can's CanutilsLogWriter, as `tbm-hil run --log X.log` writes
+    for i, f in enumerate(frames):
+        canlog.add(0.001 * i, f, rx=True)
+    canlog.write(tmp_path / "tbm.log")
+    log = (tmp_path / "tbm.log").read_text()
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(protocol.dbc_path())],
                        input=log, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -19,7 +19,7 @@ import pytest
 
 from tbmhil.bus import protocol
 from tbmhil.bus.agents import agent_path
-from tbmhil.bus.canlog import read_candump
+from tbmhil.bus.canlog import read_log
 from tbmhil.bus.harness import BusConfig, BusError, run_bus
 from tbmhil.output.trace import summarize
 from tbmhil.simulation.loop import SimConfig, run_sim
@@ -141,12 +141,13 @@ def test_candump_log_decodes_completely(hil_out: Path, report: dict[str, Any]) -
     log = hil_out / "decode_classic.log"
     result = run_bus(_cfg(duration_s=0.3), BusConfig(fd=False, candump=str(log)))
     _assert_clean(result)
-    entries = read_candump(log)
+    entries = read_log(log)      # python-can's CanutilsLogReader
     assert len(entries) == result.trace.meta["frames_tx"] + result.trace.meta["frames_rx"]
-    times = [t for t, _, _ in entries]
+    times = [m.timestamp for m in entries]
     assert times == sorted(times)
+    assert sum(1 for m in entries if not m.is_rx) == result.trace.meta["frames_tx"]
     db = protocol.database()
-    names = {db.get_message_by_frame_id(f.id).name for _, _, f in entries}
+    names = {db.get_message_by_frame_id(m.arbitration_id).name for m in entries}
     assert {"SYNC", "MEAS", "SEQ_0", "SEQ_1", "SETPOINT_0", "SETPOINT_1", "STATUS_0", "STATUS_1"} <= names
     lines = log.read_text().splitlines()
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC)], input=log.read_text(),
@@ -155,9 +156,9 @@ def test_candump_log_decodes_completely(hil_out: Path, report: dict[str, Any]) -
     out = r.stdout.splitlines()
     heads = [i for i, ln in enumerate(out) if ln.startswith("(")]
     assert len(heads) == len(lines)
-    for i, line, (_, _, f) in zip(heads, lines, entries):
+    for i, line, m in zip(heads, lines, entries):
         assert out[i] == line + " ::", out[i]                 # decoded: the message follows on the next line
-        assert out[i + 1] == db.get_message_by_frame_id(f.id).name + "(", out[i + 1]
+        assert out[i + 1] == db.get_message_by_frame_id(m.arbitration_id).name + "(", out[i + 1]
     assert "Unknown frame id" not in r.stdout
     report.update(lines=len(lines), messages=sorted(names))
 

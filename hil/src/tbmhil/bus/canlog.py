@@ -1,68 +1,100 @@
 # SPDX-License-Identifier: Apache-2.0
-"""CAN traffic log of a bus run in the format of can-utils' ``candump -l``.
+"""CAN traffic logs of a bus run, written and read by python-can (`tbm-hil run --log FILE`).
 
-One line per frame, classic ``(1700000000.123456) vcan0 123#11223344``, FD
-``(1700000000.123456) vcan0 1C0##1<data>`` (the digit after ``##`` is the FD flags nibble:
-1 = bit-rate switch; protocol.Frame.candump writes the line). Timestamps are Unix time in seconds:
-for received frames the kernel's receive time (python-can ``Message.timestamp``), for frames the
-harness sent the time just before ``send``. The lines are written sorted by time (stable), so the
-log reads as the bus saw the traffic even though the harness reads its receive queue in batches.
+The format follows the file's extension (:data:`LOG_FORMATS`):
 
-The log decodes with ``python -m cantools decode firmware/proto/tbm.dbc < FILE``.
+- ``.log``: can-utils' ``candump -l`` (python-can ``CanutilsLogWriter``): ``(1700000000.123456) vcan0
+  080#2B100000 T``, FD ``1C0##1<data>`` (the digit after ``##`` is the FD flags nibble: 1 = bit-rate
+  switch); the last field is the direction, ``R`` received, ``T`` sent by the harness;
+- ``.asc``: Vector ASCII (``ASCWriter``), direction ``Rx``/``Tx``, FD frames as ``CANFD`` lines;
+- ``.blf``: Vector binary logging format (``BLFWriter``), direction in the object's flags.
+
+Timestamps are Unix time in seconds (under ``--loopback`` the loopback bus's virtual clock): for
+received frames the receive time (python-can ``Message.timestamp``), for frames the harness sent the
+time just before ``send``. The frames are written sorted by time (stable), so that the log reads as the
+bus saw the traffic even though the harness reads its receive queue in batches (the ASC and BLF
+writers also need non-decreasing times).
+
+The logs decode with ``python -m cantools decode firmware/proto/tbm.dbc < FILE.log``; every format
+reads back with ``can.LogReader`` (:func:`read_log`).
 """
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
+from typing import Any
+
+import can
 
 from .protocol import Frame
 
-__all__ = ["CandumpLog", "parse_line", "read_candump"]
+__all__ = ["LOG_FORMATS", "CanLog", "check_log_path", "read_log"]
 
-_LINE = re.compile(r"^\((?P<t>\d+\.\d{6})\) (?P<ch>\S+) (?P<id>[0-9A-F]{3}|[0-9A-F]{8})#"
-                   r"(?:#(?P<flags>[0-9A-F]))?(?P<data>(?:[0-9A-F]{2})*)$")
+#: the log formats by file extension (python-can's writer of each)
+LOG_FORMATS = {".log": "candump -l (CanutilsLogWriter)", ".asc": "Vector ASC (ASCWriter)",
+               ".blf": "Vector BLF (BLFWriter)"}
 
 
-class CandumpLog:
-    """Collects (time, frame) entries and writes them as a ``candump -l`` log (sorted by time)."""
+def check_log_path(path: str | Path) -> str:
+    """The log format (extension) of path; ValueError for an extension not in LOG_FORMATS."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in LOG_FORMATS:
+        known = ", ".join(f"{k} ({v})" for k, v in LOG_FORMATS.items())
+        raise ValueError(f"--log {path}: unknown CAN log format {suffix or '(no extension)'!r}; the extension "
+                         f"selects it: {known}")
+    return suffix
+
+
+class CanLog:
+    """Collects the frames of a run with their time and direction and writes them with python-can's writers."""
 
     def __init__(self, channel: str) -> None:
         self.channel = channel
-        self.entries: list[tuple[float, Frame]] = []
+        self.entries: list[tuple[float, Frame, bool]] = []
 
-    def add(self, t_s: float, frame: Frame) -> None:
-        self.entries.append((float(t_s), frame))
+    def add(self, t_s: float, frame: Frame, rx: bool) -> None:
+        """A frame at t_s (Unix time, s): rx True for a frame received, False for one the harness sent."""
+        self.entries.append((float(t_s), frame, bool(rx)))
 
     def __len__(self) -> int:
         return len(self.entries)
 
-    def write(self, path: str | Path) -> int:
-        """Write the log; returns the number of lines."""
+    def messages(self) -> list[can.Message]:
+        """The frames as python-can messages (is_rx the direction), sorted by time (stable)."""
+        out = []
+        for t, f, rx in sorted(self.entries, key=lambda e: e[0]):
+            m = f.to_can(timestamp=t, channel=self.channel)
+            m.is_rx = rx
+            out.append(m)
+        return out
+
+    def write(self, path: str | Path, fmt: str | None = None) -> int:
+        """Write the log in the format fmt (a key of LOG_FORMATS; default: path's extension); returns the
+        number of frames."""
         p = Path(path)
+        fmt = fmt or check_log_path(p)
         p.parent.mkdir(parents=True, exist_ok=True)
-        order = sorted(range(len(self.entries)), key=lambda i: self.entries[i][0])
-        with p.open("w", encoding="ascii", newline="\n") as fh:
-            for i in order:
-                t, f = self.entries[i]
-                fh.write(f.candump(t, self.channel) + "\n")
-        return len(order)
+        msgs = self.messages()
+        # candump: the interface name as the channel; ASC/BLF number their channels from 1 (vcan0 -> 1)
+        writer: Any
+        if fmt == ".log":
+            writer = can.CanutilsLogWriter(p, channel=self.channel)
+        elif fmt == ".asc":
+            writer = can.ASCWriter(p)
+        elif fmt == ".blf":
+            writer = can.BLFWriter(p)
+        else:
+            raise ValueError(f"unknown CAN log format {fmt!r}")
+        try:
+            for m in msgs:
+                writer.on_message_received(m)
+        finally:
+            writer.stop()
+        return len(msgs)
 
 
-def parse_line(line: str) -> tuple[float, str, Frame]:
-    """One ``candump -l`` line back into (time s, channel, Frame); ValueError if it is not one."""
-    mo = _LINE.match(line.strip())
-    if not mo:
-        raise ValueError(f"not a candump -l line: {line!r}")
-    ident = mo["id"]
-    return (float(mo["t"]), mo["ch"],
-            Frame(int(ident, 16), bytes.fromhex(mo["data"]), fd=mo["flags"] is not None, extended=len(ident) == 8))
-
-
-def read_candump(path: str | Path) -> list[tuple[float, str, Frame]]:
-    """Every line of a ``candump -l`` log (blank lines skipped)."""
-    out = []
-    for line in Path(path).read_text(encoding="ascii").splitlines():
-        if line.strip():
-            out.append(parse_line(line))
-    return out
+def read_log(path: str | Path) -> list[can.Message]:
+    """Every frame of a log of any format in LOG_FORMATS, read by python-can's readers (can.LogReader)."""
+    check_log_path(path)
+    with can.LogReader(path) as reader:
+        return list(reader)

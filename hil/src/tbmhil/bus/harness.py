@@ -50,7 +50,7 @@ from ..simulation.faults import PlantFaults
 from ..simulation.loop import SimConfig, StepResult, fault_summary, prepare, run_loop
 from . import busload, protocol, vm
 from .agents import AgentError, AgentProcesses, AgentSpec, agent_argv, agent_path, check_agent, partition
-from .canlog import CandumpLog
+from .canlog import CanLog, check_log_path
 
 FloatArray = NDArray[np.float64]
 
@@ -87,7 +87,8 @@ class BusConfig:
     fd: bool = False
     timing: str = "lockstep"
     attach: bool = False
-    candump: str | None = None
+    candump: str | None = None              # a candump -l log: the same as a .log in `logs`
+    logs: list[str] = field(default_factory=list)   # CAN logs, the format by extension (canlog.LOG_FORMATS)
     meas_timeout_ms: float | None = None    # agents' timeouts (default: by timing, see timeouts_ms)
     step_timeout_ms: float | None = None
     wait_s: float | None = None             # lockstep: the harness's wait per sample (default 10 s, 30 s in a VM)
@@ -99,6 +100,11 @@ class BusConfig:
     @property
     def kind(self) -> str:
         return "fd" if self.fd else "classic"
+
+    def log_paths(self) -> list[str]:
+        """Every CAN log to write (--log, and --candump as a .log), each once."""
+        out = list(self.logs) + ([self.candump] if self.candump else [])
+        return list(dict.fromkeys(out))
 
     def sync_period_ms(self) -> float | None:
         """The SYNC period the agents assume (None: their Ts, i.e. real time)."""
@@ -157,6 +163,8 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         raise ValueError("--set max_iterations: use --iterations")
     if "Ts_s" in cfg.controller:
         raise ValueError("--set Ts_s: use --Ts (the plant and the agents share it)")
+    for path in bc.log_paths():
+        log_format(path, bc)    # an unknown extension fails here, before the run
     if not bc.iface or len(bc.iface) > 15 or "/" in bc.iface:
         raise ValueError(f"--bus {bc.iface!r}: not a network interface name (1..15 characters)")
     for name, v in (("--meas-timeout-ms", bc.meas_timeout_ms), ("--step-timeout-ms", bc.step_timeout_ms)):
@@ -213,7 +221,7 @@ class BusController:
     """The agents on the bus as the loop's controller (see the module comment)."""
 
     def __init__(self, cfg: SimConfig, bc: BusConfig, bus: Any, owners: Sequence[Sequence[int]], steps: int,
-                 initial_torque_Nm: ArrayLike, config_hash: int, log: CandumpLog | None = None,
+                 initial_torque_Nm: ArrayLike, config_hash: int, log: CanLog | None = None,
                  procs: AgentProcesses | None = None, expect_counts: bool = False,
                  alive: Callable[[], None] | None = None) -> None:
         self.cfg, self.bc, self.bus, self.log, self.procs = cfg, bc, bus, log, procs
@@ -321,7 +329,7 @@ class BusController:
                                        f"{e}") from None
                     time.sleep(0.001)
             if self.log is not None:
-                self.log.add(t, f)
+                self.log.add(t, f, rx=False)
             self.frames_tx += 1
             typ = self._account(f)
             if typ:
@@ -343,7 +351,7 @@ class BusController:
         f = protocol.Frame.from_can(m)
         ts = float(m.timestamp)
         if self.log is not None:
-            self.log.add(ts, f)
+            self.log.add(ts, f, rx=True)
         self.frames_rx += 1
         typ = self._account(f)
         if typ:
@@ -803,6 +811,17 @@ def open_bus(iface: str, fd: bool) -> Any:
         raise BusError(f"cannot open SocketCAN interface {iface}{' (FD)' if fd else ''}: {e}") from None
 
 
+def log_format(path: str, bc: BusConfig) -> str:
+    """The format a log is written in: its extension's (canlog.LOG_FORMATS); --candump FILE: candump."""
+    return ".log" if path == bc.candump else check_log_path(path)
+
+
+def write_logs(log: CanLog, bc: BusConfig) -> None:
+    """Every CAN log of the run, with python-can's writer of its format."""
+    for path in bc.log_paths():
+        log.write(path, log_format(path, bc))
+
+
 def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool = False,
             alive: Callable[[], None] | None = None) -> BusRun:
     """Run the scenario closed loop with the agents on the bus (spawned, or attached to with bc.attach).
@@ -815,7 +834,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     M = n_agents(cfg)
     owners = partition(cfg.motors, M, cfg.coordination, cfg.partition)
     meas_ms, step_ms = bc.timeouts_ms(cfg)
-    log = CandumpLog(bc.iface) if bc.candump else None
+    log = CanLog(bc.iface) if bc.log_paths() else None
     settings = native.default_settings(cfg.motors, M, cfg.coordination, lib, Ts_s=cfg.Ts_s,
                                        max_iterations=cfg.iterations, **cfg.overrides())
     if bc.loopback and bus is None:
@@ -876,8 +895,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
                 os.sched_setaffinity(0, old_affinity)
             if own_bus:
                 bus.shutdown()
-            if log is not None and bc.candump:
-                log.write(bc.candump)
+            if log is not None:
+                write_logs(log, bc)
     assert ctrl is not None
     trace.extra.update(ctrl.series())
     trace.iterations_used = ctrl.iterations_used()
@@ -890,7 +909,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     trace.meta["agent_exit_codes"] = {str(i): rc for i, rc in exit_codes.items()}
     if bc.attach and ctrl.primed_attempts:
         trace.meta["attach_prime_attempts"] = ctrl.primed_attempts
-    if bc.candump:
-        trace.meta["candump"] = str(bc.candump)
-        trace.meta["candump_lines"] = len(log) if log is not None else 0
+    if log is not None:
+        trace.meta["can_logs"] = [{"path": str(p), "format": log_format(p, bc), "frames": len(log)}
+                                  for p in bc.log_paths()]
     return BusRun(trace, failures, exit_codes)

@@ -4,7 +4,8 @@
 The protocol exists once, in the C library (tbm_proto.h, whose codec is generated from the DBC):
 the harness packs every frame with it (Encoder) and checks and decodes every received frame with
 it (Receiver), through the binding. cantools reads the same DBC as an independent decoder, for
-logs and for the tests (decode(); `python -m cantools decode firmware/proto/tbm.dbc < candump.log`).
+logs and for the tests (decode(); `python -m cantools decode firmware/proto/tbm.dbc < run.log`; the
+logs are written by python-can's writers, tbmhil.bus.canlog).
 
 Logical content (Message) is the same as the C side's tbm_msg_t: type, source, fd, sample, chunk,
 iteration, flags, values (physical units; SEQ: scaled torque z), code, detail, status.
@@ -109,11 +110,6 @@ class Frame:
         ext = bool(can_id & 0x80000000)
         return cls(can_id & (0x1FFFFFFF if ext else 0x7FF), bytes(b[8:8 + length]), len(b) == 72, ext)
 
-    def candump(self, t_s: float = 0.0, channel: str = "can0") -> str:
-        """One line of `candump -l` log format (`(t) can0 123#...`, FD: `123##1...`)."""
-        ident = f"{self.id:08X}" if self.extended else f"{self.id:03X}"
-        sep = "##1" if self.fd else "#"
-        return f"({t_s:.6f}) {channel} {ident}{sep}{self.data.hex().upper()}"
 
 
 def crc8(frame_id: int, data: bytes) -> int:

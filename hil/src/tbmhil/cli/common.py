@@ -31,7 +31,9 @@ class OutputError(Exception):
     """An output path that cannot be written (exit 1, one line, checked before the run)."""
 
 
-OUTPUT_OPTIONS = ("summary", "csv", "rrd", "plot", "candump")
+OUTPUT_OPTIONS = ("summary", "csv", "rrd", "plot", "candump", "logs")
+#: the option of an output whose dest differs from its name (a repeatable option: a list of paths)
+_OPTION_NAMES = {"logs": "log"}
 
 
 def check_output_paths(args: argparse.Namespace) -> None:
@@ -39,10 +41,13 @@ def check_output_paths(args: argparse.Namespace) -> None:
     directory or non-regular file (a device such as /dev/full, a FIFO), a parent that is a file,
     a directory to create under a place not writable, or one path given for two outputs."""
     seen: dict[Path, str] = {}
-    for opt in OUTPUT_OPTIONS:
-        value = getattr(args, opt, None)
-        if not value:
-            continue
+    given: list[tuple[str, str]] = []
+    for dest in OUTPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if v:
+                given.append((_OPTION_NAMES.get(dest, dest), v))
+    for opt, value in given:
         p = Path(value)
         where = f"--{opt} {value}"
         if p.is_dir():

@@ -50,7 +50,10 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                    help="no SocketCAN: the agents as the library's bus nodes (tbm-agent's state machine) in this "
                         "process, on an in-memory CAN bus with arbitration, bit rates and a virtual clock; every "
                         "frame passes the fault injector (docs/faults.md)")
-    b.add_argument("--candump", default=None, metavar="FILE", help="write all traffic as a `candump -l` log")
+    b.add_argument("--log", dest="logs", type=can_log_path, action="append", default=[], metavar="FILE",
+                   help="write all traffic, sent (T/Tx) and received (R/Rx), as a CAN log with python-can's writer of "
+                        "the extension: .log candump -l, .asc Vector ASC, .blf Vector BLF (repeatable)")
+    b.add_argument("--candump", default=None, metavar="FILE", help="the same as --log FILE in candump -l format")
     b.add_argument("--attach", action="store_true",
                    help="talk to agents that are already running on IFACE instead of starting them")
     b.add_argument("--no-vm", action="store_true",
@@ -81,6 +84,7 @@ def bus_config(args: argparse.Namespace) -> Any:
     from ..bus.harness import BusConfig
     timing = args.timing or ("realtime" if any(not f.plant for f in args.faults) else "lockstep")
     return BusConfig(iface=args.bus, fd=args.fd, timing=timing, attach=args.attach, candump=args.candump,
+                     logs=list(args.logs),
                      loopback=args.loopback,
                      meas_timeout_ms=args.meas_timeout_ms, step_timeout_ms=args.step_timeout_ms, wait_s=args.wait,
                      agent=args.agent, agent_log_dir=args.agent_logs)
@@ -88,8 +92,18 @@ def bus_config(args: argparse.Namespace) -> Any:
 
 def output_paths(args: argparse.Namespace) -> list[Path]:
     """The files a run writes (for the VM's writable directories)."""
-    out = [getattr(args, k, None) for k in ("summary", "rrd", "csv", "plot", "candump")]
+    out = [getattr(args, k, None) for k in ("summary", "rrd", "csv", "plot", "candump")] + list(args.logs)
     return [Path(p) for p in out if p]
+
+
+def can_log_path(text: str) -> str:
+    """--log FILE: a name whose extension is a known CAN log format (bus.canlog.LOG_FORMATS)."""
+    from ..bus.canlog import check_log_path
+    try:
+        check_log_path(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix(f"--log {text}: ")) from None
+    return text
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -113,8 +127,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = run_bus(cfg, bc)
     except (BusError, AgentError) as e:
         print(f"tbm-hil: error: {e}", file=sys.stderr)
-        if args.candump:
-            print(f"tbm-hil: the traffic so far is in {args.candump}", file=sys.stderr)
+        for path in bc.log_paths():
+            print(f"tbm-hil: the traffic so far is in {path}", file=sys.stderr)
         return EXIT_FAILURE
     summary = summarize(result.trace)
     write_outputs(result.trace, args, summary)
