@@ -68,6 +68,7 @@ def test_the_wheel_carries_the_library_the_dbc_and_the_profile(wheel: Path) -> N
         dbc = z.read("tbmhil/_data/tbm.dbc")
         vcan_up = z.read("tbmhil/_data/vcan_up.sh")
         profile = z.read("tbmhil/simulation/profiles/set1.csv")
+        schema = z.read("tbmhil/schemas/summary.schema.json")
         meta = z.read(f"tbmhil-{__version__}.dist-info/METADATA").decode()
     for f in ("tbmhil/_lib/libtbm.so", "tbmhil/_lib/libtbm_double.so", "tbmhil/_lib/tbm-agent", "tbmhil/py.typed",
               "tbmhil/cli/__main__.py", "tbmhil/bus/harness.py"):
@@ -75,6 +76,7 @@ def test_the_wheel_carries_the_library_the_dbc_and_the_profile(wheel: Path) -> N
     assert dbc == (REPO_ROOT / "firmware" / "proto" / "tbm.dbc").read_bytes()
     assert vcan_up == (REPO_ROOT / "tools" / "vcan_up.sh").read_bytes()
     assert profile == (HIL / "src" / "tbmhil" / "simulation" / "profiles" / "set1.csv").read_bytes()
+    assert schema == (HIL / "src" / "tbmhil" / "schemas" / "summary.schema.json").read_bytes()
     assert not any(n.startswith(("tests/", "firmware/", "tools/")) or "__pycache__" in n for n in names)
     # the licence, as PEP 639 metadata, and its text
     assert "License-Expression: Apache-2.0" in meta.splitlines(), meta[:2000]
@@ -124,6 +126,8 @@ def test_sim_outside_the_repository(fresh: Path, outside: Path) -> None:
     s = json.loads((outside / "s.json").read_text())
     assert s["steps"] == 100 and s["scenario"] == "set3" and s["constraint_violations"] == 0
     assert s["precision"] == "float"
+    # outside a git checkout the summary says so, and the run does not fail
+    assert s["schema_version"] == 1 and s["tool"] == {"name": "tbmhil", "version": __version__, "git_commit": None}
     # set1 reads the packaged profile
     _run([str(fresh / "tbm-hil"), "sim", "--scenario", "set1", "--duration", "0.5", "--double", "--quiet",
           "--summary", "s1.json"], cwd=outside, timeout=600)

@@ -71,3 +71,52 @@ def vcan_up_path() -> Path:
         return packaged
     root = checkout_root()
     return root / "tools" / "vcan_up.sh" if root is not None else packaged
+
+
+_HEX = frozenset("0123456789abcdef")
+
+
+def _object_name(text: str) -> str | None:
+    """text if it is a full git object name (40 or 64 lowercase hex digits), else None."""
+    s = text.strip()
+    return s if len(s) in (40, 64) and set(s) <= _HEX else None
+
+
+def git_commit(root: Path | None = None) -> str | None:
+    """The commit checked out in the repository this package runs from (HEAD), read from the .git files
+    (no git command: it need not be installed); None outside a checkout (an installed wheel) or when
+    HEAD cannot be resolved. Worktrees (.git a file naming the git directory) and packed refs are
+    followed. Uncommitted changes are not detected."""
+    root = root if root is not None else checkout_root()
+    if root is None:
+        return None
+    try:
+        dotgit = root / ".git"
+        if dotgit.is_file():
+            text = dotgit.read_text(encoding="utf-8").strip()
+            if not text.startswith("gitdir:"):
+                return None
+            gitdir = (root / text.removeprefix("gitdir:").strip()).resolve()
+        elif dotgit.is_dir():
+            gitdir = dotgit
+        else:
+            return None
+        common = gitdir
+        if (gitdir / "commondir").is_file():
+            common = (gitdir / (gitdir / "commondir").read_text(encoding="utf-8").strip()).resolve()
+        head = (gitdir / "HEAD").read_text(encoding="utf-8").strip()
+        if not head.startswith("ref:"):
+            return _object_name(head)               # a detached HEAD
+        ref = head.removeprefix("ref:").strip()
+        for base in (gitdir, common):
+            if (base / ref).is_file():
+                return _object_name((base / ref).read_text(encoding="utf-8"))
+        packed = common / "packed-refs"
+        if packed.is_file():
+            for line in packed.read_text(encoding="utf-8").splitlines():
+                name, _, where = line.partition(" ")
+                if where.strip() == ref and not line.startswith(("#", "^")):
+                    return _object_name(name)
+    except (OSError, UnicodeDecodeError):
+        return None
+    return None

@@ -37,10 +37,20 @@ __all__ = [
     "summary_markdown",
     "extra_entity",
     "TIMELINE",
+    "WALL_TIMELINE",
+    "SUMMARY_SCHEMA_VERSION",
+    "summary_schema_path",
+    "tool_info",
 ]
 
 #: Name of the rerun timeline (duration, seconds of simulated time).
 TIMELINE = "sim_time"
+#: Name of the rerun timeline of the wall clock (timestamp), for realtime runs (Trace.wall_time_s).
+WALL_TIMELINE = "wall_time"
+
+#: Version of the summary's layout, hil/src/tbmhil/schemas/summary.schema.json (bump it when a field changes
+#: meaning or type, or a required one goes).
+SUMMARY_SCHEMA_VERSION = 1
 
 # Names allowed for `Trace.extra` columns: safe as a CSV header cell and as an entity path part.
 _EXTRA_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
@@ -148,6 +158,23 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
+def summary_schema_path() -> Path:
+    """The JSON Schema of the summary (shipped in the package)."""
+    return Path(__file__).resolve().parents[1] / "schemas" / "summary.schema.json"
+
+
+_TOOL: dict[str, Any] = {}
+
+
+def tool_info() -> dict[str, Any]:
+    """What wrote a summary: {name, version, git_commit} (git_commit None outside a git checkout)."""
+    if not _TOOL:
+        from .._resources import git_commit
+        from .._version import __version__
+        _TOOL.update(name="tbmhil", version=__version__, git_commit=git_commit())
+    return dict(_TOOL)
+
+
 def summarize(trace: Trace) -> dict[str, Any]:
     """Summary of one run as plain Python types (speeds rad/s, torques N m, times us).
 
@@ -182,6 +209,8 @@ def summarize(trace: Trace) -> dict[str, Any]:
 
     st = trace.solve_time_us
     computed: dict[str, Any] = {
+        "schema_version": SUMMARY_SCHEMA_VERSION,
+        "tool": tool_info(),
         "scenario": str(meta.get("scenario", "")),
         "coordination": coordination,
         "iterations": 0 if open_loop else int(meta.get("iterations", 0)),
