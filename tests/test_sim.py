@@ -112,7 +112,7 @@ def test_cli_outputs_agree(cli: CliRun, tmp_path: Path) -> None:
                 "mean_iterations_used", "solve_time_us"):
         assert again[key] == pytest.approx(summary[key], rel=1e-12), key
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t_s", "omega_m_ref", "omega_m"]
+    assert header[:3] == ["t_s", "omega_m_ref_rad_s", "omega_m_rad_s"]
     assert (tmp_path / "t.png").stat().st_size > 10_000
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(tmp_path / "t.rrd")], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stdout + verify.stderr

@@ -261,10 +261,14 @@ def test_csv_header_n3(tmp_path: Path) -> None:
     write_csv(t, p)
     lines = p.read_text().splitlines()
     assert lines[0] == (
-        "t_s,omega_m_ref,omega_m,omega_p_1,omega_p_2,omega_p_3,torque_set_1,torque_set_2,torque_set_3,"
-        "torque_drive_1,torque_drive_2,torque_drive_3,load_Nm,iterations_used,qp_residual,omega_motor_side,"
-        "solve_time_us"
+        "t_s,omega_m_ref_rad_s,omega_m_rad_s,omega_p_1_rad_s,omega_p_2_rad_s,omega_p_3_rad_s,"
+        "torque_set_1_Nm,torque_set_2_Nm,torque_set_3_Nm,torque_drive_1_Nm,torque_drive_2_Nm,torque_drive_3_Nm,"
+        "load_Nm,iterations_used,qp_residual,omega_motor_side_rad_s,solve_time_us"
     )
+    # every fixed column names its unit (CSV_COLUMNS), the dimensionless ones excepted
+    suffix = {"s": "_s", "rad/s": "_rad_s", "N m": "_Nm", "us": "_us"}
+    for name, unit, _ in tr.CSV_COLUMNS:
+        assert name.endswith(suffix[unit]) if unit != "1" else name in ("iterations_used", "qp_residual"), name
     assert len(lines) == 1 + 5
     assert all(len(line.split(",")) == 17 for line in lines)
     assert csv_header(3, ["x"])[-1] == "x"
@@ -285,7 +289,18 @@ def test_csv_round_trip_summary(tmp_path: Path, n: int) -> None:
     np.testing.assert_array_equal(back.extra["T_s_1"], t.extra["T_s_1"])
     # the stored derived column agrees with the recomputed one
     data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
-    np.testing.assert_allclose(data[:, header.index("omega_motor_side")], omega_motor_side(t), rtol=1e-15)
+    np.testing.assert_allclose(data[:, header.index("omega_motor_side_rad_s")], omega_motor_side(t), rtol=1e-15)
+
+
+def test_read_csv_refuses_the_former_unitless_header(tmp_path: Path) -> None:
+    t = tiny()
+    p = tmp_path / "old.csv"
+    write_csv(t, p)
+    lines = p.read_text().splitlines()
+    lines[0] = lines[0].replace("_rad_s", "").replace("_Nm,", ",").replace("load,", "load_Nm,")
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match="header does not match"):
+        read_csv(p, i_m=5.0, torque_min_Nm=0.0, torque_max_Nm=1500.0)
 
 
 def test_read_csv_scalar_parameters(tmp_path: Path) -> None:

@@ -277,18 +277,34 @@ def write_summary(summary: dict[str, Any], path: str | Path) -> None:
 # --------------------------------------------------------------------------------------------- CSV
 
 
+#: The CSV's fixed columns: (name, or its pattern with {i} the 1-based motor; unit; meaning). The unit is the
+#: name's suffix (_s, _rad_s, _Nm, _us); iterations_used is a count, qp_residual the projected-gradient residual
+#: of the scaled QP (dimensionless). Extra columns keep the names their producers give them.
+CSV_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("t_s", "s", "sample time t_k = k Ts"),
+    ("omega_m_ref_rad_s", "rad/s", "cutterhead speed reference"),
+    ("omega_m_rad_s", "rad/s", "measured cutterhead speed"),
+    ("omega_p_{i}_rad_s", "rad/s", "pinion speed of motor i"),
+    ("torque_set_{i}_Nm", "N m", "torque setpoint of motor i decided at sample k"),
+    ("torque_drive_{i}_Nm", "N m", "drive torque of motor i"),
+    ("load_Nm", "N m", "load torque T_L on the cutterhead"),
+    ("iterations_used", "1", "coordination iterations used"),
+    ("qp_residual", "1", "largest QP projected-gradient residual over the agents"),
+    ("omega_motor_side_rad_s", "rad/s", "motor-side cutterhead speed mean_i omega_p,i / i_m,i"),
+    ("solve_time_us", "us", "controller compute per sample (wall clock, informative only)"),
+)
+
+
 def _fixed_names(n: int) -> list[str]:
-    return (
-        ["t_s", "omega_m_ref", "omega_m"]
-        + [f"omega_p_{i}" for i in range(1, n + 1)]
-        + [f"torque_set_{i}" for i in range(1, n + 1)]
-        + [f"torque_drive_{i}" for i in range(1, n + 1)]
-        + ["load_Nm", "iterations_used", "qp_residual", "omega_motor_side", "solve_time_us"]
-    )
+    out: list[str] = []
+    for name, _unit, _what in CSV_COLUMNS:
+        out += [name.format(i=i) for i in range(1, n + 1)] if "{i}" in name else [name]
+    return out
 
 
 def csv_header(n: int, extra_names: list[str] | tuple[str, ...] = ()) -> list[str]:
-    """Column names of the CSV for n motors (1-based motor index) followed by the extra columns."""
+    """Column names of the CSV for n motors (1-based motor index) followed by the extra columns; every fixed
+    column's name ends in its unit (CSV_COLUMNS)."""
     return _fixed_names(n) + list(extra_names)
 
 
@@ -320,12 +336,12 @@ def read_csv(
     """Read a CSV written by :func:`write_csv` back into a Trace.
 
     The CSV holds no gear ratios, limits or meta: pass them (i_m and limits: scalar or (n,)).
-    The stored omega_motor_side column is derived data and is not read back (recomputed from i_m).
+    The stored omega_motor_side_rad_s column is derived data and is not read back (recomputed from i_m).
     """
     p = Path(path)
     with p.open("r", encoding="utf-8") as fh:
         header = fh.readline().strip().split(",")
-    n = sum(1 for h in header if re.fullmatch(r"omega_p_\d+", h))
+    n = sum(1 for h in header if re.fullmatch(r"omega_p_\d+_rad_s", h))
     fixed = _fixed_names(n)
     if n < 1 or header[: len(fixed)] != fixed:
         raise ValueError(f"{p}: header does not match the trace CSV layout for n={n}")
@@ -334,8 +350,8 @@ def read_csv(
         raise ValueError(f"{p}: {data.shape[1]} columns in the data, {len(header)} in the header")
     col = {h: data[:, j] for j, h in enumerate(header)}
 
-    def block(prefix: str) -> np.ndarray:
-        return np.column_stack([col[f"{prefix}_{i}"] for i in range(1, n + 1)])
+    def block(prefix: str, unit: str) -> np.ndarray:
+        return np.column_stack([col[f"{prefix}_{i}_{unit}"] for i in range(1, n + 1)])
 
     def per_motor(v: Any) -> np.ndarray:
         return np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy()
@@ -343,12 +359,12 @@ def read_csv(
     return Trace(
         meta=dict(meta or {}),
         t_s=col["t_s"],
-        omega_m_ref=col["omega_m_ref"],
-        omega_m=col["omega_m"],
-        omega_p=block("omega_p"),
+        omega_m_ref=col["omega_m_ref_rad_s"],
+        omega_m=col["omega_m_rad_s"],
+        omega_p=block("omega_p", "rad_s"),
         i_m=per_motor(i_m),
-        torque_set=block("torque_set"),
-        torque_drive=block("torque_drive"),
+        torque_set=block("torque_set", "Nm"),
+        torque_drive=block("torque_drive", "Nm"),
         torque_min_Nm=per_motor(torque_min_Nm),
         torque_max_Nm=per_motor(torque_max_Nm),
         load_Nm=col["load_Nm"],
