@@ -264,6 +264,7 @@ class BusController:
         self.s_bus_time = np.zeros(K)
         self.s_round_trip = nan(K, np.nan)
         self.s_miss = np.zeros(K)
+        self.s_wall = nan(K, np.nan)      # each sample's SYNC time (the bus's clock: Unix s, or virtual)
         self.s_seq_iter = np.zeros(K)
         self.s_page0_iter = np.zeros(K)
         self.s_conv = nan((self.M, K), np.nan)
@@ -582,6 +583,8 @@ class BusController:
             deadline = now + self.bc.lockstep_wait_s()
         self._open(k)
         self._t_sync = self._stamp()
+        if 0 <= k < self.K:
+            self.s_wall[k] = self._t_sync
         self._send(self._sample_frames(k, omega_p, omega_m, load_Nm, ref))
         done = self._recv_until(deadline, lambda: self._complete() or bool(self.config_refused))
         if self.config_refused:
@@ -823,12 +826,14 @@ def write_logs(log: CanLog, bc: BusConfig) -> None:
 
 
 def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool = False,
-            alive: Callable[[], None] | None = None) -> BusRun:
+            alive: Callable[[], None] | None = None, live: Any = None) -> BusRun:
     """Run the scenario closed loop with the agents on the bus (spawned, or attached to with bc.attach).
 
     ``bus``: an open python-can bus to use instead of opening bc.iface; then no agents are started
     (whatever answers on that bus is the controller: a test double, agents attached to, or the PIL relay of
-    tbmhil.bus.pil with ``expect_counts`` (STATUS page 5 every sample) and ``alive`` (raises if an agent died))."""
+    tbmhil.bus.pil with ``expect_counts`` (STATUS page 5 every sample) and ``alive`` (raises if an agent died)).
+    ``live``: an output.live.LiveStream that gets the samples as they complete. A realtime run on a bus with the
+    system's clock (not the loopback bus's virtual one) records each sample's SYNC time: trace.wall_time_s."""
     validate_run(cfg, bc, check_daemon=bus is None)
     lib, drive, scen, plant = prepare(cfg, bus_faults=True)
     M = n_agents(cfg)
@@ -856,6 +861,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     own_bus = bus is None or bc.loopback
     if bus is None:
         bus = open_bus(bc.iface, bc.fd)
+    # the wall-clock timeline: realtime on a bus with the system's clock (the loopback bus's is virtual)
+    wall_clock = bc.timing == "realtime" and not hasattr(bus, "wall")
     ctrl: BusController | None = None
     exit_codes: dict[int, int | None] = {}
     failures: list[str] = []
@@ -874,10 +881,12 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             procs.start()
         ctrl = BusController(cfg, bc, bus, owners, scen.steps, plant.torque_drive,
                              native.config_hash(drive, settings, lib), log, procs, expect_counts, alive)
+        if live is not None and wall_clock:
+            live.wall_source = lambda: ctrl.s_wall if ctrl is not None else np.zeros(0)
         try:
             pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
             trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})",
-                             plant_faults=pf)
+                             plant_faults=pf, live=live)
             ctrl.finish()
         except (BusError, AgentError) as e:
             detail = ""
@@ -899,6 +908,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
                 write_logs(log, bc)
     assert ctrl is not None
     trace.extra.update(ctrl.series())
+    if wall_clock:
+        trace.wall_time_s = ctrl.s_wall.copy()
     trace.iterations_used = ctrl.iterations_used()
     trace.qp_residual = ctrl.qp_residual()
     trace.meta.update(ctrl.stats())

@@ -187,6 +187,8 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     o.add_argument("--csv", default=None, metavar="FILE.csv", help="write the CSV trace")
     o.add_argument("--plot", default=None, metavar="FILE.png", help="write a PNG plot")
     o.add_argument("--quiet", action="store_true", help="print no summary and no progress")
+    from ..output.live import add_live_options
+    add_live_options(p)
 
 
 #: the options a machine file sets, with their defaults without one
@@ -242,6 +244,20 @@ def sim_config(args: argparse.Namespace) -> Any:
                      double=args.double, fd=opts["fd"], controller=controller, progress=not args.quiet,
                      machine=getattr(args, "machine", None), partition=partition,
                      drive_stale_timeout_s=args.drive_timeout, faults=list(args.faults), fault_seed=args.fault_seed)
+
+
+def open_live(args: argparse.Namespace) -> Any:
+    """The live rerun stream --spawn / --connect / --serve ask for (output.live.LiveStream), or None."""
+    from ..output import live
+    target = live.target_of(args)
+    return None if target is None else live.open_stream(target, args.scenario)
+
+
+def finish_live(stream: Any, trace: Any, summary: dict[str, Any]) -> None:
+    """The live stream after a run: the rest of it, then (--serve) serve until Ctrl-C, then disconnect."""
+    if stream is not None:
+        stream.finish(trace, summary)
+        stream.close()
 
 
 def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any]) -> None:

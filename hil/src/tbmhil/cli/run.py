@@ -16,6 +16,8 @@ from .common import (
     bus_or_vm,
     check_output_paths,
     checked,
+    finish_live,
+    open_live,
     positive_float,
     print_summary,
     sim_config,
@@ -117,25 +119,41 @@ def cmd_run(args: argparse.Namespace) -> int:
         return cmd_pil(args, cfg, bc)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
     check_output_paths(args)
+    if not bc.loopback and (args.spawn or args.connect or args.serve):
+        from ..bus import vm
+        from ..bus.harness import in_vm
+        ok, why = vm.can_support(bc.iface)
+        if not ok and not in_vm():
+            raise UsageError(f"--spawn/--connect/--serve: the live view needs the run in this process, but there is "
+                             f"no SocketCAN here ({why}) and the run would go to a VM: use --loopback, or a "
+                             "machine with SocketCAN")
     if not bc.loopback:
         rc = bus_or_vm(args, bc.iface,
                        output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
         if rc is not None:
             return rc
     vm_matplotlib()
+    live = open_live(args)              # --spawn / --connect / --serve: streamed while the loop runs
     try:
-        result = run_bus(cfg, bc)
+        result = run_bus(cfg, bc, live=live)
     except (BusError, AgentError) as e:
         print(f"tbm-hil: error: {e}", file=sys.stderr)
         for path in bc.log_paths():
             print(f"tbm-hil: the traffic so far is in {path}", file=sys.stderr)
+        if live is not None:
+            live.close(wait=False)
         return EXIT_FAILURE
+    except BaseException:
+        if live is not None:
+            live.close(wait=False)
+        raise
     summary = summarize(result.trace)
     write_outputs(result.trace, args, summary)
     if not args.quiet:
         print_summary(summary)
     for f in result.agent_failures:
         print(f"tbm-hil: error: {f}", file=sys.stderr)
+    finish_live(live, result.trace, summary)
     return EXIT_FAILURE if result.agent_failures else EXIT_OK
 
 
@@ -146,6 +164,8 @@ def cmd_pil(args: argparse.Namespace, cfg: Any, bc: Any) -> int:
     from ..output.trace import summarize
     if args.attach:
         raise UsageError("--pil starts its agents (one QEMU each): --attach does not apply")
+    if args.spawn or args.connect or args.serve:
+        raise UsageError("--pil: the live view (--spawn, --connect, --serve) is not supported; use --rrd")
     machine_file = args.machine or pil.default_machine()
     checked(validate_run, cfg, bc, False)
     checked(pil.validate_pil, cfg, bc.timing, args.pil, machine_file)

@@ -11,6 +11,8 @@ from .common import (
     add_scenario_options,
     check_output_paths,
     checked,
+    finish_live,
+    open_live,
     print_summary,
     sim_config,
     write_outputs,
@@ -29,9 +31,17 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from ..simulation.loop import build_sim, run_loop
     cfg = sim_config(args)
     check_output_paths(args)            # before the run: a bad path fails in a second, not after it
-    trace = run_loop(cfg, *checked(build_sim, cfg))
+    parts = checked(build_sim, cfg)
+    live = open_live(args)              # --spawn / --connect / --serve: streamed while the loop runs
+    try:
+        trace = run_loop(cfg, *parts, live=live)
+    except BaseException:
+        if live is not None:
+            live.close(wait=False)
+        raise
     summary = summarize(trace)
     write_outputs(trace, args, summary)
     if not args.quiet:
         print_summary(summary)
+    finish_live(live, trace, summary)
     return EXIT_OK

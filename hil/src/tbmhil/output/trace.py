@@ -75,6 +75,9 @@ class Trace:
     qp_residual: np.ndarray  # (K,) max QP projected-gradient residual over agents
     solve_time_us: np.ndarray  # (K,) us, controller compute per sample (wall clock, informative only)
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (K,) more per-sample columns
+    # (K,) Unix time, s, at which each sample started (realtime runs over a real bus: the SYNC's send time, the
+    # clock of the CAN logs' timestamps); None: no wall clock (sim, lockstep, the loopback bus's virtual time)
+    wall_time_s: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = np.float64
@@ -107,6 +110,8 @@ class Trace:
                 raise ValueError(f"bad extra column name {key!r} (letters, digits, _ . -; no clash with fixed columns)")
             extra[key] = _column(col, f"extra[{key!r}]", (K,))
         self.extra = extra
+        if self.wall_time_s is not None:
+            self.wall_time_s = _column(self.wall_time_s, "wall_time_s", (K,))
 
     @property
     def steps(self) -> int:
@@ -514,6 +519,12 @@ def extra_entity(name: str) -> str:
 
 
 def _blueprint(trace: Trace) -> Any:
+    """The dashboard of a trace (its extra columns decide the Extra and Bus views)."""
+    return blueprint(list(trace.extra))
+
+
+def blueprint(extra_names: list[str]) -> Any:
+    """The dashboard for the fixed series and these extra columns (the live stream starts without extras)."""
     import rerun.blueprint as rrb
 
     def ts(name: str, contents: list[str]) -> Any:
@@ -536,10 +547,10 @@ def _blueprint(trace: Trace) -> Any:
             name="Solver",
         ),
     ]
-    others = [x for x in trace.extra if not x.startswith(BUS_PREFIX)]
+    others = [x for x in extra_names if not x.startswith(BUS_PREFIX)]
     if others:
         right_parts.append(ts("Extra", ["/extra/**"]))
-    bus = {extra_entity(x) for x in trace.extra if x.startswith(BUS_PREFIX)}
+    bus = {extra_entity(x) for x in extra_names if x.startswith(BUS_PREFIX)}
     if bus:
         def have(prefix: str) -> bool:
             return any(e == prefix or e.startswith(prefix + "/") for e in bus)
@@ -566,15 +577,97 @@ def _blueprint(trace: Trace) -> Any:
     )
 
 
+Series = list[tuple[str, np.ndarray, list[str], list[tuple[int, int, int]], Any]]
+
+
+def rrd_series(trace: Trace, *, fixed: bool = True, extra: bool = True) -> Series:
+    """The scalar series of write_rrd: (entity path, (K,) or (K, m) values, names, colours, interpolation or
+    None); ``fixed`` the speeds, torques, load and solver, ``extra`` the extra columns."""
+    import rerun as rr
+
+    K, n = trace.steps, trace.n_motors
+    step = rr.components.InterpolationMode.StepAfter  # held over the sample period (zero-order hold)
+    series: Series = []
+    if fixed:
+        series += [
+            ("/speed/omega_m_ref", trace.omega_m_ref, ["omega_m_ref"], [_C_REF], None),
+            ("/speed/omega_m", trace.omega_m, ["omega_m"], [_C_OMEGA_M], None),
+            ("/speed/omega_motor_side", omega_motor_side(trace), ["omega_motor_side"], [_C_MOTOR_SIDE], None),
+        ]
+        for i in range(n):
+            series.append((f"/speed/omega_p/{i + 1}", trace.omega_p[:, i], [f"omega_p,{i + 1}"],
+                           [_motor_color(i)], None))
+        for i in range(n):
+            series.append((f"/torque/setpoint/{i + 1}", trace.torque_set[:, i], [f"T_set,{i + 1}"],
+                           [_motor_color(i)], step))
+        for i in range(n):
+            series.append((f"/torque/drive/{i + 1}", trace.torque_drive[:, i], [f"T_e,{i + 1}"],
+                           [_motor_color(i)], None))
+        # Limits: one line when all motors share the limit, else one line per motor on the same entity.
+        for ent, lim, nm in (("/torque/limit_min", trace.torque_min_Nm, "T_min"),
+                             ("/torque/limit_max", trace.torque_max_Nm, "T_max")):
+            if np.all(lim == lim[0]):
+                series.append((ent, np.full(K, lim[0]), [nm], [_C_LIMIT], None))
+            else:
+                series.append((ent, np.tile(lim, (K, 1)), [f"{nm},{i + 1}" for i in range(n)],
+                               [_motor_color(i) for i in range(n)], None))
+        series += [
+            ("/load/T_L", trace.load_Nm, ["T_L"], [_C_LOAD], None),
+            ("/solver/iterations_used", trace.iterations_used.astype(np.float64), ["iterations_used"],
+             [_C_OMEGA_M], step),
+            ("/solver/qp_residual", trace.qp_residual, ["qp_residual"], [_C_MOTOR_SIDE], None),
+            ("/solver/solve_time_us", trace.solve_time_us, ["solve_time_us"], [_PALETTE[2]], None),
+        ]
+    if extra:
+        for j, (name, col) in enumerate(trace.extra.items()):
+            series.append((extra_entity(name), col, [name.removeprefix(BUS_PREFIX)],
+                           [_PALETTE[j % len(_PALETTE)]], step if name.startswith(BUS_PREFIX) else None))
+    return series
+
+
+def log_series_styles(rec: Any, series: Series) -> None:
+    """The static SeriesLines of every series (names, colours, interpolation)."""
+    import rerun as rr
+
+    for ent, _vals, names, colors, interp in series:
+        # rerun annotates one mode per entity; one per series (the same) is what this logs
+        style = rr.SeriesLines(names=names, colors=colors,
+                               interpolation_mode=None if interp is None else [interp] * len(names))  # type: ignore[arg-type]
+        rec.log(ent, style, static=True)
+
+
+def send_series_rows(rec: Any, trace: Trace, series: Series, k0: int, k1: int) -> None:
+    """Samples k0..k1-1 of every series, columnar, on the sim_time timeline (and wall_time when the trace
+    has wall-clock times)."""
+    import rerun as rr
+
+    index = [rr.TimeColumn(TIMELINE, duration=trace.t_s[k0:k1])]
+    if trace.wall_time_s is not None:
+        index.append(rr.TimeColumn(WALL_TIMELINE, timestamp=trace.wall_time_s[k0:k1]))
+    for ent, vals, _names, _colors, _interp in series:
+        part = vals[k0:k1]
+        cols = rr.Scalars.columns(scalars=part.ravel())
+        if part.ndim == 2:
+            cols = cols.partition(np.full(k1 - k0, part.shape[1]))
+        rec.send_columns(ent, indexes=index, columns=cols)
+
+
+def log_summary(rec: Any, summary: dict[str, Any]) -> None:
+    import rerun as rr
+
+    rec.log("/summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
 def write_rrd(trace: Trace, path: str | Path, *, progress: bool = True, app_id: str = "tbm-hil") -> None:
-    """Write the trace as a rerun .rrd recording (timeline 'sim_time', seconds) with a dashboard blueprint.
+    """Write the trace as a rerun .rrd recording (timeline 'sim_time', seconds; 'wall_time' too when the trace
+    has wall-clock times) with a dashboard blueprint.
 
     Series are sent columnar (rr.send_columns), in slices of at most 10 000 samples; progress lines go to
     stderr when ``progress`` and the write takes longer than a second.
     """
     import rerun as rr
 
-    K, n = trace.steps, trace.n_motors
+    K = trace.steps
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     summary = summarize(trace)
@@ -583,59 +676,14 @@ def write_rrd(trace: Trace, path: str | Path, *, progress: bool = True, app_id: 
     rec.save(p, default_blueprint=_blueprint(trace))
     scen = str(trace.meta.get("scenario", "")) or p.stem
     rec.send_recording_name(scen)
-
-    step = rr.components.InterpolationMode.StepAfter  # held over the sample period (zero-order hold)
-    # (entity path, (K,) or (K, m) values, names, colours, interpolation or None)
-    series: list[tuple[str, np.ndarray, list[str], list[tuple[int, int, int]], Any]] = [
-        ("/speed/omega_m_ref", trace.omega_m_ref, ["omega_m_ref"], [_C_REF], None),
-        ("/speed/omega_m", trace.omega_m, ["omega_m"], [_C_OMEGA_M], None),
-        ("/speed/omega_motor_side", omega_motor_side(trace), ["omega_motor_side"], [_C_MOTOR_SIDE], None),
-    ]
-    for i in range(n):
-        series.append((f"/speed/omega_p/{i + 1}", trace.omega_p[:, i], [f"omega_p,{i + 1}"], [_motor_color(i)],
-                       None))
-    for i in range(n):
-        series.append((f"/torque/setpoint/{i + 1}", trace.torque_set[:, i], [f"T_set,{i + 1}"], [_motor_color(i)],
-                       step))
-    for i in range(n):
-        series.append((f"/torque/drive/{i + 1}", trace.torque_drive[:, i], [f"T_e,{i + 1}"], [_motor_color(i)],
-                       None))
-    # Limits: one line when all motors share the limit, else one line per motor on the same entity.
-    for ent, lim, nm in (("/torque/limit_min", trace.torque_min_Nm, "T_min"),
-                         ("/torque/limit_max", trace.torque_max_Nm, "T_max")):
-        if np.all(lim == lim[0]):
-            series.append((ent, np.full(K, lim[0]), [nm], [_C_LIMIT], None))
-        else:
-            series.append((ent, np.tile(lim, (K, 1)), [f"{nm},{i + 1}" for i in range(n)],
-                           [_motor_color(i) for i in range(n)], None))
-    series += [
-        ("/load/T_L", trace.load_Nm, ["T_L"], [_C_LOAD], None),
-        ("/solver/iterations_used", trace.iterations_used.astype(np.float64), ["iterations_used"], [_C_OMEGA_M],
-         step),
-        ("/solver/qp_residual", trace.qp_residual, ["qp_residual"], [_C_MOTOR_SIDE], None),
-        ("/solver/solve_time_us", trace.solve_time_us, ["solve_time_us"], [_PALETTE[2]], None),
-    ]
-    for j, (name, col) in enumerate(trace.extra.items()):
-        series.append((extra_entity(name), col, [name.removeprefix(BUS_PREFIX)], [_PALETTE[j % len(_PALETTE)]],
-                       step if name.startswith(BUS_PREFIX) else None))
-
-    for ent, _vals, names, colors, interp in series:
-        # rerun 0.41 annotates one mode per entity; one per series (the same) is what this logs
-        style = rr.SeriesLines(names=names, colors=colors,
-                               interpolation_mode=None if interp is None else [interp] * len(names))  # type: ignore[arg-type]
-        rec.log(ent, style, static=True)
-    rec.log("/summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+    series = rrd_series(trace)
+    log_series_styles(rec, series)
+    log_summary(rec, summary)
 
     with Progress(K, f"write_rrd {p.name}", enabled=progress) as prog:
         for k0 in range(0, K, _RRD_CHUNK_ROWS):
             k1 = min(K, k0 + _RRD_CHUNK_ROWS)
-            index = [rr.TimeColumn(TIMELINE, duration=trace.t_s[k0:k1])]
-            for ent, vals, _names, _colors, _interp in series:
-                part = vals[k0:k1]
-                cols = rr.Scalars.columns(scalars=part.ravel())
-                if part.ndim == 2:
-                    cols = cols.partition(np.full(k1 - k0, part.shape[1]))
-                rec.send_columns(ent, indexes=index, columns=cols)
+            send_series_rows(rec, trace, series, k0, k1)
             prog.update(k1)
     rec.flush()
     rec.disconnect()

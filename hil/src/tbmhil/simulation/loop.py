@@ -199,8 +199,10 @@ def prepare(cfg: SimConfig, bus_faults: bool = False) -> tuple[native.Lib, nativ
 
 def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: Any,
              ctrl: Controller | None, meta: dict[str, Any], label: str = "sim",
-             plant_faults: PlantFaults | None = None) -> Trace:
-    """Run the scenario with `ctrl` (None: the scenario's open-loop torques) and return its trace."""
+             plant_faults: PlantFaults | None = None, live: Any = None) -> Trace:
+    """Run the scenario with `ctrl` (None: the scenario's open-loop torques) and return its trace.
+
+    live: an output.live.LiveStream that gets every sample as it completes (the live rerun view)."""
     n, K = cfg.motors, scen.steps
     meta = {"scenario": cfg.scenario, "plant": cfg.plant, "seed": cfg.seed, "Ts_s": cfg.Ts_s,
             "duration_s": scen.duration_s, "motors": n, "description": scen.description,
@@ -228,6 +230,11 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
     elif open_loop_torque is None:
         raise ValueError(f"scenario {cfg.scenario!r} has no open-loop torques: it needs a controller")
     progress = Progress(K, f"{label} {cfg.scenario}", enabled=cfg.progress)
+    if live is not None:
+        live.bind(dict(t_s=scen.time_s, omega_m_ref=ref, omega_m=omega_m, omega_p=omega_p, torque_set=torque_set,
+                       torque_drive=torque_drive, load_Nm=load, iterations_used=iters, qp_residual=qp_res,
+                       solve_time_us=solve_us, i_m=drive.plant.i_m, torque_min_Nm=drive.T_min_Nm,
+                       torque_max_Nm=drive.T_max_Nm, meta=meta))
     glitch_at: dict[int, list[tuple[str, float]]] = {}
     for sig, value, t_s in cfg.glitches:
         glitch_at.setdefault(int(round(t_s / cfg.Ts_s)), []).append((sig, value))
@@ -288,6 +295,8 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
             no_sp[k] = ~fresh
         stale[k] = plant.stale
         progress.update(k + 1)
+        if live is not None:
+            live.update(k, force=k == K - 1)
     progress.close()
     # the supervisor's trips (tbm_superv.h); summarize() adds the TRIP frames of a bus run
     meta.update(supervisor_trips=superv.trips, supervisor_violations=superv.violations,
