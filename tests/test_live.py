@@ -119,7 +119,7 @@ def test_samples_are_sent_while_the_loop_runs() -> None:
         events.append(("step", k))
         return step(k, *a)
 
-    ctrl.step = stepping  # type: ignore[method-assign]
+    ctrl.step = stepping  # type: ignore[method-assign, assignment]
     ticks = iter(range(10**6))
     rec = RecordingDouble(events)
     stream = live.LiveStream(rec, flush_s=0.5, clock=lambda: float(next(ticks)))

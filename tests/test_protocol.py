@@ -110,8 +110,10 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
 def test_dbc_cycle_times_and_send_types() -> None:
     """GenMsgCycleTime / GenMsgSendType: the frames of every sample cycle at Ts (the schema's default),
     CONFIG every proto_config_period samples, the triggered and event frames have no cycle time."""
-    ts_ms = round(1e3 * float(native.SETTINGS["Ts_s"].default))
-    config_ms = round(native.limits()["proto_config_period"] * 1e3 * float(native.SETTINGS["Ts_s"].default))
+    ts = native.SETTINGS["Ts_s"].default
+    assert isinstance(ts, float)
+    ts_ms = round(1e3 * ts)
+    config_ms = round(native.limits()["proto_config_period"] * 1e3 * ts)
     text = protocol.dbc_path().read_text()
     assert 'BA_DEF_ BO_  "GenMsgCycleTime" INT' in text and 'BA_DEF_ BO_  "GenMsgSendType" ENUM' in text
     cyclic = {"SYNC": ts_ms, "MEAS": ts_ms, "SETPOINT": ts_ms, "STATUS": ts_ms, "CONFIG": config_ms}

@@ -31,10 +31,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from ..simulation.loop import build_sim, run_loop
     cfg = sim_config(args)
     check_output_paths(args)            # before the run: a bad path fails in a second, not after it
-    parts = checked(build_sim, cfg)
+    drive, scen, plant, ctrl, meta = checked(build_sim, cfg)
     live = open_live(args)              # --spawn / --connect / --serve: streamed while the loop runs
     try:
-        trace = run_loop(cfg, *parts, live=live)
+        trace = run_loop(cfg, drive, scen, plant, ctrl, meta, live=live)
     except BaseException:
         if live is not None:
             live.close(wait=False)
