@@ -16,7 +16,7 @@ The package, by layer (each imports only the layers above it in this list):
 * :mod:`tbmhil.output`: the trace, its summary, CSV and rerun output, plots;
 * :mod:`tbmhil.control`: the ctypes binding of the C library (``native``);
 * :mod:`tbmhil.simulation`: the plant, the scenarios, the closed loop;
-* :mod:`tbmhil.bus`: the CAN protocol, bus load, candump logs, agent processes, the harness over
+* :mod:`tbmhil.bus`: the CAN protocol, bus load, CAN logs, agent processes, the harness over
   SocketCAN and the virtme-ng VM;
 * :mod:`tbmhil.cli`: the ``tbm-hil`` command, one module per subcommand.
 
