@@ -17,6 +17,7 @@ import pytest
 
 from cantools_encoder import CantoolsEncoder, _mux_values
 from tbmhil.bus import busload, protocol
+from tbmhil.bus.canlog import CanLog
 from tbmhil.control import native
 
 REPO = Path(__file__).resolve().parents[1]
@@ -104,6 +105,29 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
     mode = names["STATUS_0"].get_signal_by_name("Mode").choices
     assert mode is not None
     assert [str(mode[i]).lower() for i in sorted(mode)] == list(native.COORDINATIONS)
+
+
+def test_dbc_cycle_times_and_send_types() -> None:
+    """GenMsgCycleTime / GenMsgSendType: the frames of every sample cycle at Ts (the schema's default),
+    CONFIG every proto_config_period samples, the triggered and event frames have no cycle time."""
+    ts = native.SETTINGS["Ts_s"].default
+    assert isinstance(ts, float)
+    ts_ms = round(1e3 * ts)
+    config_ms = round(native.limits()["proto_config_period"] * 1e3 * ts)
+    text = protocol.dbc_path().read_text()
+    assert 'BA_DEF_ BO_  "GenMsgCycleTime" INT' in text and 'BA_DEF_ BO_  "GenMsgSendType" ENUM' in text
+    cyclic = {"SYNC": ts_ms, "MEAS": ts_ms, "SETPOINT": ts_ms, "STATUS": ts_ms, "CONFIG": config_ms}
+    seen = set()
+    for m in MESSAGES:
+        layout = protocol._layout(m.name)[0].removesuffix("_FD")
+        seen.add(layout)
+        if layout in cyclic:
+            assert (m.send_type, m.cycle_time) == ("Cyclic", cyclic[layout]), m.name
+        else:
+            assert layout in ("SEQ", "TRIP", "FAULT", "RESET"), m.name
+            assert (m.send_type, m.cycle_time) == ("Event", None), m.name
+    assert seen == set(cyclic) | {"SEQ", "TRIP", "FAULT", "RESET"}
+    assert ts_ms == 10 and config_ms == 1000   # the values the README and docs/protocol.md quote
 
 
 def test_priority_follows_criticality() -> None:
@@ -230,8 +254,11 @@ def _all_frames() -> list[protocol.Frame]:
 
 def test_candump_log_decodes_completely(tmp_path: Path) -> None:
     frames = _all_frames()
-    log = "\n".join(f.candump(0.001 * i, "vcan0") for i, f in enumerate(frames)) + "\n"
-    (tmp_path / "tbm.log").write_text(log)
+    canlog = CanLog("vcan0")     # python-can's CanutilsLogWriter, as `tbm-hil run --log X.log` writes
+    for i, f in enumerate(frames):
+        canlog.add(0.001 * i, f, rx=True)
+    canlog.write(tmp_path / "tbm.log")
+    log = (tmp_path / "tbm.log").read_text()
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(protocol.dbc_path())],
                        input=log, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -50,7 +50,7 @@ from ..simulation.faults import CIA402_KINDS, PlantFaults
 from ..simulation.loop import SimConfig, StepResult, fault_summary, prepare, run_loop
 from . import busload, protocol, vm
 from .agents import AgentError, AgentProcesses, AgentSpec, agent_argv, agent_path, check_agent, partition
-from .canlog import CandumpLog
+from .canlog import CanLog, check_log_path
 
 FloatArray = NDArray[np.float64]
 
@@ -90,7 +90,8 @@ class BusConfig:
     fd: bool = False
     timing: str = "lockstep"
     attach: bool = False
-    candump: str | None = None
+    candump: str | None = None              # a candump -l log: the same as a .log in `logs`
+    logs: list[str] = field(default_factory=list)   # CAN logs, the format by extension (canlog.LOG_FORMATS)
     meas_timeout_ms: float | None = None    # agents' timeouts (default: by timing, see timeouts_ms)
     step_timeout_ms: float | None = None
     wait_s: float | None = None             # lockstep: the harness's wait per sample (default 10 s, 30 s in a VM)
@@ -102,6 +103,11 @@ class BusConfig:
     @property
     def kind(self) -> str:
         return "fd" if self.fd else "classic"
+
+    def log_paths(self) -> list[str]:
+        """Every CAN log to write (--log, and --candump as a .log), each once."""
+        out = list(self.logs) + ([self.candump] if self.candump else [])
+        return list(dict.fromkeys(out))
 
     def sync_period_ms(self) -> float | None:
         """The SYNC period the agents assume (None: their Ts, i.e. real time)."""
@@ -160,6 +166,8 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         raise ValueError("--set max_iterations: use --iterations")
     if "Ts_s" in cfg.controller:
         raise ValueError("--set Ts_s: use --Ts (the plant and the agents share it)")
+    for path in bc.log_paths():
+        log_format(path, bc)    # an unknown extension fails here, before the run
     if not bc.iface or len(bc.iface) > 15 or "/" in bc.iface:
         raise ValueError(f"--bus {bc.iface!r}: not a network interface name (1..15 characters)")
     for name, v in (("--meas-timeout-ms", bc.meas_timeout_ms), ("--step-timeout-ms", bc.step_timeout_ms)):
@@ -226,7 +234,7 @@ class BusController:
     """The agents on the bus as the loop's controller (see the module comment)."""
 
     def __init__(self, cfg: SimConfig, bc: BusConfig, bus: Any, owners: Sequence[Sequence[int]], steps: int,
-                 initial_torque_Nm: ArrayLike, config_hash: int, log: CandumpLog | None = None,
+                 initial_torque_Nm: ArrayLike, config_hash: int, log: CanLog | None = None,
                  procs: AgentProcesses | None = None, expect_counts: bool = False,
                  alive: Callable[[], None] | None = None) -> None:
         self.cfg, self.bc, self.bus, self.log, self.procs = cfg, bc, bus, log, procs
@@ -270,6 +278,7 @@ class BusController:
         self.s_bus_time = np.zeros(K)
         self.s_round_trip = nan(K, np.nan)
         self.s_miss = np.zeros(K)
+        self.s_wall = nan(K, np.nan)      # each sample's SYNC time (the bus's clock: Unix s, or virtual)
         self.s_seq_iter = np.zeros(K)
         self.s_page0_iter = np.zeros(K)
         self.s_conv = nan((self.M, K), np.nan)
@@ -360,7 +369,7 @@ class BusController:
                                        f"{e}") from None
                     time.sleep(0.001)
             if self.log is not None:
-                self.log.add(t, f)
+                self.log.add(t, f, rx=False)
             self.frames_tx += 1
             typ = self._account(f)
             if typ:
@@ -382,7 +391,7 @@ class BusController:
         f = protocol.Frame.from_can(m)
         ts = float(m.timestamp)
         if self.log is not None:
-            self.log.add(ts, f)
+            self.log.add(ts, f, rx=True)
         self.frames_rx += 1
         typ = self._account(f)
         if typ:
@@ -650,6 +659,8 @@ class BusController:
             deadline = now + self.bc.lockstep_wait_s()
         self._open(k)
         self._t_sync = self._stamp()
+        if 0 <= k < self.K:
+            self.s_wall[k] = self._t_sync
         self._send(self._sample_frames(k, omega_p, omega_m, load_Nm, ref))
         done = self._recv_until(deadline, lambda: self._complete() or bool(self.config_refused))
         if self.config_refused:
@@ -895,19 +906,32 @@ def open_bus(iface: str, fd: bool) -> Any:
         raise BusError(f"cannot open SocketCAN interface {iface}{' (FD)' if fd else ''}: {e}") from None
 
 
+def log_format(path: str, bc: BusConfig) -> str:
+    """The format a log is written in: its extension's (canlog.LOG_FORMATS); --candump FILE: candump."""
+    return ".log" if path == bc.candump else check_log_path(path)
+
+
+def write_logs(log: CanLog, bc: BusConfig) -> None:
+    """Every CAN log of the run, with python-can's writer of its format."""
+    for path in bc.log_paths():
+        log.write(path, log_format(path, bc))
+
+
 def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool = False,
-            alive: Callable[[], None] | None = None) -> BusRun:
+            alive: Callable[[], None] | None = None, live: Any = None) -> BusRun:
     """Run the scenario closed loop with the agents on the bus (spawned, or attached to with bc.attach).
 
     ``bus``: an open python-can bus to use instead of opening bc.iface; then no agents are started
     (whatever answers on that bus is the controller: a test double, agents attached to, or the PIL relay of
-    tbmhil.bus.pil with ``expect_counts`` (STATUS page 5 every sample) and ``alive`` (raises if an agent died))."""
+    tbmhil.bus.pil with ``expect_counts`` (STATUS page 5 every sample) and ``alive`` (raises if an agent died)).
+    ``live``: an output.live.LiveStream that gets the samples as they complete. A realtime run on a bus with the
+    system's clock (not the loopback bus's virtual one) records each sample's SYNC time: trace.wall_time_s."""
     validate_run(cfg, bc, check_daemon=bus is None)
     lib, drive, scen, plant = prepare(cfg, bus_faults=True)
     M = n_agents(cfg)
     owners = partition(cfg.motors, M, cfg.coordination, cfg.partition)
     meas_ms, step_ms = bc.timeouts_ms(cfg)
-    log = CandumpLog(bc.iface) if bc.candump else None
+    log = CanLog(bc.iface) if bc.log_paths() else None
     settings = native.default_settings(cfg.motors, M, cfg.coordination, lib, Ts_s=cfg.Ts_s,
                                        max_iterations=cfg.iterations, **cfg.overrides())
     if bc.loopback and bus is None:
@@ -929,6 +953,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     own_bus = bus is None or bc.loopback
     if bus is None:
         bus = open_bus(bc.iface, bc.fd)
+    # the wall-clock timeline: realtime on a bus with the system's clock (the loopback bus's is virtual)
+    wall_clock = bc.timing == "realtime" and not hasattr(bus, "wall")
     ctrl: BusController | None = None
     exit_codes: dict[int, int | None] = {}
     failures: list[str] = []
@@ -951,11 +977,13 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             from .cia402 import DriveBank
             ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, [float(v) for v in drive.T_max_Nm],
                                                        ctrl.send_raw, lib), plant)
+        if live is not None and wall_clock:
+            live.wall_source = lambda: ctrl.s_wall if ctrl is not None else np.zeros(0)
         try:
             pf = PlantFaults(cfg.faults, cfg.Ts_s, scen.duration_s)
             ctrl.plant_faults = pf
             trace = run_loop(cfg, drive, scen, plant, ctrl, meta, label=f"run ({bc.timing}, {bc.kind})",
-                             plant_faults=pf)
+                             plant_faults=pf, live=live)
             ctrl.finish()
         except (BusError, AgentError) as e:
             detail = ""
@@ -973,10 +1001,12 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
                 os.sched_setaffinity(0, old_affinity)
             if own_bus:
                 bus.shutdown()
-            if log is not None and bc.candump:
-                log.write(bc.candump)
+            if log is not None:
+                write_logs(log, bc)
     assert ctrl is not None
     trace.extra.update(ctrl.series())
+    if wall_clock:
+        trace.wall_time_s = ctrl.s_wall.copy()
     trace.iterations_used = ctrl.iterations_used()
     trace.qp_residual = ctrl.qp_residual()
     trace.meta.update(ctrl.stats())
@@ -987,7 +1017,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     trace.meta["agent_exit_codes"] = {str(i): rc for i, rc in exit_codes.items()}
     if bc.attach and ctrl.primed_attempts:
         trace.meta["attach_prime_attempts"] = ctrl.primed_attempts
-    if bc.candump:
-        trace.meta["candump"] = str(bc.candump)
-        trace.meta["candump_lines"] = len(log) if log is not None else 0
+    if log is not None:
+        trace.meta["can_logs"] = [{"path": str(p), "format": log_format(p, bc), "frames": len(log)}
+                                  for p in bc.log_paths()]
     return BusRun(trace, failures, exit_codes)

@@ -31,7 +31,9 @@ class OutputError(Exception):
     """An output path that cannot be written (exit 1, one line, checked before the run)."""
 
 
-OUTPUT_OPTIONS = ("summary", "csv", "rrd", "plot", "candump")
+OUTPUT_OPTIONS = ("summary", "csv", "rrd", "plot", "candump", "logs")
+#: the option of an output whose dest differs from its name (a repeatable option: a list of paths)
+_OPTION_NAMES = {"logs": "log"}
 
 
 def check_output_paths(args: argparse.Namespace) -> None:
@@ -39,10 +41,13 @@ def check_output_paths(args: argparse.Namespace) -> None:
     directory or non-regular file (a device such as /dev/full, a FIFO), a parent that is a file,
     a directory to create under a place not writable, or one path given for two outputs."""
     seen: dict[Path, str] = {}
-    for opt in OUTPUT_OPTIONS:
-        value = getattr(args, opt, None)
-        if not value:
-            continue
+    given: list[tuple[str, str]] = []
+    for dest in OUTPUT_OPTIONS:
+        value = getattr(args, dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if v:
+                given.append((_OPTION_NAMES.get(dest, dest), v))
+    for opt, value in given:
         p = Path(value)
         where = f"--{opt} {value}"
         if p.is_dir():
@@ -182,6 +187,8 @@ def add_scenario_options(p: argparse.ArgumentParser) -> None:
     o.add_argument("--csv", default=None, metavar="FILE.csv", help="write the CSV trace")
     o.add_argument("--plot", default=None, metavar="FILE.png", help="write a PNG plot")
     o.add_argument("--quiet", action="store_true", help="print no summary and no progress")
+    from ..output.live import add_live_options
+    add_live_options(p)
 
 
 #: the options a machine file sets, with their defaults without one
@@ -237,6 +244,20 @@ def sim_config(args: argparse.Namespace) -> Any:
                      double=args.double, fd=opts["fd"], controller=controller, progress=not args.quiet,
                      machine=getattr(args, "machine", None), partition=partition,
                      drive_stale_timeout_s=args.drive_timeout, faults=list(args.faults), fault_seed=args.fault_seed)
+
+
+def open_live(args: argparse.Namespace) -> Any:
+    """The live rerun stream --spawn / --connect / --serve ask for (output.live.LiveStream), or None."""
+    from ..output import live
+    target = live.target_of(args)
+    return None if target is None else live.open_stream(target, args.scenario)
+
+
+def finish_live(stream: Any, trace: Any, summary: dict[str, Any]) -> None:
+    """The live stream after a run: the rest of it, then (--serve) serve until Ctrl-C, then disconnect."""
+    if stream is not None:
+        stream.finish(trace, summary)
+        stream.close()
 
 
 def write_outputs(trace: Any, args: argparse.Namespace, summary: dict[str, Any]) -> None:

@@ -17,6 +17,8 @@ from .common import (
     bus_or_vm,
     check_output_paths,
     checked,
+    finish_live,
+    open_live,
     positive_float,
     print_summary,
     sim_config,
@@ -51,11 +53,14 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                    help="no SocketCAN: the agents as the library's bus nodes (tbm-agent's state machine) in this "
                         "process, on an in-memory CAN bus with arbitration, bit rates and a virtual clock; every "
                         "frame passes the fault injector (docs/faults.md)")
-    b.add_argument("--candump", default=None, metavar="FILE", help="write all traffic as a `candump -l` log")
     b.add_argument("--drives", choices=("native", "cia402"), default=None,
                    help="the drives: native (the agents' SETPOINT frames, default) or cia402 (simulated CiA 402 "
                         "drives on the canopen package, one per motor, node-ID drive_node_id_base + motor - 1; the "
                         "agents send RPDO1 and read TPDO1; sets the controller setting drives)")
+    b.add_argument("--log", dest="logs", type=can_log_path, action="append", default=[], metavar="FILE",
+                   help="write all traffic, sent (T/Tx) and received (R/Rx), as a CAN log with python-can's writer of "
+                        "the extension: .log candump -l, .asc Vector ASC, .blf Vector BLF (repeatable)")
+    b.add_argument("--candump", default=None, metavar="FILE", help="the same as --log FILE in candump -l format")
     b.add_argument("--attach", action="store_true",
                    help="talk to agents that are already running on IFACE instead of starting them")
     b.add_argument("--no-vm", action="store_true",
@@ -86,6 +91,7 @@ def bus_config(args: argparse.Namespace) -> Any:
     from ..bus.harness import BusConfig
     timing = args.timing or ("realtime" if any(not f.plant for f in args.faults) else "lockstep")
     return BusConfig(iface=args.bus, fd=args.fd, timing=timing, attach=args.attach, candump=args.candump,
+                     logs=list(args.logs),
                      loopback=args.loopback,
                      meas_timeout_ms=args.meas_timeout_ms, step_timeout_ms=args.step_timeout_ms, wait_s=args.wait,
                      agent=args.agent, agent_log_dir=args.agent_logs)
@@ -93,8 +99,18 @@ def bus_config(args: argparse.Namespace) -> Any:
 
 def output_paths(args: argparse.Namespace) -> list[Path]:
     """The files a run writes (for the VM's writable directories)."""
-    out = [getattr(args, k, None) for k in ("summary", "rrd", "csv", "plot", "candump")]
+    out = [getattr(args, k, None) for k in ("summary", "rrd", "csv", "plot", "candump")] + list(args.logs)
     return [Path(p) for p in out if p]
+
+
+def can_log_path(text: str) -> str:
+    """--log FILE: a name whose extension is a known CAN log format (bus.canlog.LOG_FORMATS)."""
+    from ..bus.canlog import check_log_path
+    try:
+        check_log_path(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix(f"--log {text}: ")) from None
+    return text
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -110,25 +126,41 @@ def cmd_run(args: argparse.Namespace) -> int:
         return cmd_pil(args, cfg, bc)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
     check_output_paths(args)
+    if not bc.loopback and (args.spawn or args.connect or args.serve):
+        from ..bus import vm
+        from ..bus.harness import in_vm
+        ok, why = vm.can_support(bc.iface)
+        if not ok and not in_vm():
+            raise UsageError(f"--spawn/--connect/--serve: the live view needs the run in this process, but there is "
+                             f"no SocketCAN here ({why}) and the run would go to a VM: use --loopback, or a "
+                             "machine with SocketCAN")
     if not bc.loopback:
         rc = bus_or_vm(args, bc.iface,
                        output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
         if rc is not None:
             return rc
     vm_matplotlib()
+    live = open_live(args)              # --spawn / --connect / --serve: streamed while the loop runs
     try:
-        result = run_bus(cfg, bc)
+        result = run_bus(cfg, bc, live=live)
     except (BusError, AgentError) as e:
         print(f"tbm-hil: error: {e}", file=sys.stderr)
-        if args.candump:
-            print(f"tbm-hil: the traffic so far is in {args.candump}", file=sys.stderr)
+        for path in bc.log_paths():
+            print(f"tbm-hil: the traffic so far is in {path}", file=sys.stderr)
+        if live is not None:
+            live.close(wait=False)
         return EXIT_FAILURE
+    except BaseException:
+        if live is not None:
+            live.close(wait=False)
+        raise
     summary = summarize(result.trace)
     write_outputs(result.trace, args, summary)
     if not args.quiet:
         print_summary(summary)
     for f in result.agent_failures:
         print(f"tbm-hil: error: {f}", file=sys.stderr)
+    finish_live(live, result.trace, summary)
     return EXIT_FAILURE if result.agent_failures else EXIT_OK
 
 
@@ -139,6 +171,8 @@ def cmd_pil(args: argparse.Namespace, cfg: Any, bc: Any) -> int:
     from ..output.trace import summarize
     if args.attach:
         raise UsageError("--pil starts its agents (one QEMU each): --attach does not apply")
+    if args.spawn or args.connect or args.serve:
+        raise UsageError("--pil: the live view (--spawn, --connect, --serve) is not supported; use --rrd")
     machine_file = args.machine or pil.default_machine()
     checked(validate_run, cfg, bc, False)
     checked(pil.validate_pil, cfg, bc.timing, args.pil, machine_file)

@@ -37,10 +37,20 @@ __all__ = [
     "summary_markdown",
     "extra_entity",
     "TIMELINE",
+    "WALL_TIMELINE",
+    "SUMMARY_SCHEMA_VERSION",
+    "summary_schema_path",
+    "tool_info",
 ]
 
 #: Name of the rerun timeline (duration, seconds of simulated time).
 TIMELINE = "sim_time"
+#: Name of the rerun timeline of the wall clock (timestamp), for realtime runs (Trace.wall_time_s).
+WALL_TIMELINE = "wall_time"
+
+#: Version of the summary's layout, hil/src/tbmhil/schemas/summary.schema.json (bump it when a field changes
+#: meaning or type, or a required one goes).
+SUMMARY_SCHEMA_VERSION = 1
 
 # Names allowed for `Trace.extra` columns: safe as a CSV header cell and as an entity path part.
 _EXTRA_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
@@ -65,6 +75,9 @@ class Trace:
     qp_residual: np.ndarray  # (K,) max QP projected-gradient residual over agents
     solve_time_us: np.ndarray  # (K,) us, controller compute per sample (wall clock, informative only)
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (K,) more per-sample columns
+    # (K,) Unix time, s, at which each sample started (realtime runs over a real bus: the SYNC's send time, the
+    # clock of the CAN logs' timestamps); None: no wall clock (sim, lockstep, the loopback bus's virtual time)
+    wall_time_s: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = np.float64
@@ -97,6 +110,8 @@ class Trace:
                 raise ValueError(f"bad extra column name {key!r} (letters, digits, _ . -; no clash with fixed columns)")
             extra[key] = _column(col, f"extra[{key!r}]", (K,))
         self.extra = extra
+        if self.wall_time_s is not None:
+            self.wall_time_s = _column(self.wall_time_s, "wall_time_s", (K,))
 
     @property
     def steps(self) -> int:
@@ -148,6 +163,23 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
+def summary_schema_path() -> Path:
+    """The JSON Schema of the summary (shipped in the package)."""
+    return Path(__file__).resolve().parents[1] / "schemas" / "summary.schema.json"
+
+
+_TOOL: dict[str, Any] = {}
+
+
+def tool_info() -> dict[str, Any]:
+    """What wrote a summary: {name, version, git_commit} (git_commit None outside a git checkout)."""
+    if not _TOOL:
+        from .._resources import git_commit
+        from .._version import __version__
+        _TOOL.update(name="tbmhil", version=__version__, git_commit=git_commit())
+    return dict(_TOOL)
+
+
 def summarize(trace: Trace) -> dict[str, Any]:
     """Summary of one run as plain Python types (speeds rad/s, torques N m, times us).
 
@@ -182,6 +214,8 @@ def summarize(trace: Trace) -> dict[str, Any]:
 
     st = trace.solve_time_us
     computed: dict[str, Any] = {
+        "schema_version": SUMMARY_SCHEMA_VERSION,
+        "tool": tool_info(),
         "scenario": str(meta.get("scenario", "")),
         "coordination": coordination,
         "iterations": 0 if open_loop else int(meta.get("iterations", 0)),
@@ -248,18 +282,34 @@ def write_summary(summary: dict[str, Any], path: str | Path) -> None:
 # --------------------------------------------------------------------------------------------- CSV
 
 
+#: The CSV's fixed columns: (name, or its pattern with {i} the 1-based motor; unit; meaning). The unit is the
+#: name's suffix (_s, _rad_s, _Nm, _us); iterations_used is a count, qp_residual the projected-gradient residual
+#: of the scaled QP (dimensionless). Extra columns keep the names their producers give them.
+CSV_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("t_s", "s", "sample time t_k = k Ts"),
+    ("omega_m_ref_rad_s", "rad/s", "cutterhead speed reference"),
+    ("omega_m_rad_s", "rad/s", "measured cutterhead speed"),
+    ("omega_p_{i}_rad_s", "rad/s", "pinion speed of motor i"),
+    ("torque_set_{i}_Nm", "N m", "torque setpoint of motor i decided at sample k"),
+    ("torque_drive_{i}_Nm", "N m", "drive torque of motor i"),
+    ("load_Nm", "N m", "load torque T_L on the cutterhead"),
+    ("iterations_used", "1", "coordination iterations used"),
+    ("qp_residual", "1", "largest QP projected-gradient residual over the agents"),
+    ("omega_motor_side_rad_s", "rad/s", "motor-side cutterhead speed mean_i omega_p,i / i_m,i"),
+    ("solve_time_us", "us", "controller compute per sample (wall clock, informative only)"),
+)
+
+
 def _fixed_names(n: int) -> list[str]:
-    return (
-        ["t_s", "omega_m_ref", "omega_m"]
-        + [f"omega_p_{i}" for i in range(1, n + 1)]
-        + [f"torque_set_{i}" for i in range(1, n + 1)]
-        + [f"torque_drive_{i}" for i in range(1, n + 1)]
-        + ["load_Nm", "iterations_used", "qp_residual", "omega_motor_side", "solve_time_us"]
-    )
+    out: list[str] = []
+    for name, _unit, _what in CSV_COLUMNS:
+        out += [name.format(i=i) for i in range(1, n + 1)] if "{i}" in name else [name]
+    return out
 
 
 def csv_header(n: int, extra_names: list[str] | tuple[str, ...] = ()) -> list[str]:
-    """Column names of the CSV for n motors (1-based motor index) followed by the extra columns."""
+    """Column names of the CSV for n motors (1-based motor index) followed by the extra columns; every fixed
+    column's name ends in its unit (CSV_COLUMNS)."""
     return _fixed_names(n) + list(extra_names)
 
 
@@ -291,12 +341,12 @@ def read_csv(
     """Read a CSV written by :func:`write_csv` back into a Trace.
 
     The CSV holds no gear ratios, limits or meta: pass them (i_m and limits: scalar or (n,)).
-    The stored omega_motor_side column is derived data and is not read back (recomputed from i_m).
+    The stored omega_motor_side_rad_s column is derived data and is not read back (recomputed from i_m).
     """
     p = Path(path)
     with p.open("r", encoding="utf-8") as fh:
         header = fh.readline().strip().split(",")
-    n = sum(1 for h in header if re.fullmatch(r"omega_p_\d+", h))
+    n = sum(1 for h in header if re.fullmatch(r"omega_p_\d+_rad_s", h))
     fixed = _fixed_names(n)
     if n < 1 or header[: len(fixed)] != fixed:
         raise ValueError(f"{p}: header does not match the trace CSV layout for n={n}")
@@ -305,8 +355,8 @@ def read_csv(
         raise ValueError(f"{p}: {data.shape[1]} columns in the data, {len(header)} in the header")
     col = {h: data[:, j] for j, h in enumerate(header)}
 
-    def block(prefix: str) -> np.ndarray:
-        return np.column_stack([col[f"{prefix}_{i}"] for i in range(1, n + 1)])
+    def block(prefix: str, unit: str) -> np.ndarray:
+        return np.column_stack([col[f"{prefix}_{i}_{unit}"] for i in range(1, n + 1)])
 
     def per_motor(v: Any) -> np.ndarray:
         return np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy()
@@ -314,12 +364,12 @@ def read_csv(
     return Trace(
         meta=dict(meta or {}),
         t_s=col["t_s"],
-        omega_m_ref=col["omega_m_ref"],
-        omega_m=col["omega_m"],
-        omega_p=block("omega_p"),
+        omega_m_ref=col["omega_m_ref_rad_s"],
+        omega_m=col["omega_m_rad_s"],
+        omega_p=block("omega_p", "rad_s"),
         i_m=per_motor(i_m),
-        torque_set=block("torque_set"),
-        torque_drive=block("torque_drive"),
+        torque_set=block("torque_set", "Nm"),
+        torque_drive=block("torque_drive", "Nm"),
         torque_min_Nm=per_motor(torque_min_Nm),
         torque_max_Nm=per_motor(torque_max_Nm),
         load_Nm=col["load_Nm"],
@@ -469,6 +519,12 @@ def extra_entity(name: str) -> str:
 
 
 def _blueprint(trace: Trace) -> Any:
+    """The dashboard of a trace (its extra columns decide the Extra and Bus views)."""
+    return blueprint(list(trace.extra))
+
+
+def blueprint(extra_names: list[str]) -> Any:
+    """The dashboard for the fixed series and these extra columns (the live stream starts without extras)."""
     import rerun.blueprint as rrb
 
     def ts(name: str, contents: list[str]) -> Any:
@@ -491,10 +547,10 @@ def _blueprint(trace: Trace) -> Any:
             name="Solver",
         ),
     ]
-    others = [x for x in trace.extra if not x.startswith(BUS_PREFIX)]
+    others = [x for x in extra_names if not x.startswith(BUS_PREFIX)]
     if others:
         right_parts.append(ts("Extra", ["/extra/**"]))
-    bus = {extra_entity(x) for x in trace.extra if x.startswith(BUS_PREFIX)}
+    bus = {extra_entity(x) for x in extra_names if x.startswith(BUS_PREFIX)}
     if bus:
         def have(prefix: str) -> bool:
             return any(e == prefix or e.startswith(prefix + "/") for e in bus)
@@ -521,15 +577,97 @@ def _blueprint(trace: Trace) -> Any:
     )
 
 
+Series = list[tuple[str, np.ndarray, list[str], list[tuple[int, int, int]], Any]]
+
+
+def rrd_series(trace: Trace, *, fixed: bool = True, extra: bool = True) -> Series:
+    """The scalar series of write_rrd: (entity path, (K,) or (K, m) values, names, colours, interpolation or
+    None); ``fixed`` the speeds, torques, load and solver, ``extra`` the extra columns."""
+    import rerun as rr
+
+    K, n = trace.steps, trace.n_motors
+    step = rr.components.InterpolationMode.StepAfter  # held over the sample period (zero-order hold)
+    series: Series = []
+    if fixed:
+        series += [
+            ("/speed/omega_m_ref", trace.omega_m_ref, ["omega_m_ref"], [_C_REF], None),
+            ("/speed/omega_m", trace.omega_m, ["omega_m"], [_C_OMEGA_M], None),
+            ("/speed/omega_motor_side", omega_motor_side(trace), ["omega_motor_side"], [_C_MOTOR_SIDE], None),
+        ]
+        for i in range(n):
+            series.append((f"/speed/omega_p/{i + 1}", trace.omega_p[:, i], [f"omega_p,{i + 1}"],
+                           [_motor_color(i)], None))
+        for i in range(n):
+            series.append((f"/torque/setpoint/{i + 1}", trace.torque_set[:, i], [f"T_set,{i + 1}"],
+                           [_motor_color(i)], step))
+        for i in range(n):
+            series.append((f"/torque/drive/{i + 1}", trace.torque_drive[:, i], [f"T_e,{i + 1}"],
+                           [_motor_color(i)], None))
+        # Limits: one line when all motors share the limit, else one line per motor on the same entity.
+        for ent, lim, nm in (("/torque/limit_min", trace.torque_min_Nm, "T_min"),
+                             ("/torque/limit_max", trace.torque_max_Nm, "T_max")):
+            if np.all(lim == lim[0]):
+                series.append((ent, np.full(K, lim[0]), [nm], [_C_LIMIT], None))
+            else:
+                series.append((ent, np.tile(lim, (K, 1)), [f"{nm},{i + 1}" for i in range(n)],
+                               [_motor_color(i) for i in range(n)], None))
+        series += [
+            ("/load/T_L", trace.load_Nm, ["T_L"], [_C_LOAD], None),
+            ("/solver/iterations_used", trace.iterations_used.astype(np.float64), ["iterations_used"],
+             [_C_OMEGA_M], step),
+            ("/solver/qp_residual", trace.qp_residual, ["qp_residual"], [_C_MOTOR_SIDE], None),
+            ("/solver/solve_time_us", trace.solve_time_us, ["solve_time_us"], [_PALETTE[2]], None),
+        ]
+    if extra:
+        for j, (name, col) in enumerate(trace.extra.items()):
+            series.append((extra_entity(name), col, [name.removeprefix(BUS_PREFIX)],
+                           [_PALETTE[j % len(_PALETTE)]], step if name.startswith(BUS_PREFIX) else None))
+    return series
+
+
+def log_series_styles(rec: Any, series: Series) -> None:
+    """The static SeriesLines of every series (names, colours, interpolation)."""
+    import rerun as rr
+
+    for ent, _vals, names, colors, interp in series:
+        # rerun annotates one mode per entity; one per series (the same) is what this logs
+        style = rr.SeriesLines(names=names, colors=colors,
+                               interpolation_mode=None if interp is None else [interp] * len(names))  # type: ignore[arg-type]
+        rec.log(ent, style, static=True)
+
+
+def send_series_rows(rec: Any, trace: Trace, series: Series, k0: int, k1: int) -> None:
+    """Samples k0..k1-1 of every series, columnar, on the sim_time timeline (and wall_time when the trace
+    has wall-clock times)."""
+    import rerun as rr
+
+    index = [rr.TimeColumn(TIMELINE, duration=trace.t_s[k0:k1])]
+    if trace.wall_time_s is not None:
+        index.append(rr.TimeColumn(WALL_TIMELINE, timestamp=trace.wall_time_s[k0:k1]))
+    for ent, vals, _names, _colors, _interp in series:
+        part = vals[k0:k1]
+        cols = rr.Scalars.columns(scalars=part.ravel())
+        if part.ndim == 2:
+            cols = cols.partition(np.full(k1 - k0, part.shape[1]))
+        rec.send_columns(ent, indexes=index, columns=cols)
+
+
+def log_summary(rec: Any, summary: dict[str, Any]) -> None:
+    import rerun as rr
+
+    rec.log("/summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
 def write_rrd(trace: Trace, path: str | Path, *, progress: bool = True, app_id: str = "tbm-hil") -> None:
-    """Write the trace as a rerun .rrd recording (timeline 'sim_time', seconds) with a dashboard blueprint.
+    """Write the trace as a rerun .rrd recording (timeline 'sim_time', seconds; 'wall_time' too when the trace
+    has wall-clock times) with a dashboard blueprint.
 
     Series are sent columnar (rr.send_columns), in slices of at most 10 000 samples; progress lines go to
     stderr when ``progress`` and the write takes longer than a second.
     """
     import rerun as rr
 
-    K, n = trace.steps, trace.n_motors
+    K = trace.steps
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     summary = summarize(trace)
@@ -538,59 +676,14 @@ def write_rrd(trace: Trace, path: str | Path, *, progress: bool = True, app_id: 
     rec.save(p, default_blueprint=_blueprint(trace))
     scen = str(trace.meta.get("scenario", "")) or p.stem
     rec.send_recording_name(scen)
-
-    step = rr.components.InterpolationMode.StepAfter  # held over the sample period (zero-order hold)
-    # (entity path, (K,) or (K, m) values, names, colours, interpolation or None)
-    series: list[tuple[str, np.ndarray, list[str], list[tuple[int, int, int]], Any]] = [
-        ("/speed/omega_m_ref", trace.omega_m_ref, ["omega_m_ref"], [_C_REF], None),
-        ("/speed/omega_m", trace.omega_m, ["omega_m"], [_C_OMEGA_M], None),
-        ("/speed/omega_motor_side", omega_motor_side(trace), ["omega_motor_side"], [_C_MOTOR_SIDE], None),
-    ]
-    for i in range(n):
-        series.append((f"/speed/omega_p/{i + 1}", trace.omega_p[:, i], [f"omega_p,{i + 1}"], [_motor_color(i)],
-                       None))
-    for i in range(n):
-        series.append((f"/torque/setpoint/{i + 1}", trace.torque_set[:, i], [f"T_set,{i + 1}"], [_motor_color(i)],
-                       step))
-    for i in range(n):
-        series.append((f"/torque/drive/{i + 1}", trace.torque_drive[:, i], [f"T_e,{i + 1}"], [_motor_color(i)],
-                       None))
-    # Limits: one line when all motors share the limit, else one line per motor on the same entity.
-    for ent, lim, nm in (("/torque/limit_min", trace.torque_min_Nm, "T_min"),
-                         ("/torque/limit_max", trace.torque_max_Nm, "T_max")):
-        if np.all(lim == lim[0]):
-            series.append((ent, np.full(K, lim[0]), [nm], [_C_LIMIT], None))
-        else:
-            series.append((ent, np.tile(lim, (K, 1)), [f"{nm},{i + 1}" for i in range(n)],
-                           [_motor_color(i) for i in range(n)], None))
-    series += [
-        ("/load/T_L", trace.load_Nm, ["T_L"], [_C_LOAD], None),
-        ("/solver/iterations_used", trace.iterations_used.astype(np.float64), ["iterations_used"], [_C_OMEGA_M],
-         step),
-        ("/solver/qp_residual", trace.qp_residual, ["qp_residual"], [_C_MOTOR_SIDE], None),
-        ("/solver/solve_time_us", trace.solve_time_us, ["solve_time_us"], [_PALETTE[2]], None),
-    ]
-    for j, (name, col) in enumerate(trace.extra.items()):
-        series.append((extra_entity(name), col, [name.removeprefix(BUS_PREFIX)], [_PALETTE[j % len(_PALETTE)]],
-                       step if name.startswith(BUS_PREFIX) else None))
-
-    for ent, _vals, names, colors, interp in series:
-        # rerun 0.41 annotates one mode per entity; one per series (the same) is what this logs
-        style = rr.SeriesLines(names=names, colors=colors,
-                               interpolation_mode=None if interp is None else [interp] * len(names))  # type: ignore[arg-type]
-        rec.log(ent, style, static=True)
-    rec.log("/summary", rr.TextDocument(summary_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+    series = rrd_series(trace)
+    log_series_styles(rec, series)
+    log_summary(rec, summary)
 
     with Progress(K, f"write_rrd {p.name}", enabled=progress) as prog:
         for k0 in range(0, K, _RRD_CHUNK_ROWS):
             k1 = min(K, k0 + _RRD_CHUNK_ROWS)
-            index = [rr.TimeColumn(TIMELINE, duration=trace.t_s[k0:k1])]
-            for ent, vals, _names, _colors, _interp in series:
-                part = vals[k0:k1]
-                cols = rr.Scalars.columns(scalars=part.ravel())
-                if part.ndim == 2:
-                    cols = cols.partition(np.full(k1 - k0, part.shape[1]))
-                rec.send_columns(ent, indexes=index, columns=cols)
+            send_series_rows(rec, trace, series, k0, k1)
             prog.update(k1)
     rec.flush()
     rec.disconnect()
