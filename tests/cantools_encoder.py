@@ -18,6 +18,7 @@ _MEAS_HEAD = {"OmegaM": "omega_m", "OmegaRef": "ref", "LoadTorque": "load_Nm"}
 _OMEGA_P = re.compile(r"^OmegaP(\d+)$")
 _STATUS_FIELDS = protocol._STATUS_FIELDS
 _STATUS_REJECTS = protocol._STATUS_REJECTS
+FD_LENGTHS = (8, 12, 16, 20, 24, 32, 48, 64)   # the FD lengths from 8 bytes (ISO 11898-1)
 
 
 def _mux_values(msg: cantools.database.can.Message) -> list[int]:
@@ -73,6 +74,10 @@ class CantoolsEncoder:
         self.counter[m.frame_id] = (c + 1) & 0xF
         sig["Alive"] = c
         data = bytearray(m.encode(sig, scaling=True, padding=False, strict=True))
+        if m.is_fd:
+            # right-sized (docs/protocol.md): the smallest FD length that holds the signals given
+            end = max((by_name[k].start + by_name[k].length + 7) // 8 for k in values)
+            data = data[:min(n for n in FD_LENGTHS if n >= end)]
         data[0] = protocol.crc8(m.frame_id, bytes(data))
         return protocol.Frame(m.frame_id, bytes(data), bool(m.is_fd))
 

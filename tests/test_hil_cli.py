@@ -161,7 +161,8 @@ def test_candump_lines_decode_with_cantools(tmp_path: Path) -> None:
     for (line, frame), f in zip(parsed, frames):
         assert frame is not None, line
         assert frame.frame_id == f.id and frame.data == f.data
-        db.get_message_by_frame_id(frame.frame_id).decode(frame.data)
+        m = db.get_message_by_frame_id(frame.frame_id)
+        m.decode(protocol.padded(frame.data, m))
 
 
 # ---- the trace's bus series ---------------------------------------------------------------------

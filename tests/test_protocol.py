@@ -122,8 +122,10 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
     rel = 1e-6 if not clib.double else 1e-12
     muxes = set()
     for f in frames:
-        assert f.id == m.frame_id and len(f.data) == m.length and f.fd == bool(m.is_fd)
-        sig = m.decode(f.data, decode_choices=False)          # cantools, strict length
+        # FD chunks right-sized (the smallest FD length holding their values), everything else the DBC length
+        assert f.id == m.frame_id and f.fd == bool(m.is_fd)
+        assert len(f.data) == m.length or (m.is_fd and len(f.data) in (8, 12, 16, 20, 24, 32, 48))
+        sig = m.decode(protocol.padded(f.data, m), decode_choices=False)   # cantools, strict length
         verdict, c = p.decode(f, 1000 + m.frame_id)
         assert verdict == "ok" and c is not None
         py = protocol.decode(protocol.Frame(f.id, f.data, f.fd))
@@ -229,8 +231,11 @@ def _all_frames() -> list[protocol.Frame]:
 
 
 def test_candump_log_decodes_completely(tmp_path: Path) -> None:
+    # `cantools decode` insists on the DBC length: the right-sized FD chunks (docs/protocol.md) go in
+    # padded with zeros to it, as a CAN FD controller pads a DLC; the API below takes them as sent
     frames = _all_frames()
-    log = "\n".join(f.candump(0.001 * i, "vcan0") for i, f in enumerate(frames)) + "\n"
+    padded = [protocol.Frame(f.id, protocol.padded(f.data, DB.get_message_by_frame_id(f.id)), f.fd) for f in frames]
+    log = "\n".join(f.candump(0.001 * i, "vcan0") for i, f in enumerate(padded)) + "\n"
     (tmp_path / "tbm.log").write_text(log)
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(protocol.dbc_path())],
                        input=log, capture_output=True, text=True, timeout=300)
@@ -252,7 +257,8 @@ def test_candump_log_decodes_completely(tmp_path: Path) -> None:
     assert len(parsed) == len(frames)
     for fr, f in zip(parsed, frames):
         assert (fr.frame_id, fr.data) == (f.id, f.data)
-        DB.decode_message(fr.frame_id, fr.data)   # strict: raises on any mismatch
+        m = DB.get_message_by_frame_id(fr.frame_id)
+        m.decode(protocol.padded(fr.data, m))   # strict: raises on any mismatch
 
 
 def test_python_can_and_socketcan_conversion() -> None:

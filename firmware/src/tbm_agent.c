@@ -627,6 +627,10 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
     h = fnv_int(h, s->qp_max_iterations);
     h = fnv_int(h, s->max_iterations);
     h = fnv_double(h, s->conv_tol_Nm);
+    if (s->seq_aggregate != 0) {
+        /* the SEQ payload: folded in only when set, so that the hash of every other configuration stays */
+        h = fnv_int(h, s->seq_aggregate);
+    }
     *hash = h;
     return TBM_OK;
 }
@@ -1485,6 +1489,11 @@ tbm_err_t tbm_agent_shift(const tbm_agent_t *a, tbm_real_t *z, int n_own)
     }
     shift_blocks(a->cache, z, n_own);
     return TBM_OK;
+}
+
+int tbm_agent_coupling_by_blocks(const tbm_agent_t *a)
+{
+    return a != NULL && built(a) && a->cache->hc_kron != 0;
 }
 
 tbm_err_t tbm_agent_rest_sequences(const tbm_agent_t *a, tbm_real_t *U)

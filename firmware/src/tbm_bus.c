@@ -40,6 +40,44 @@ static int slice_len(const tbm_bus_node_t *n, int j)
     return n->info.agent_offset[j + 1] - n->info.agent_offset[j];
 }
 
+/* seq_aggregate: the sequences travel as first block + block means (tbm_proto_seq_aggregate). */
+static int aggregated(const tbm_bus_node_t *n)
+{
+    return n->agent->settings.seq_aggregate != 0;
+}
+
+/* Values of agent j's sequence on the bus. */
+static int wire_len(const tbm_bus_node_t *n, int j)
+{
+    const int len = slice_len(n, j);
+    return aggregated(n) ? tbm_proto_seq_values(len / n->info.n_blocks, n->info.n_blocks, 1) : len;
+}
+
+/* Agent j's received sequence (rxbuf, as sent) into U. */
+static void take_seq(tbm_bus_node_t *n, int j)
+{
+    const int off = n->info.agent_offset[j];
+    if (aggregated(n)) {
+        (void)tbm_proto_seq_expand(n->rxbuf + off, slice_len(n, j) / n->info.n_blocks, n->info.n_blocks, n->U + off);
+    } else {
+        memcpy(n->U + off, n->rxbuf + off, (size_t)slice_len(n, j) * sizeof(tbm_real_t));
+    }
+}
+
+/* The own sequence z of iteration p as SEQ frames; returns the frames or -1. */
+static int pack_own_seq(tbm_bus_node_t *n, int p, uint8_t flags, const tbm_real_t *z, tbm_can_frame_t *frames)
+{
+    tbm_real_t v[TBM_MAX_NZ];
+    const tbm_real_t *src = z;
+    int count = n->info.n_z;
+    if (aggregated(n)) {
+        count = tbm_proto_seq_aggregate(z, n->info.n_own, n->info.n_blocks, v);
+        src = v;
+    }
+    return tbm_proto_pack_seq(&n->tx, n->set.kind, own_id(n), n->sample, p, flags, src, count, frames,
+                              TBM_PROTO_MAX_FRAMES);
+}
+
 static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
 {
     int i;
@@ -143,8 +181,14 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     {
         /* every agent's sequence must fit the SEQ chunks of this bus kind */
         int j;
+        const int agg = agent->settings.seq_aggregate != 0;
+        if (agg && agent->settings.mode != TBM_MODE_DECENTRALIZED && info.n_agents > 1 &&
+            !tbm_agent_coupling_by_blocks(agent)) {
+            return TBM_ERR_SETTING; /* the means would not carry what this agent's prediction uses */
+        }
         for (j = 0; j < info.n_agents; ++j) {
-            const int len = info.agent_offset[j + 1] - info.agent_offset[j];
+            const int slice = info.agent_offset[j + 1] - info.agent_offset[j];
+            const int len = agg ? tbm_proto_seq_values(slice / info.n_blocks, info.n_blocks, 1) : slice;
             const int frames = tbm_proto_frames_needed(s->kind, TBM_MSG_SEQ, len);
             if (frames < 1 || frames > TBM_PROTO_SEQ_MAX_CHUNKS || frames > TBM_PROTO_MAX_FRAMES) {
                 return TBM_ERR_SIZE;
@@ -260,8 +304,7 @@ static tbm_err_t solve_and_send(tbm_bus_node_t *n, uint32_t now_us)
             flags |= TBM_SEQ_FLAG_FINAL;
         }
         const uint32_t sat0 = n->tx.saturated;
-        count = tbm_proto_pack_seq(&n->tx, n->set.kind, me, n->sample, n->p, flags, a->sol.z, n->info.n_z, frames,
-                                   TBM_PROTO_MAX_FRAMES);
+        count = pack_own_seq(n, n->p, flags, a->sol.z, frames);
         if (count < 0) {
             return TBM_ERR_SIZE;
         }
@@ -482,15 +525,13 @@ static tbm_err_t join_sample(tbm_bus_node_t *n)
             }
         }
         memcpy(n->U + n->info.offset, z, (size_t)n->info.n_z * sizeof(tbm_real_t));
-        count = tbm_proto_pack_seq(&n->tx, n->set.kind, own_id(n), n->sample, 1, (uint8_t)TBM_SEQ_FLAG_FINAL, z,
-                                   n->info.n_z, frames, TBM_PROTO_MAX_FRAMES);
+        count = pack_own_seq(n, 1, (uint8_t)TBM_SEQ_FLAG_FINAL, z, frames);
         if (count > 0) {
             queue(n, frames, count);
         }
         for (j = 0; j < n_agents(n); ++j) {
             if (n->staged[j]) {
-                const int off = n->info.agent_offset[j];
-                memcpy(n->U + off, n->rxbuf + off, (size_t)slice_len(n, j) * sizeof(tbm_real_t));
+                take_seq(n, j);
                 n->staged[j] = 0u;
             }
         }
@@ -556,8 +597,7 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
      * (another node may hold them first) replace the shifted ones now. */
     for (j = 0; j < n_agents(n); ++j) {
         if (n->staged[j]) {
-            const int off = n->info.agent_offset[j];
-            memcpy(n->U + off, n->rxbuf + off, (size_t)slice_len(n, j) * sizeof(tbm_real_t));
+            take_seq(n, j);
             n->staged[j] = 0u;
         }
     }
@@ -674,14 +714,15 @@ static void seq_chunk(tbm_bus_node_t *n, const tbm_msg_t *msg)
 {
     const int j = msg->source;
     const int off = n->info.agent_offset[j];
-    const int len = slice_len(n, j);
+    const int len = wire_len(n, j);
     const int per = msg->fd ? TBM_PROTO_VALUES_FD : TBM_PROTO_VALUES_CLASSIC;
     const int chunks = (len + per - 1) / per;
     const int start = (int)msg->chunk * per;
     int i;
 
-    if (msg->iteration < 1u || (int)msg->iteration <= (int)n->seq_iter[j] || start >= len || chunks > 32) {
-        return; /* an old iteration, or a chunk outside the sequence */
+    if (msg->iteration < 1u || (int)msg->iteration <= (int)n->seq_iter[j] || start >= len || chunks > 32 ||
+        (int)msg->n_values < (len - start < per ? len - start : per)) {
+        return; /* an old iteration, a chunk outside the sequence, or one short of its values */
     }
     if (n->rx_iter[j] != msg->iteration) {
         n->rx_iter[j] = msg->iteration;
@@ -696,7 +737,7 @@ static void seq_chunk(tbm_bus_node_t *n, const tbm_msg_t *msg)
         if (n->state == TBM_BUS_MEAS) {
             n->staged[j] = 1u; /* U still holds last sample's sequences, shifted at the start */
         } else {
-            memcpy(n->U + off, n->rxbuf + off, (size_t)len * sizeof(tbm_real_t));
+            take_seq(n, j);
         }
         n->seq_iter[j] = msg->iteration;
         n->seq_conv[j] = (uint8_t)((msg->flags & TBM_SEQ_FLAG_CONVERGED) != 0u);

@@ -137,6 +137,10 @@ static int supervise(tbm_coord_t *c, const tbm_can_frame_t *f, tbm_coord_info_t 
     if (msg.type == TBM_MSG_SETPOINT && (int)msg.source < c->n_agents) {
         const int j = msg.source;
         const int per = msg.fd ? TBM_PROTO_VALUES_FD : TBM_PROTO_VALUES_CLASSIC;
+        const int rest = c->n_own[j] - (int)msg.chunk * per;
+        if ((int)msg.n_values < (rest < per ? rest : per)) {
+            return 0; /* a chunk short of its setpoints: the motors keep the last ones */
+        }
         for (k = 0; k < (int)msg.n_values; ++k) {
             const int idx = (int)msg.chunk * per + k;
             if (idx < c->n_own[j]) {

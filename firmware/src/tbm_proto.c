@@ -62,6 +62,48 @@ static int ceil_div(int a, int b)
     return (a + b - 1) / b;
 }
 
+/* The CAN FD data lengths (ISO 11898-1 DLC 9..15 above 8 bytes). */
+static const uint8_t fd_lengths[] = {8u, 12u, 16u, 20u, 24u, 32u, 48u, 64u};
+
+/* Right-sized FD frames: the smallest FD length of at least `bytes` (the header and the values the
+ * chunk carries), at most the DBC length. A 64-byte frame of 2 setpoints would spend 113 us of a
+ * 1/5 Mbit/s bus on padding (docs/protocol.md, "Bus load"). */
+static uint8_t fd_len_for(int bytes, uint8_t dbc_len)
+{
+    unsigned i;
+    for (i = 0u; i < sizeof(fd_lengths); ++i) {
+        if ((int)fd_lengths[i] >= bytes) {
+            return fd_lengths[i] < dbc_len ? fd_lengths[i] : dbc_len;
+        }
+    }
+    return dbc_len;
+}
+
+/* Whether len is a length the receiver accepts for a layout: the DBC's, or for the right-sized FD
+ * layouts (MEAS_FD, SEQ_FD, SETPOINT_FD) a valid FD length from 8 bytes up to the DBC's. */
+static int len_ok(tbm_codec_layout_id_t lid, uint8_t dbc_len, uint8_t len)
+{
+    unsigned i;
+    if (len == dbc_len) {
+        return 1;
+    }
+    if (lid != TBM_CODEC_LAYOUT_MEAS_FD && lid != TBM_CODEC_LAYOUT_SEQ_FD && lid != TBM_CODEC_LAYOUT_SETPOINT_FD) {
+        return 0;
+    }
+    for (i = 0u; i < sizeof(fd_lengths); ++i) {
+        if (fd_lengths[i] == len) {
+            return len < dbc_len;
+        }
+    }
+    return 0;
+}
+
+/* Payload bytes up to the last of `count` 16-bit slots from slot `first` (a chunk's values). */
+static int slots_end_byte(const tbm_codec_signal_t *s0, int count)
+{
+    return count > 0 ? ((int)s0[count - 1].start + (int)s0[count - 1].length + 7) / 8 : 4;
+}
+
 /* ---- CRC and frame envelope -------------------------------------------------------------------- */
 
 uint8_t tbm_proto_crc8(uint32_t id, const uint8_t *data, uint8_t len)
@@ -313,6 +355,11 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
         }
         frame_begin(tx, lid, id, sample, f);
         tbm_codec_put_raw(f->data, &layout(lid)->signals[layout(lid)->mux_signal], (uint32_t)c);
+        if (fd) {
+            /* the last chunk carries the rest of the values only */
+            const int used = n_values - c * TBM_PROTO_VALUES_FD < count ? n_values - c * TBM_PROTO_VALUES_FD : count;
+            f->len = fd_len_for(slots_end_byte(s, used), layout(lid)->length);
+        }
         for (j = 0; j < count; ++j) {
             int g;
             if (fd) {
@@ -365,9 +412,59 @@ int tbm_proto_pack_seq(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint1
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SEQ_SIG_SUBSTITUTED), (flags & TBM_SEQ_FLAG_SUBSTITUTED) != 0u);
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SEQ_SIG_FINAL), (flags & TBM_SEQ_FLAG_FINAL) != 0u);
         put_slots(tx, f, lid, slot0, slots, z, c * slots, n_z);
+        if (fd) {
+            f->len = fd_len_for(slots_end_byte(sig(lid, slot0), n_z - c * slots < slots ? n_z - c * slots : slots),
+                                layout(lid)->length);
+        }
         frame_end(f);
     }
     return frames;
+}
+
+int tbm_proto_seq_values(int n_own, int n_blocks, int aggregate)
+{
+    if (n_own < 1 || n_own > TBM_MAX_MOTORS || n_blocks < 1 || n_blocks > TBM_MAX_BLOCKS) {
+        return -1;
+    }
+    return aggregate != 0 ? n_own + n_blocks - 1 : n_own * n_blocks;
+}
+
+int tbm_proto_seq_aggregate(const tbm_real_t *z, int n_own, int n_blocks, tbm_real_t *out)
+{
+    const int count = tbm_proto_seq_values(n_own, n_blocks, 1);
+    int b, k;
+    if (z == NULL || out == NULL || count < 0) {
+        return -1;
+    }
+    for (k = 0; k < n_own; ++k) {
+        out[k] = z[k];
+    }
+    for (b = 1; b < n_blocks; ++b) {
+        tbm_real_t sum = (tbm_real_t)0;
+        for (k = 0; k < n_own; ++k) {
+            sum += z[b * n_own + k];
+        }
+        out[n_own + b - 1] = sum / (tbm_real_t)n_own;
+    }
+    return count;
+}
+
+int tbm_proto_seq_expand(const tbm_real_t *v, int n_own, int n_blocks, tbm_real_t *z)
+{
+    int b, k;
+    if (v == NULL || z == NULL || tbm_proto_seq_values(n_own, n_blocks, 1) < 0) {
+        return -1;
+    }
+    /* v and z must not overlap (v is shorter: n_own + n_blocks - 1 <= n_own n_blocks) */
+    for (b = n_blocks - 1; b >= 1; --b) {
+        for (k = 0; k < n_own; ++k) {
+            z[b * n_own + k] = v[n_own + b - 1];
+        }
+    }
+    for (k = 0; k < n_own; ++k) {
+        z[k] = v[k];
+    }
+    return n_own * n_blocks;
 }
 
 int tbm_proto_pack_setpoint(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint16_t sample,
@@ -389,6 +486,10 @@ int tbm_proto_pack_setpoint(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, 
         frame_begin(tx, lid, id, sample, f);
         tbm_codec_put_raw(f->data, sig(lid, TBM_CODEC_SETPOINT_SIG_CHUNK), (uint32_t)c);
         put_slots(tx, f, lid, slot0, slots, torque_Nm, c * slots, count);
+        if (fd) {
+            f->len = fd_len_for(slots_end_byte(sig(lid, slot0), count - c * slots < slots ? count - c * slots : slots),
+                                layout(lid)->length);
+        }
         frame_end(f);
     }
     return frames;
@@ -538,10 +639,12 @@ static void decode_status(const uint8_t *d, int page, tbm_status_t *st)
     }
 }
 
-static void get_values(const uint8_t *d, const tbm_codec_signal_t *s, int count, tbm_msg_t *msg)
+/* The values of the slots that lie within the frame's len bytes (a right-sized FD frame carries
+ * only its chunk's values; n_values says how many). */
+static void get_values(const uint8_t *d, uint8_t len, const tbm_codec_signal_t *s, int count, tbm_msg_t *msg)
 {
     int j;
-    for (j = 0; j < count && j < TBM_PROTO_VALUES_FD; ++j) {
+    for (j = 0; j < count && j < TBM_PROTO_VALUES_FD && (int)s[j].start + (int)s[j].length <= 8 * (int)len; ++j) {
         msg->values[j] = tbm_codec_get(d, &s[j]);
     }
     msg->n_values = (uint8_t)j;
@@ -586,7 +689,7 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
         msg->chunk = (uint8_t)mux;
         s = tbm_codec_mux_signals(l, mux, &count);
         if (s != NULL) {
-            get_values(d, s, count, msg);
+            get_values(d, f->len, s, count, msg);
         }
         break;
     case TBM_CODEC_LAYOUT_SEQ:
@@ -601,9 +704,9 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
                                (tbm_codec_get_raw(d, sig(lid, TBM_CODEC_SEQ_SIG_FINAL)) != 0u ?
                                 TBM_SEQ_FLAG_FINAL : 0u));
         if (lid == TBM_CODEC_LAYOUT_SEQ_FD) {
-            get_values(d, sig(lid, TBM_CODEC_SEQ_FD_SLOT0), TBM_CODEC_SEQ_FD_SLOTS, msg);
+            get_values(d, f->len, sig(lid, TBM_CODEC_SEQ_FD_SLOT0), TBM_CODEC_SEQ_FD_SLOTS, msg);
         } else {
-            get_values(d, sig(lid, TBM_CODEC_SEQ_SLOT0), TBM_CODEC_SEQ_SLOTS, msg);
+            get_values(d, f->len, sig(lid, TBM_CODEC_SEQ_SLOT0), TBM_CODEC_SEQ_SLOTS, msg);
         }
         break;
     case TBM_CODEC_LAYOUT_SETPOINT:
@@ -611,9 +714,9 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
         msg->type = TBM_MSG_SETPOINT;
         msg->chunk = (uint8_t)tbm_codec_get_raw(d, sig(lid, TBM_CODEC_SETPOINT_SIG_CHUNK));
         if (lid == TBM_CODEC_LAYOUT_SETPOINT_FD) {
-            get_values(d, sig(lid, TBM_CODEC_SETPOINT_FD_SLOT0), TBM_CODEC_SETPOINT_FD_SLOTS, msg);
+            get_values(d, f->len, sig(lid, TBM_CODEC_SETPOINT_FD_SLOT0), TBM_CODEC_SETPOINT_FD_SLOTS, msg);
         } else {
-            get_values(d, sig(lid, TBM_CODEC_SETPOINT_SLOT0), TBM_CODEC_SETPOINT_SLOTS, msg);
+            get_values(d, f->len, sig(lid, TBM_CODEC_SETPOINT_SLOT0), TBM_CODEC_SETPOINT_SLOTS, msg);
         }
         break;
     case TBM_CODEC_LAYOUT_STATUS:
@@ -679,7 +782,7 @@ tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, ui
     if ((f->fd != 0u) != (l->fd != 0u)) {
         return verdict(rx, TBM_RX_BAD_FD);
     }
-    if (f->len != l->length) {
+    if (!len_ok(lid, l->length, f->len)) {
         return verdict(rx, TBM_RX_BAD_LENGTH);
     }
     if (f->data[0] != tbm_proto_crc8(f->id, f->data, f->len)) {
@@ -744,6 +847,13 @@ int tbm_proto_meas_add(tbm_meas_asm_t *a, const tbm_msg_t *msg)
     }
     if ((int)msg->chunk >= frames) {
         return 0;
+    }
+    if (msg->fd != 0u) {
+        /* a right-sized chunk must still carry every value of the set it covers */
+        const int rest = a->n_motors + MEAS_FD_HEAD_VALUES - (int)msg->chunk * TBM_PROTO_VALUES_FD;
+        if ((int)msg->n_values < (rest < TBM_PROTO_VALUES_FD ? rest : TBM_PROTO_VALUES_FD)) {
+            return 0;
+        }
     }
     was_complete = a->have == a->need;
     bit = (uint32_t)1u << msg->chunk;

@@ -42,6 +42,7 @@ typedef struct {
     tbm_real_t torque[N_MOT];
     int have[N_MOT];
     int frames;         /* frames on the bus, all senders */
+    int seq_bytes;      /* payload bytes of the SEQ frames */
     int faults[TBM_FAULT_CODE_COUNT_];
     int status_frames;
     tbm_status_t status[MAX_NODES];
@@ -59,9 +60,14 @@ static const faults_t NO_FAULTS = {-1, -1, -1, -1};
 
 static int M;
 static uint32_t now_us;
+static int aggregate;                        /* seq_aggregate of the next make_controller */
+#define TRACE_SAMPLES 100
+static tbm_real_t trace[TRACE_SAMPLES][N_MOT]; /* the setpoints of the last closed_loop */
+static int trace_seq_bytes;                   /* its largest SEQ payload of one sample, bytes */
 
 void setUp(void)
 {
+    aggregate = 0;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_model_build(&plant, &params, 0.01, &plant_work));
 }
@@ -74,6 +80,7 @@ static void make_controller(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
     tbm_agent_t *ptrs[MAX_NODES];
     int i;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, n_agents, mode));
+    s.seq_aggregate = aggregate;
     M = s.n_agents;
     tbm_bus_settings_default(&bs);
     bs.kind = kind;
@@ -98,6 +105,9 @@ static void observe(const tbm_can_frame_t *f, uint16_t k, sample_out_t *out)
     tbm_msg_t msg;
     int i, per;
     out->frames++;
+    if (f->id >= 0x200u && f->id < 0x280u) {
+        out->seq_bytes += f->len;
+    }
     if (tbm_proto_decode(&sup_rx, f, k, &msg) != TBM_RX_OK) {
         return;
     }
@@ -227,6 +237,7 @@ static double closed_loop(int samples, double *max_frames)
     int k, i;
     (void)lp_equilibrium(&params, W0, LOAD, x);
     *max_frames = 0.0;
+    trace_seq_bytes = 0;
     for (k = 0; k < samples; ++k) {
         lp_measure(N_MOT, x, LOAD, k < 20 ? W0 : W0 + 0.2, &m);
         q = bus_sample((uint16_t)k, &m, &NO_FAULTS, &out);
@@ -242,6 +253,12 @@ static double closed_loop(int samples, double *max_frames)
         }
         if ((double)out.frames > *max_frames) {
             *max_frames = (double)out.frames;
+        }
+        if (out.seq_bytes > trace_seq_bytes) {
+            trace_seq_bytes = out.seq_bytes;
+        }
+        if (k < TRACE_SAMPLES) {
+            memcpy(trace[k], out.torque, sizeof(trace[k]));
         }
         lp_step(&plant, x, out.torque, LOAD);
     }
@@ -268,6 +285,82 @@ static void test_sequential_bus_fd_equals_the_engine_exactly(void)
     make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_CLASSIC);
     (void)closed_loop(60, &frames_classic);
     TEST_ASSERT_TRUE(frames_fd < frames_classic); /* one FD frame carries a whole sequence */
+}
+
+/* seq_aggregate: the SEQ frames carry the first block per motor and the later blocks' means. The
+ * bus still equals the engine bit for bit (same codec on both), and against full sequences the
+ * setpoints move only by the quantisation: a block sum of agent j's 2 motors is off by at most
+ * 2 x 1/2 LSB (LSB = T_max / 65535 = 0.0229 N m) in either encoding, so the two differ by at most
+ * 2 x 0.0229 N m per block sum; through max ||H_ii^-1 Hc_ij||_inf = 1.008 (docs/protocol.md, section
+ * 7) that is 0.046 N m per iteration, 0.14 N m over p_max = 3. The closed loop may carry it from
+ * sample to sample through the commit and the warm start, so the bound checked is 0.2 N m. */
+static void test_aggregated_sequences(void)
+{
+    static tbm_real_t full[TRACE_SAMPLES][N_MOT];
+    double frames, worst = 0.0;
+    int full_bytes, k, i;
+    const tbm_bus_kind_t kinds[2] = {TBM_BUS_FD, TBM_BUS_CLASSIC};
+    int kk;
+    for (kk = 0; kk < 2; ++kk) {
+        aggregate = 0;
+        make_controller(2, TBM_MODE_SEQUENTIAL, kinds[kk]);
+        TEST_ASSERT_TRUE(closed_loop(60, &frames) == 0.0);
+        memcpy(full, trace, sizeof(full));
+        full_bytes = trace_seq_bytes;
+        aggregate = 1;
+        make_controller(2, TBM_MODE_SEQUENTIAL, kinds[kk]);
+        TEST_ASSERT_TRUE_MESSAGE(closed_loop(60, &frames) == 0.0, "aggregated: bus differs from the engine");
+        for (k = 0; k < 60; ++k) {
+            for (i = 0; i < N_MOT; ++i) {
+                const double d = fabs((double)trace[k][i] - (double)full[k][i]);
+                worst = d > worst ? d : worst;
+            }
+        }
+        /* 2 motors, 10 blocks: 11 values instead of 20 (FD: 32 instead of 48 bytes per frame) */
+        TEST_ASSERT_TRUE(trace_seq_bytes < full_bytes);
+        printf("aggregated %s: SEQ bytes/sample %d (full %d), max |aggregated - full| = %.4g N m\n",
+               kinds[kk] == TBM_BUS_FD ? "FD" : "classic", trace_seq_bytes, full_bytes, worst);
+    }
+    /* here an agent's two motors carry the same torques (equal motors, equal sharing), so the means
+     * are the values and the runs agree exactly; the bound is what holds in general */
+    TEST_ASSERT_TRUE(worst <= 0.2);
+}
+
+/* The aggregate pack and expand: first block as given, later blocks at their mean; refused at init
+ * when the coupling is not block-structured (one motor of another size). */
+static void test_aggregation_needs_equal_motors(void)
+{
+    tbm_agent_settings_t s;
+    tbm_bus_settings_t bs;
+    tbm_real_t z[6] = {0.1f, 0.3f, 0.5f, 0.7f, 0.2f, 0.2f}; /* 2 motors, 3 blocks, block-major */
+    tbm_real_t v[4], back[6];
+    TEST_ASSERT_EQUAL_INT(6, tbm_proto_seq_values(2, 3, 0));
+    TEST_ASSERT_EQUAL_INT(4, tbm_proto_seq_values(2, 3, 1));
+    TEST_ASSERT_EQUAL_INT(-1, tbm_proto_seq_values(0, 3, 1));
+    TEST_ASSERT_EQUAL_INT(4, tbm_proto_seq_aggregate(z, 2, 3, v));
+    TEST_ASSERT_EQUAL_FLOAT(0.1f, v[0]);
+    TEST_ASSERT_EQUAL_FLOAT(0.3f, v[1]);
+    TEST_ASSERT_FLOAT_WITHIN(1e-6f, 0.6f, v[2]);
+    TEST_ASSERT_FLOAT_WITHIN(1e-6f, 0.2f, v[3]);
+    TEST_ASSERT_EQUAL_INT(6, tbm_proto_seq_expand(v, 2, 3, back));
+    TEST_ASSERT_EQUAL_FLOAT(0.1f, back[0]);
+    TEST_ASSERT_EQUAL_FLOAT(0.3f, back[1]);
+    TEST_ASSERT_FLOAT_WITHIN(1e-6f, 0.6f, back[2]);
+    TEST_ASSERT_FLOAT_WITHIN(1e-6f, 0.6f, back[3]);
+    TEST_ASSERT_EQUAL_INT(-1, tbm_proto_seq_aggregate(NULL, 2, 3, v));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, 2, TBM_MODE_SEQUENTIAL));
+    s.seq_aggregate = 1;
+    tbm_bus_settings_default(&bs);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], &bus_caches[0], 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(1, tbm_agent_coupling_by_blocks(&bus_agents[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+    params.motor[3].J_d *= 1.5; /* motor 3 (agent 1) of another size: agent 0 sees it apart */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], &bus_caches[0], 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(0, tbm_agent_coupling_by_blocks(&bus_agents[0]));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+    s.seq_aggregate = 0;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], &bus_caches[0], 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
 }
 
 static void test_parallel_over_the_bus(void)
@@ -575,6 +668,8 @@ int main(void)
     UNITY_BEGIN();
     RUN_TEST(test_sequential_bus_equals_the_engine_exactly);
     RUN_TEST(test_sequential_bus_fd_equals_the_engine_exactly);
+    RUN_TEST(test_aggregated_sequences);
+    RUN_TEST(test_aggregation_needs_equal_motors);
     RUN_TEST(test_parallel_over_the_bus);
     RUN_TEST(test_decentralized_over_the_bus);
     RUN_TEST(test_three_agents_sequential);

@@ -46,12 +46,51 @@ static void test_frames_longer_than_their_identifier_are_rejected(void)
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, tbm_proto_decode(&rx, &g, 4, &msg));
     TEST_ASSERT_TRUE(tbm_proto_pack_meas(&tx, TBM_BUS_FD, 5, &m, 4, frames, TBM_PROTO_MAX_FRAMES) == 1);
     g = frames[0];
-    g.len = 48; /* an FD frame of another FD length */
+    g.len = 10; /* not an FD length */
     g.data[0] = tbm_proto_crc8(g.id, g.data, g.len);
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, tbm_proto_decode(&rx, &g, 4, &msg));
     TEST_ASSERT_EQUAL_UINT32(3u, rx.rejects[TBM_RX_BAD_LENGTH]);
     /* the frames as packed are fine */
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &frames[0], 4, &msg));
+}
+
+/* Right-sized FD frames: the packer sends the smallest FD length that holds a chunk's values; the
+ * receiver accepts any FD length up to the DBC's for MEAS_FD, SEQ_FD and SETPOINT_FD (only), and
+ * a consumer ignores a chunk shorter than its values. */
+static void test_fd_frames_are_right_sized(void)
+{
+    tbm_meas_t m;
+    tbm_msg_t got;
+    tbm_meas_asm_t a;
+    tbm_can_frame_t g;
+    const tbm_real_t t[2] = {100.0f, 200.0f};
+    memset(&m, 0, sizeof(m));
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_setpoint(&tx, TBM_BUS_FD, 3, 5, t, 2, frames, TBM_PROTO_MAX_FRAMES));
+    TEST_ASSERT_EQUAL_UINT8(8, frames[0].len); /* 4 header bytes + 2 x 16 bit */
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &frames[0], 4, &got));
+    TEST_ASSERT_EQUAL_UINT8(2, got.n_values);
+    /* padded to 64 bytes (and resealed): still accepted, the padding decodes as zero values */
+    g = lengthened(&frames[0], 64);
+    tbm_proto_rx_init(&rx); /* the same alive counter again */
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &g, 4, &got));
+    TEST_ASSERT_EQUAL_UINT8(30, got.n_values);
+    /* 32 motors: 35 values, chunk 0 full (64 bytes), chunk 1 the 5 left (16 bytes) */
+    TEST_ASSERT_EQUAL_INT(2, tbm_proto_pack_meas(&tx, TBM_BUS_FD, 5, &m, 32, frames, TBM_PROTO_MAX_FRAMES));
+    TEST_ASSERT_EQUAL_UINT8(64, frames[0].len);
+    TEST_ASSERT_EQUAL_UINT8(16, frames[1].len);
+    /* a chunk cut short (8 bytes: 2 of its 5 values, resealed) does not complete the set */
+    tbm_proto_meas_begin(&a, 5, 32);
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &frames[0], 4, &got));
+    TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &got));
+    g = frames[1];
+    g.len = 8;
+    g.data[0] = tbm_proto_crc8(g.id, g.data, g.len);
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &g, 4, &got));
+    TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &got));
+    /* classic and the fixed FD frames keep their one length: a SYNC of 8 bytes is rejected */
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_sync(&tx, 5, 0, &frames[0]));
+    g = lengthened(&frames[0], 8);
+    TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, tbm_proto_decode(&rx, &g, 4, &got));
 }
 
 /* TRIP and FAULT are never rejected for their sample (a stop must get through), nor is CONFIG
@@ -91,6 +130,7 @@ int main(void)
 {
     UNITY_BEGIN();
     RUN_TEST(test_frames_longer_than_their_identifier_are_rejected);
+    RUN_TEST(test_fd_frames_are_right_sized);
     RUN_TEST(test_fail_safe_frames_of_a_past_sample_are_accepted);
     RUN_TEST(test_sequence_chunk_limit);
     return UNITY_END();

@@ -41,6 +41,25 @@ void setUp(void)
 
 void tearDown(void) {}
 
+/* The right-sized FD length of a chunk of `values` 16-bit values after the 4 header bytes
+ * (ISO 11898-1 lengths; 64 at most): written out here, not taken from the packer. */
+static int fd_len(int values)
+{
+    static const int lens[8] = {8, 12, 16, 20, 24, 32, 48, 64};
+    int i;
+    for (i = 0; i < 8; ++i) {
+        if (lens[i] >= 4 + 2 * values) {
+            return lens[i];
+        }
+    }
+    return 64;
+}
+
+static int min_int(int a, int b)
+{
+    return a < b ? a : b;
+}
+
 static tbm_rx_class_t decode(const tbm_can_frame_t *f, uint16_t current)
 {
     return tbm_proto_decode(&rx, f, current, &msg);
@@ -222,7 +241,8 @@ static int meas_roundtrip(tbm_bus_kind_t kind, int n, uint16_t sample, int rever
     tbm_proto_meas_begin(&a, (uint8_t)(sample & 0xFFu), n);
     for (k = 0; k < nf; ++k) {
         const tbm_can_frame_t *f = &frames[reverse ? nf - 1 - k : k];
-        TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? 64 : 8, f->len);
+        const int ck = reverse ? nf - 1 - k : k;
+        TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? fd_len(min_int(30, n + 3 - 30 * ck)) : 8, f->len);
         TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? 1 : 0, f->fd);
         if (reverse) {
             /* a receiver seeing the chunks in reverse order: the alive counter goes backwards */
@@ -298,8 +318,14 @@ static void seq_roundtrip(tbm_bus_kind_t kind, int agent, int n_z)
         TEST_ASSERT_EQUAL_UINT8(3, msg.iteration);
         TEST_ASSERT_EQUAL_UINT8(TBM_SEQ_FLAG_CONVERGED | TBM_SEQ_FLAG_FINAL, msg.flags);
         TEST_ASSERT_EQUAL_UINT16(513 & 0xFF, msg.sample);
-        TEST_ASSERT_EQUAL_UINT8(slots, msg.n_values);
-        for (i = 0; i < slots; ++i) {
+        if (kind == TBM_BUS_FD) {
+            /* right-sized: the chunk's values, in the smallest FD length that holds them */
+            TEST_ASSERT_EQUAL_UINT8(fd_len(min_int(slots, n_z - k * slots)), frames[k].len);
+            TEST_ASSERT_EQUAL_UINT8(min_int(slots, (frames[k].len - 4) / 2), msg.n_values);
+        } else {
+            TEST_ASSERT_EQUAL_UINT8(slots, msg.n_values);
+        }
+        for (i = 0; i < (int)msg.n_values; ++i) {
             const int g = k * slots + i;
             WITHIN(STEP_Z, g < n_z ? z[g] : 0.0, msg.values[i]);
         }
@@ -342,6 +368,7 @@ static void setpoint_roundtrip(tbm_bus_kind_t kind, int agent, int count)
         TEST_ASSERT_EQUAL_UINT8(agent, msg.source);
         TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD, msg.fd);
         TEST_ASSERT_EQUAL_UINT8(k, msg.chunk);
+        TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? fd_len(min_int(slots, count - k * slots)) : 8, frames[k].len);
         for (i = 0; i < slots && k * slots + i < count; ++i) {
             WITHIN(STEP_T, t[k * slots + i], msg.values[i]);
         }
@@ -584,7 +611,7 @@ static void test_every_rejection_class_counted_separately(void)
         TEST_ASSERT_EQUAL_INT(TBM_RX_UNKNOWN_ID, decode(&f, 10));
         want[TBM_RX_UNKNOWN_ID]++;
     }
-    /* wrong length: a SEQ frame of 7 and of 64 bytes */
+    /* wrong length: a classic SEQ frame of 7 bytes, an FD SEQ frame of 10 */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_seq(&tx, TBM_BUS_CLASSIC, 2, 10, 1, 0, z, 2, frames, 64));
     f = frames[0];
     f.len = 7;
@@ -592,7 +619,7 @@ static void test_every_rejection_class_counted_separately(void)
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, decode(&f, 10));
     f = frames[0];
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_seq(&tx, TBM_BUS_FD, 2, 10, 1, 0, z, 2, &f, 1));
-    f.len = 48;
+    f.len = 10; /* not an FD length (right-sized FD frames take 8, 12, .., 64 bytes) */
     reseal(&f);
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, decode(&f, 10));
     want[TBM_RX_BAD_LENGTH] += 2;

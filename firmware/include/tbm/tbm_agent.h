@@ -78,6 +78,9 @@ typedef struct {
                                                 (tbm_qp_solve_certified); 0: always the a-priori bound */
     int max_iterations;                    /**< p_max of Algorithm 1 */
     double conv_tol_Nm;                    /**< eps of Algorithm 1: stop when every ||u_i^p - u_i^(p-1)||_inf <= eps, N m */
+    int seq_aggregate;                     /**< 1: SEQ carries the first block per motor and the later blocks'
+                                                means over the agent's motors (docs/protocol.md; a bus node
+                                                refuses it unless tbm_agent_coupling_by_blocks) */
     int plaus_samples;                     /**< k: implausible samples in a row that raise the fault (tbm_plaus.h) */
     double plaus_omega_m_max_rad_s;        /**< range of omega_m, rad/s (omega_p,i: i_m,i times it) */
     double plaus_load_max_Nm;              /**< range of the load, N m; 0: twice what the drives hold at T_max */
@@ -339,6 +342,12 @@ tbm_err_t tbm_agent_last_torques(const tbm_agent_t *a, tbm_real_t *torques_Nm);
  * same way, so an agent can shift the others' last sequences itself.
  */
 tbm_err_t tbm_agent_shift(const tbm_agent_t *a, tbm_real_t *z, int n_own);
+
+/** 1 if the agent's coupling to the others depends only on the blocks (equal motors in the model:
+ *  Hc U = (Hc_a S) (x) 1, S the others' inputs summed per block, docs/controller.md "The Hessian's
+ *  structure"), so that the others' later blocks may arrive as means (seq_aggregate); 0 if not, or
+ *  if the agent is not built. */
+int tbm_agent_coupling_by_blocks(const tbm_agent_t *a);
 
 /** Fill the global sequence U (n_u values) with u(k-1) of every motor, scaled: the guess of the
  *  other agents' sequences until they speak (after a reset every agent rests at the same torque). */

@@ -192,6 +192,25 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
 int tbm_proto_pack_seq(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint16_t sample, int iteration,
                        uint8_t flags, const tbm_real_t *z, int n_z, tbm_can_frame_t *out, int max);
 
+/**
+ * Aggregated sequences (the setting seq_aggregate, docs/protocol.md): the SEQ of an agent owning
+ * n_own motors over n_blocks blocks carries the first block per motor (n_own values: the others
+ * commit them as its applied torques) and, for every later block, the mean of its motors' values
+ * (n_blocks - 1): n_own + n_blocks - 1 values instead of n_own n_blocks. With equal motors the
+ * receivers' prediction sees the others only through their sums per block (Hc U = (Hc_a S) (x) 1),
+ * which the means carry exactly up to the quantisation: |error of a block sum| <= n_own / 2 LSB, the
+ * bound of n_own values quantised one by one.
+ */
+/** Values of the SEQ of an agent with n_own motors and n_blocks blocks (aggregate 0: n_own n_blocks);
+ *  -1 on bad arguments. */
+int tbm_proto_seq_values(int n_own, int n_blocks, int aggregate);
+/** z (block-major, n_own n_blocks scaled torques) -> the aggregated values (tbm_proto_seq_values(.., 1)
+ *  of them); returns their count or -1. */
+int tbm_proto_seq_aggregate(const tbm_real_t *z, int n_own, int n_blocks, tbm_real_t *out);
+/** The aggregated values -> a sequence z (n_own n_blocks) with the first block as sent and every
+ *  later block's motors at the block's mean; returns n_own n_blocks or -1. */
+int tbm_proto_seq_expand(const tbm_real_t *v, int n_own, int n_blocks, tbm_real_t *z);
+
 /** Agent `agent`'s applied setpoints (count torques, N m, own-motor order). */
 int tbm_proto_pack_setpoint(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint16_t sample,
                             const tbm_real_t *torque_Nm, int count, tbm_can_frame_t *out, int max);

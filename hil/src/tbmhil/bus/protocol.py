@@ -197,16 +197,29 @@ class Message:
     hash: int = 0             # CONFIG
 
 
+def padded(data: bytes, m: cantools.database.can.Message) -> bytes:
+    """A right-sized FD frame (MEAS_FD, SEQ_FD, SETPOINT_FD: the smallest FD length holding the chunk's
+    values, docs/protocol.md) padded with zeros to the DBC length, as cantools decodes it; other frames
+    unchanged (cantools rejects a wrong length)."""
+    if m.is_fd and len(data) < m.length:
+        return bytes(data) + bytes(m.length - len(data))
+    return bytes(data)
+
+
 def decode(frame: Frame) -> Message:
     """Decode a frame with the DBC into its logical content (no E2E checks; see Receiver)."""
     db = database()
     m = db.get_message_by_frame_id(frame.id)
-    sig = m.decode(frame.data, decode_choices=False)
+    sig = m.decode(padded(frame.data, m), decode_choices=False)
     assert isinstance(sig, dict)   # a plain (non-container) message decodes to its signals
     vals = {k: float(v) for k, v in sig.items()}  # type: ignore[arg-type]
     layout, source = _layout(m.name)
     t = _LAYOUT_TYPE[layout]
     out = Message(type=t, source=source, fd=bool(m.is_fd), sample=int(vals["Sample"]), name=m.name, signals=vals)
+
+    def within(sigs: Iterable[Any]) -> list[float]:   # the value slots the frame's length carries
+        return [vals[s.name] for s in sigs if s.start + s.length <= 8 * len(frame.data)]
+
     if t in ("trip", "fault"):
         out.flags = 1 if vals["Severity"] != 0 else 0
         out.type = "trip" if out.flags else "fault"
@@ -219,15 +232,15 @@ def decode(frame: Frame) -> Message:
         out.version, out.hash = int(vals["Version"]), int(vals["Hash"])
     elif t == "meas":
         out.chunk = int(vals["Chunk"])
-        out.values = [vals[s.name] for s in _mux_signals(m, out.chunk)]
+        out.values = within(_mux_signals(m, out.chunk))
     elif t == "seq":
         out.chunk, out.iteration = int(vals["Chunk"]), int(vals["Iteration"])
         out.flags = ((SEQ_FLAG_CONVERGED if vals["Converged"] else 0) |
                      (SEQ_FLAG_SUBSTITUTED if vals["Substituted"] else 0) | (SEQ_FLAG_FINAL if vals["Final"] else 0))
-        out.values = [vals[s.name] for s in _slots(m, "Z")]
+        out.values = within(_slots(m, "Z"))
     elif t == "setpoint":
         out.chunk = int(vals["Chunk"])
-        out.values = [vals[s.name] for s in _slots(m, "T")]
+        out.values = within(_slots(m, "T"))
     elif t == "status":
         out.chunk = int(vals["Page"])
         for s in _mux_signals(m, out.chunk):
@@ -327,8 +340,9 @@ def join_chunks(messages: Iterable[Message], count: int) -> list[float] | None:
     """The first `count` values of a chunked SEQ or SETPOINT message (one source, one iteration)."""
     vals: dict[int, float] = {}
     for msg in messages:
-        for j, v in enumerate(msg.values):
-            vals[msg.chunk * len(msg.values) + j] = v
+        per = native.PROTO_VALUES["fd" if msg.fd else "classic"]   # a right-sized FD chunk may carry fewer
+        for j, v in enumerate(msg.values[:per]):
+            vals[msg.chunk * per + j] = v
     if any(i not in vals for i in range(count)):
         return None
     return [vals[i] for i in range(count)]
