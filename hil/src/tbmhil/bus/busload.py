@@ -36,12 +36,17 @@ Frame lengths in bits (standard 11-bit identifier, including the 3-bit intermiss
 
 Frames per sample of the protocol (one SYNC; TRIP/FAULT only on events, not counted):
 
-    classic: SYNC (4 B) + MEAS 2 + ceil(n/2) + p * sum_a ceil(n_z,a / 2) SEQ + sum_a ceil(n_a / 2) SETPOINT
+    classic: SYNC (4 B) + MEAS 2 + ceil(n/2) + p * sum_a ceil(v_a / 2) SEQ + sum_a ceil(n_a / 2) SETPOINT
              + STATUS (one page per agent per sample), all 8 B except SYNC
-    FD:      SYNC (classic 4 B) + MEAS ceil((n + 3)/30) + p * sum_a ceil(n_z,a / 30) SEQ
-             + sum_a ceil(n_a / 30) SETPOINT, all 64 B FD + STATUS (classic 8 B, one page per agent)
+    FD:      SYNC (classic 4 B) + MEAS ceil((n + 3)/30) + p * sum_a ceil(v_a / 30) SEQ
+             + sum_a ceil(n_a / 30) SETPOINT + STATUS (classic 8 B, one page per agent); the FD frames
+             right-sized: the smallest FD length that holds the chunk's values
 
-with n_a the motors of agent a (contiguous, nearly equal groups) and n_z,a = n_a N.
+with n_a the motors of agent a (contiguous, nearly equal groups) and v_a the values of its SEQ:
+n_a N, or n_a + N - 1 with the setting seq_aggregate (first block per motor, block means after it).
+The counts, the values and the lengths come from the C library: every message is packed by
+tbm_proto_pack_* (tbm_proto_seq_values for v_a) and its frames' lengths are counted, so the model
+follows the encoding without re-implementing it.
 
     python -m tbmhil.bus.busload --table          # the table of docs/protocol.md
 """
@@ -70,8 +75,6 @@ def _dbc_length(name: str) -> int:
 
 
 SYNC_LEN, STATUS_LEN, CLASSIC_LEN, FD_LEN = (_dbc_length(m) for m in ("SYNC", "STATUS_0", "SEQ_0", "SEQ_FD_0"))
-# value slots per frame, only for the right-sized FD what-if (the protocol's counts come from the C library)
-VALUES_CLASSIC, VALUES_FD = (CLASSIC_LEN - 4) // 2, (FD_LEN - 4) // 2
 
 
 def classic_frame_bits(length: int) -> int:
@@ -148,20 +151,31 @@ def agent_motors(n: int, agents: int) -> list[int]:
     return [owner.count(a) for a in range(agents)]
 
 
-def _chunks(values: int, msg_type: str, fd: bool, right_sized: bool) -> list[tuple[int, int]]:
+def _chunks(values: int, msg_type: str, fd: bool) -> list[tuple[int, int]]:
     """(length, count) of the frames of one chunked message (SEQ or SETPOINT of `values` values, MEAS
-    of `values` motors): the counts of tbm_proto_frames_needed, the lengths of the DBC."""
+    of `values` motors) as the C packer builds them (tbm_proto_pack_meas / _seq / _setpoint)."""
     from ..control import native
-    if not fd or not right_sized:
-        count = native.Proto().frames_needed("fd" if fd else "classic", msg_type, values)
-        return [(FD_LEN if fd else CLASSIC_LEN, count)]
+    p = native.Proto()
+    kind = "fd" if fd else "classic"
     if msg_type == "meas":
-        values += 3  # omega_m, reference and load come first
-    full, rest = divmod(values, VALUES_FD)
-    out = [(FD_LEN, full)] if full else []
-    if rest:
-        out.append((fd_length(4 + 2 * rest), 1))
-    return out
+        frames = p.pack_meas(kind, 0, 0.0, 0.0, 0.0, [0.0] * values)
+    elif msg_type == "seq":
+        frames = p.pack_seq(kind, 0, 0, 1, 0, [0.5] * values)
+    else:
+        frames = p.pack_setpoint(kind, 0, 0, [0.0] * values)
+    counts: dict[int, int] = {}
+    for f in frames:
+        counts[len(f.data)] = counts.get(len(f.data), 0) + 1
+    return sorted(counts.items())
+
+
+def seq_values(n_own: int, blocks: int, aggregate: bool) -> int:
+    """Values of the SEQ of an agent with n_own motors (tbm_proto_seq_values)."""
+    from ..control import native
+    v = native.Proto().seq_values(n_own, blocks, aggregate)
+    if v < 1:
+        raise ValueError(f"no SEQ for {n_own} motors and {blocks} blocks")
+    return v
 
 
 def native_limit(name: str) -> int:
@@ -170,23 +184,20 @@ def native_limit(name: str) -> int:
 
 
 def frames_per_sample(n: int, agents: int, blocks: int, iterations: int, fd: bool,
-                      status_pages_per_agent: float = 1.0, fd_right_sized: bool = False) -> list[FrameClass]:
-    """The frames of one sample of the protocol (see the module comment).
-
-    fd_right_sized is a what-if, not the protocol: FD frames of the smallest valid length that holds
-    their values instead of the protocol's fixed 64 bytes.
-    """
+                      status_pages_per_agent: float = 1.0, aggregate: bool = False) -> list[FrameClass]:
+    """The frames of one sample of the protocol (see the module comment); aggregate: seq_aggregate = 1."""
     if n < 1 or blocks < 1 or iterations < 0:
         raise ValueError("need n >= 1, blocks >= 1, iterations >= 0")
     own = agent_motors(n, agents)
     # CONFIG precedes every TBM_PROTO_CONFIG_PERIOD-th SYNC: counted at its mean rate per sample
     out = [FrameClass("CONFIG", CLASSIC_LEN, False, 1.0 / native_limit("proto_config_period")),
            FrameClass("SYNC", SYNC_LEN, False, 1)]
-    out += [FrameClass("MEAS", ln, fd, c) for ln, c in _chunks(n, "meas", fd, fd_right_sized)]
-    for name, per_agent, reps in (("SEQ", [k * blocks for k in own], iterations), ("SETPOINT", own, 1)):
+    out += [FrameClass("MEAS", ln, fd, c) for ln, c in _chunks(n, "meas", fd)]
+    seq = [seq_values(k, blocks, aggregate) for k in own]
+    for name, per_agent, reps in (("SEQ", seq, iterations), ("SETPOINT", own, 1)):
         counts: dict[int, int] = {}
         for vals in per_agent:
-            for ln, c in _chunks(vals, name.lower(), fd, fd_right_sized):
+            for ln, c in _chunks(vals, name.lower(), fd):
                 counts[ln] = counts.get(ln, 0) + c * reps
         out += [FrameClass(name, ln, fd, c) for ln, c in sorted(counts.items())]
     out.append(FrameClass("STATUS", STATUS_LEN, False, status_pages_per_agent * agents))
@@ -198,19 +209,19 @@ def sample_time_s(frames: Iterable[FrameClass], bus: Bus) -> float:
 
 
 def load_pct(n: int, agents: int, blocks: int, iterations: int, bus: Bus, Ts_s: float = 0.01,
-             status_pages_per_agent: float = 1.0, fd_right_sized: bool = False) -> float:
+             status_pages_per_agent: float = 1.0, aggregate: bool = False) -> float:
     """Worst-case bus load of the protocol in % of the sample time."""
-    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_pages_per_agent, fd_right_sized)
+    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_pages_per_agent, aggregate)
     return 100.0 * sample_time_s(fr, bus) / Ts_s
 
 
 def iterations_fit(n: int, agents: int, blocks: int, bus: Bus, Ts_s: float = 0.01, limit_pct: float = 100.0,
-                   status_pages_per_agent: float = 1.0, fd_right_sized: bool = False) -> int:
+                   status_pages_per_agent: float = 1.0, aggregate: bool = False) -> int:
     """The largest `iterations` (p) with load <= limit_pct (0 if not even p = 0 fits; capped at the SEQ
     field's TBM_PROTO_MAX_ITERATIONS)."""
     best = -1
     for p in range(0, _schema.PROTO_MAX_ITERATIONS + 1):
-        if load_pct(n, agents, blocks, p, bus, Ts_s, status_pages_per_agent, fd_right_sized) <= limit_pct:
+        if load_pct(n, agents, blocks, p, bus, Ts_s, status_pages_per_agent, aggregate) <= limit_pct:
             best = p
     return max(best, 0)
 
@@ -241,23 +252,23 @@ def frames_load_pct(frames: Iterable[Any], duration_s: float, bus: Bus) -> float
 
 
 def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: int = 3, Ts_s: float = 0.01,
-          status_pages_per_agent: float = 1.0, fd_right_sized: bool = False) -> str:
+          status_pages_per_agent: float = 1.0, aggregate: bool = False) -> str:
     """Markdown table: M = n/2 agents, frames per sample and worst-case load for the three buses."""
-    head = ("| n | M | n_z/agent | classic frames/sample | 500 kbit/s | 1 Mbit/s | FD frames/sample "
+    head = ("| n | M | SEQ values/agent | classic frames/sample | 500 kbit/s | 1 Mbit/s | FD frames/sample "
             "(FD + classic) | FD 1/5 Mbit/s | max p at 100 % (500k / 1M / FD) |")
     lines = [head, "|" + "---|" * 9]
     for n in motors:
         M = max(1, n // 2)
         own = agent_motors(n, M)
-        cl = frames_per_sample(n, M, blocks, iterations, False, status_pages_per_agent)
-        fd = frames_per_sample(n, M, blocks, iterations, True, status_pages_per_agent, fd_right_sized)
+        cl = frames_per_sample(n, M, blocks, iterations, False, status_pages_per_agent, aggregate)
+        fd = frames_per_sample(n, M, blocks, iterations, True, status_pages_per_agent, aggregate)
         n_cl = sum(f.count for f in cl)
         n_fd = sum(f.count for f in fd if f.fd)
         n_fdc = sum(f.count for f in fd if not f.fd)
         loads = [100.0 * sample_time_s(cl, b) / Ts_s for b in (CLASSIC_500K, CLASSIC_1M)]
         load_fd = 100.0 * sample_time_s(fd, FD_1M_5M) / Ts_s
-        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_pages_per_agent, fd_right_sized) for b in BUSES]
-        nz = "/".join(str(k * blocks) for k in sorted(set(own)))
+        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_pages_per_agent, aggregate) for b in BUSES]
+        nz = "/".join(str(seq_values(k, blocks, aggregate)) for k in sorted(set(own)))
         lines.append(f"| {n} | {M} | {nz} | {n_cl:g} | {loads[0]:.1f} % | {loads[1]:.1f} % | "
                      f"{n_fd + n_fdc:g} ({n_fd:g} + {n_fdc:g}) | {load_fd:.1f} % | {pmax[0]} / {pmax[1]} / {pmax[2]} |")
     return "\n".join(lines)
@@ -273,20 +284,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ts", type=float, default=0.01, help="sample time, s (default 0.01)")
     ap.add_argument("--status-pages", type=float, default=1.0,
                     help="STATUS pages per agent per sample (default 1)")
-    ap.add_argument("--fd-right-sized", action="store_true",
-                    help="what-if: FD frames of the smallest valid length (the protocol uses 64 bytes)")
+    ap.add_argument("--aggregate", action="store_true",
+                    help="the setting seq_aggregate = 1: SEQ carries the first block per motor and block means")
     args = ap.parse_args(argv)
     if args.table:
         print(f"Worst-case bus load, N = {args.blocks} blocks, p = {args.iterations} iterations, "
               f"Ts = {args.ts * 1e3:g} ms, {args.status_pages:g} status page(s) per agent per sample"
-              f"{', FD frames right-sized (what-if)' if args.fd_right_sized else ''}:\n")
-        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_pages, args.fd_right_sized))
+              f"{', seq_aggregate = 1' if args.aggregate else ''}:\n")
+        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_pages, args.aggregate))
         return 0
     for n in args.motors:
         M = max(1, n // 2)
         for b in BUSES:
-            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_pages,
-                                   args.fd_right_sized)
+            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_pages, args.aggregate)
             print(f"n={n} M={M} {b.name}: " + ", ".join(f"{f.name} {f.count:g}" for f in fr) +
                   f" -> {100.0 * sample_time_s(fr, b) / args.ts:.1f} %")
     return 0

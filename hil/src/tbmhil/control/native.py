@@ -802,6 +802,7 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_pack_meas": (i32, [P(lib.ProtoTx), i32, u16, P(lib.Meas), i32, fp, i32]),
         "tbm_proto_pack_seq": (i32, [P(lib.ProtoTx), i32, i32, u16, i32, u8, real_p, i32, fp, i32]),
         "tbm_proto_pack_setpoint": (i32, [P(lib.ProtoTx), i32, i32, u16, real_p, i32, fp, i32]),
+        "tbm_proto_seq_values": (i32, [i32, i32, i32]),
         "tbm_proto_pack_status": (i32, [P(lib.ProtoTx), i32, u16, P(lib.ProtoStatus), fp, i32]),
         "tbm_proto_pack_status_page": (i32, [P(lib.ProtoTx), i32, u16, i32, P(lib.ProtoStatus), fp]),
         "tbm_proto_pack_fault": (i32, [P(lib.ProtoTx), i32, u16, i32, i32, u16, fp]),
@@ -872,6 +873,10 @@ class Proto:
 
     def frames_needed(self, kind: str, msg_type: str, values: int) -> int:
         return int(self.lib.dll.tbm_proto_frames_needed(_kind(kind), PROTO_MSG_TYPES.index(msg_type), int(values)))
+
+    def seq_values(self, n_own: int, n_blocks: int, aggregate: bool) -> int:
+        """tbm_proto_seq_values: values of an agent's SEQ (aggregate: first block + block means)."""
+        return int(self.lib.dll.tbm_proto_seq_values(int(n_own), int(n_blocks), 1 if aggregate else 0))
 
     def frame_id(self, msg_type: str, kind: str, source: int) -> int:
         return int(self.lib.dll.tbm_proto_id(PROTO_MSG_TYPES.index(msg_type), _kind(kind), int(source)))
