@@ -200,6 +200,7 @@ static const abi_field_t agent_settings_fields[] = {
     ABI_FIELD(tbm_agent_settings_t, max_iterations),
     ABI_FIELD(tbm_agent_settings_t, conv_tol_Nm),
     ABI_FIELD(tbm_agent_settings_t, seq_aggregate),
+    ABI_FIELD(tbm_agent_settings_t, status_period),
     ABI_FIELD(tbm_agent_settings_t, plaus_samples),
     ABI_FIELD(tbm_agent_settings_t, plaus_omega_m_max_rad_s),
     ABI_FIELD(tbm_agent_settings_t, plaus_load_max_Nm),

@@ -40,6 +40,13 @@ static int slice_len(const tbm_bus_node_t *n, int j)
     return n->info.agent_offset[j + 1] - n->info.agent_offset[j];
 }
 
+/* The STATUS period, samples (at least 1: the settings check keeps it in 1..100). */
+static uint32_t status_period(const tbm_bus_node_t *n)
+{
+    const int p = n->agent->settings.status_period;
+    return p > 1 ? (uint32_t)p : 1u;
+}
+
 /* seq_aggregate: the sequences travel as first block + block means (tbm_proto_seq_aggregate). */
 static int aggregated(const tbm_bus_node_t *n)
 {
@@ -422,11 +429,14 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
             n->rejects_reported = total;
         }
     }
-    /* One status page per sample keeps the bus load of the status at one frame per agent. */
-    if (tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, (int)n->status_page, &n->status, frames) == 1) {
-        queue(n, frames, 1);
+    /* One status page per status_period samples (staggered by the agent: the agents' pages spread
+     * over the samples) keeps the bus load of the status at M / status_period frames a sample. */
+    if (((uint32_t)n->sample + (uint32_t)own_id(n)) % status_period(n) == 0u) {
+        if (tbm_proto_pack_status_page(&n->tx, own_id(n), n->sample, (int)n->status_page, &n->status, frames) == 1) {
+            queue(n, frames, 1);
+        }
+        n->status_page = (uint8_t)((n->status_page + 1u) % (unsigned)TBM_PROTO_STATUS_ROTATION);
     }
-    n->status_page = (uint8_t)((n->status_page + 1u) % (unsigned)TBM_PROTO_STATUS_ROTATION);
     /* The compute count every sample (not one page in five), so that a processor-in-the-loop run
      * sees every sample's count; only from a port that counts, so a bus without one carries the
      * same frames as before. */

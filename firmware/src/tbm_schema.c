@@ -249,6 +249,9 @@ static const char help_conv_tol_Nm[] = "convergence tolerance eps, N m";
 static const char name_seq_aggregate[] = "seq_aggregate";
 static const char unit_seq_aggregate[] = "";
 static const char help_seq_aggregate[] = "SEQ frames carry the first block per motor and block means after it (0/1; equal motors only)";
+static const char name_status_period[] = "status_period";
+static const char unit_status_period[] = "samples";
+static const char help_status_period[] = "samples between two STATUS pages of an agent (1: a page every sample)";
 static const char name_plaus_samples[] = "plaus_samples";
 static const char unit_plaus_samples[] = "samples";
 static const char help_plaus_samples[] = "implausible samples of one signal in a row that raise the plausibility fault (k)";
@@ -553,6 +556,22 @@ static const tbm_setting_t settings[TBM_SETTING_COUNT] = {
         .error = TBM_ERR_SETTING,
     },
     {
+        .name = name_status_period,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, status_period),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = 100.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 100.0,
+        .def = 1.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
         .name = name_plaus_samples,
         .type = TBM_SETTING_INT,
         .offset = offsetof(tbm_agent_settings_t, plaus_samples),
@@ -668,6 +687,7 @@ static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
     {unit_max_iterations, help_max_iterations},
     {unit_conv_tol_Nm, help_conv_tol_Nm},
     {unit_seq_aggregate, help_seq_aggregate},
+    {unit_status_period, help_status_period},
     {unit_plaus_samples, help_plaus_samples},
     {unit_plaus_omega_m_max_rad_s, help_plaus_omega_m_max_rad_s},
     {unit_plaus_load_max_Nm, help_plaus_load_max_Nm},

@@ -61,6 +61,7 @@ static const faults_t NO_FAULTS = {-1, -1, -1, -1};
 static int M;
 static uint32_t now_us;
 static int aggregate;                        /* seq_aggregate of the next make_controller */
+static int status_every = 1;                 /* status_period of the next make_controller */
 #define TRACE_SAMPLES 100
 static tbm_real_t trace[TRACE_SAMPLES][N_MOT]; /* the setpoints of the last closed_loop */
 static int trace_seq_bytes;                   /* its largest SEQ payload of one sample, bytes */
@@ -68,6 +69,7 @@ static int trace_seq_bytes;                   /* its largest SEQ payload of one 
 void setUp(void)
 {
     aggregate = 0;
+    status_every = 1;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_model_build(&plant, &params, 0.01, &plant_work));
 }
@@ -81,6 +83,7 @@ static void make_controller(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
     int i;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, n_agents, mode));
     s.seq_aggregate = aggregate;
+    s.status_period = status_every;
     M = s.n_agents;
     tbm_bus_settings_default(&bs);
     bs.kind = kind;
@@ -361,6 +364,29 @@ static void test_aggregation_needs_equal_motors(void)
     s.seq_aggregate = 0;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[0], &bus_caches[0], 0, &params, &s, &build));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &bus_agents[0], &bs));
+}
+
+/* status_period = 5: agent a sends a STATUS page in the samples k with (k + a) mod 5 = 0, so two
+ * agents send 4 pages in 10 samples, never both in one sample, and the setpoints are untouched. */
+static void test_status_period_spreads_the_pages(void)
+{
+    double x[TBM_MAX_NX];
+    sample_out_t out;
+    tbm_meas_t m;
+    int k, pages = 0, most = 0;
+    status_every = 5;
+    make_controller(2, TBM_MODE_SEQUENTIAL, TBM_BUS_FD);
+    (void)lp_equilibrium(&params, W0, LOAD, x);
+    for (k = 0; k < 10; ++k) {
+        lp_measure(N_MOT, x, LOAD, W0, &m);
+        (void)bus_sample((uint16_t)k, &m, &NO_FAULTS, &out);
+        pages += out.status_frames;
+        most = out.status_frames > most ? out.status_frames : most;
+        TEST_ASSERT_TRUE(out.have[0] && out.have[N_MOT - 1]);
+        lp_step(&plant, x, out.torque, LOAD);
+    }
+    TEST_ASSERT_EQUAL_INT(4, pages);
+    TEST_ASSERT_EQUAL_INT(1, most);
 }
 
 static void test_parallel_over_the_bus(void)
@@ -670,6 +696,7 @@ int main(void)
     RUN_TEST(test_sequential_bus_fd_equals_the_engine_exactly);
     RUN_TEST(test_aggregated_sequences);
     RUN_TEST(test_aggregation_needs_equal_motors);
+    RUN_TEST(test_status_period_spreads_the_pages);
     RUN_TEST(test_parallel_over_the_bus);
     RUN_TEST(test_decentralized_over_the_bus);
     RUN_TEST(test_three_agents_sequential);

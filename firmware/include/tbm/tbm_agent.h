@@ -81,6 +81,8 @@ typedef struct {
     int seq_aggregate;                     /**< 1: SEQ carries the first block per motor and the later blocks'
                                                 means over the agent's motors (docs/protocol.md; a bus node
                                                 refuses it unless tbm_agent_coupling_by_blocks) */
+    int status_period;                     /**< samples between two STATUS pages of a bus node (agent a: the
+                                                samples k with (k + a) mod status_period = 0) */
     int plaus_samples;                     /**< k: implausible samples in a row that raise the fault (tbm_plaus.h) */
     double plaus_omega_m_max_rad_s;        /**< range of omega_m, rad/s (omega_p,i: i_m,i times it) */
     double plaus_load_max_Nm;              /**< range of the load, N m; 0: twice what the drives hold at T_max */

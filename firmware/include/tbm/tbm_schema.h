@@ -321,7 +321,7 @@ typedef enum {
 /* ---- settings table (tbm_settings.h) ------------------------------------------------------ */
 
 /** Settings of tbm_agent_settings_t settable by name (tbm_schema_setting()). */
-#define TBM_SETTING_COUNT 23
+#define TBM_SETTING_COUNT 24
 
 /** One setting of tbm_agent_settings_t: where it is, its range, its default and its text. */
 typedef struct {

@@ -37,9 +37,9 @@ Frame lengths in bits (standard 11-bit identifier, including the 3-bit intermiss
 Frames per sample of the protocol (one SYNC; TRIP/FAULT only on events, not counted):
 
     classic: SYNC (4 B) + MEAS 2 + ceil(n/2) + p * sum_a ceil(v_a / 2) SEQ + sum_a ceil(n_a / 2) SETPOINT
-             + STATUS (one page per agent per sample), all 8 B except SYNC
+             + STATUS (at most ceil(M / status_period) pages a sample), all 8 B except SYNC
     FD:      SYNC (classic 4 B) + MEAS ceil((n + 3)/30) + p * sum_a ceil(v_a / 30) SEQ
-             + sum_a ceil(n_a / 30) SETPOINT + STATUS (classic 8 B, one page per agent); the FD frames
+             + sum_a ceil(n_a / 30) SETPOINT + STATUS (classic 8 B, as above); the FD frames
              right-sized: the smallest FD length that holds the chunk's values
 
 with n_a the motors of agent a (contiguous, nearly equal groups) and v_a the values of its SEQ:
@@ -184,7 +184,7 @@ def native_limit(name: str) -> int:
 
 
 def frames_per_sample(n: int, agents: int, blocks: int, iterations: int, fd: bool,
-                      status_pages_per_agent: float = 1.0, aggregate: bool = False) -> list[FrameClass]:
+                      status_period: int = 1, aggregate: bool = False) -> list[FrameClass]:
     """The frames of one sample of the protocol (see the module comment); aggregate: seq_aggregate = 1."""
     if n < 1 or blocks < 1 or iterations < 0:
         raise ValueError("need n >= 1, blocks >= 1, iterations >= 0")
@@ -200,7 +200,11 @@ def frames_per_sample(n: int, agents: int, blocks: int, iterations: int, fd: boo
             for ln, c in _chunks(vals, name.lower(), fd):
                 counts[ln] = counts.get(ln, 0) + c * reps
         out += [FrameClass(name, ln, fd, c) for ln, c in sorted(counts.items())]
-    out.append(FrameClass("STATUS", STATUS_LEN, False, status_pages_per_agent * agents))
+    if status_period < 1:
+        raise ValueError("status_period must be >= 1")
+    # agent a sends its page in the samples k with (k + a) mod status_period = 0 (tbm_bus.c): at most
+    # ceil(M / status_period) pages in one sample
+    out.append(FrameClass("STATUS", STATUS_LEN, False, -(-agents // status_period)))
     return out
 
 
@@ -209,19 +213,19 @@ def sample_time_s(frames: Iterable[FrameClass], bus: Bus) -> float:
 
 
 def load_pct(n: int, agents: int, blocks: int, iterations: int, bus: Bus, Ts_s: float = 0.01,
-             status_pages_per_agent: float = 1.0, aggregate: bool = False) -> float:
+             status_period: int = 1, aggregate: bool = False) -> float:
     """Worst-case bus load of the protocol in % of the sample time."""
-    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_pages_per_agent, aggregate)
+    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_period, aggregate)
     return 100.0 * sample_time_s(fr, bus) / Ts_s
 
 
 def iterations_fit(n: int, agents: int, blocks: int, bus: Bus, Ts_s: float = 0.01, limit_pct: float = 100.0,
-                   status_pages_per_agent: float = 1.0, aggregate: bool = False) -> int:
+                   status_period: int = 1, aggregate: bool = False) -> int:
     """The largest `iterations` (p) with load <= limit_pct (0 if not even p = 0 fits; capped at the SEQ
     field's TBM_PROTO_MAX_ITERATIONS)."""
     best = -1
     for p in range(0, _schema.PROTO_MAX_ITERATIONS + 1):
-        if load_pct(n, agents, blocks, p, bus, Ts_s, status_pages_per_agent, aggregate) <= limit_pct:
+        if load_pct(n, agents, blocks, p, bus, Ts_s, status_period, aggregate) <= limit_pct:
             best = p
     return max(best, 0)
 
@@ -252,7 +256,7 @@ def frames_load_pct(frames: Iterable[Any], duration_s: float, bus: Bus) -> float
 
 
 def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: int = 3, Ts_s: float = 0.01,
-          status_pages_per_agent: float = 1.0, aggregate: bool = False) -> str:
+          status_period: int = 1, aggregate: bool = False) -> str:
     """Markdown table: M = n/2 agents, frames per sample and worst-case load for the three buses."""
     head = ("| n | M | SEQ values/agent | classic frames/sample | 500 kbit/s | 1 Mbit/s | FD frames/sample "
             "(FD + classic) | FD 1/5 Mbit/s | max p at 100 % (500k / 1M / FD) |")
@@ -260,14 +264,14 @@ def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: 
     for n in motors:
         M = max(1, n // 2)
         own = agent_motors(n, M)
-        cl = frames_per_sample(n, M, blocks, iterations, False, status_pages_per_agent, aggregate)
-        fd = frames_per_sample(n, M, blocks, iterations, True, status_pages_per_agent, aggregate)
+        cl = frames_per_sample(n, M, blocks, iterations, False, status_period, aggregate)
+        fd = frames_per_sample(n, M, blocks, iterations, True, status_period, aggregate)
         n_cl = sum(f.count for f in cl)
         n_fd = sum(f.count for f in fd if f.fd)
         n_fdc = sum(f.count for f in fd if not f.fd)
         loads = [100.0 * sample_time_s(cl, b) / Ts_s for b in (CLASSIC_500K, CLASSIC_1M)]
         load_fd = 100.0 * sample_time_s(fd, FD_1M_5M) / Ts_s
-        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_pages_per_agent, aggregate) for b in BUSES]
+        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_period, aggregate) for b in BUSES]
         nz = "/".join(str(seq_values(k, blocks, aggregate)) for k in sorted(set(own)))
         lines.append(f"| {n} | {M} | {nz} | {n_cl:g} | {loads[0]:.1f} % | {loads[1]:.1f} % | "
                      f"{n_fd + n_fdc:g} ({n_fd:g} + {n_fdc:g}) | {load_fd:.1f} % | {pmax[0]} / {pmax[1]} / {pmax[2]} |")
@@ -282,21 +286,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--blocks", type=int, default=10, help="input blocks N (default 10)")
     ap.add_argument("--iterations", type=int, default=3, help="coordination iterations p (default 3)")
     ap.add_argument("--ts", type=float, default=0.01, help="sample time, s (default 0.01)")
-    ap.add_argument("--status-pages", type=float, default=1.0,
-                    help="STATUS pages per agent per sample (default 1)")
+    ap.add_argument("--status-period", type=int, default=1,
+                    help="the setting status_period: samples between two STATUS pages of an agent (default 1)")
     ap.add_argument("--aggregate", action="store_true",
                     help="the setting seq_aggregate = 1: SEQ carries the first block per motor and block means")
     args = ap.parse_args(argv)
     if args.table:
         print(f"Worst-case bus load, N = {args.blocks} blocks, p = {args.iterations} iterations, "
-              f"Ts = {args.ts * 1e3:g} ms, {args.status_pages:g} status page(s) per agent per sample"
+              f"Ts = {args.ts * 1e3:g} ms, status_period = {args.status_period}"
               f"{', seq_aggregate = 1' if args.aggregate else ''}:\n")
-        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_pages, args.aggregate))
+        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_period, args.aggregate))
         return 0
     for n in args.motors:
         M = max(1, n // 2)
         for b in BUSES:
-            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_pages, args.aggregate)
+            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_period, args.aggregate)
             print(f"n={n} M={M} {b.name}: " + ", ".join(f"{f.name} {f.count:g}" for f in fr) +
                   f" -> {100.0 * sample_time_s(fr, b) / args.ts:.1f} %")
     return 0
