@@ -54,8 +54,10 @@ follows the encoding without re-implementing it.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from .. import _schema
@@ -278,6 +280,69 @@ def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: 
     return "\n".join(lines)
 
 
+# ---- the sequential chain against Ts ---------------------------------------------------------------
+
+COUNTS_FILE = Path(__file__).resolve().parents[4] / "firmware" / "bench" / "baseline" / "cortex-m4f.json"
+M4F_HZ, M4F_CPI = 168e6, (1.5, 2.5)   # docs/hil.md, "CPI": an STM32F42x, the range of the QP kernel
+
+
+@dataclass(frozen=True)
+class Counts:
+    """Instructions of one agent call at n_z = 20 (n_own = 2, N = 10), from `make count` (the M4F bench)."""
+
+    begin: int
+    iterate: int
+    commit: int
+    what: str
+
+
+def bench_counts(path: Path = COUNTS_FILE, configuration: str = "default settings") -> Counts:
+    """The counts of firmware/bench/baseline/cortex-m4f.json (written by `make count-baseline`)."""
+    d = json.loads(path.read_text())["configurations"][configuration]
+    c = d["counts"]
+    return Counts(int(c["(b) agent begin, max"]), int(c["(b) agent iterate, max"]), int(c["(b) agent commit, max"]),
+                  f"{configuration}: {d['controller']}")
+
+
+def critical_path_s(agents: int, iterations: int, counts: Counts, cpi: float, hz: float, bus: Bus,
+                    blocks: int = 10, aggregate: bool = True) -> float:
+    """One sample's sequential chain (docs/protocol.md "Critical path"): SYNC and MEAS on the bus, the
+    slowest begin, M p iterates each followed by its SEQ frames (agent i's iteration p waits for agent
+    i-1's), the slowest commit and its SETPOINT. Agents of 2 motors (n = 2 M), the calls at `counts`."""
+    n = 2 * agents
+    fd = bus.fd
+    fr = frames_per_sample(n, agents, blocks, iterations, fd, 1, aggregate)
+    t_bus = {f.name: bus.frame_time_s(f.length, f.fd) for f in fr}
+    meas = sum(f.count * bus.frame_time_s(f.length, f.fd) for f in fr if f.name == "MEAS")
+    seq = sum(f.count * bus.frame_time_s(f.length, f.fd) for f in fr if f.name == "SEQ") / (agents * iterations)
+    setpoint = sum(f.count * bus.frame_time_s(f.length, f.fd) for f in fr if f.name == "SETPOINT") / agents
+    t_call = cpi / hz
+    return (t_bus["SYNC"] + meas + counts.begin * t_call + agents * iterations * (counts.iterate * t_call + seq)
+            + counts.commit * t_call + setpoint)
+
+
+def critical_table(counts: Counts, Ts_s: float = 0.01, bus: Bus = FD_1M_5M, blocks: int = 10,
+                   max_agents: int = 16, load_limit_pct: float = 50.0, status_period: int = 5) -> str:
+    """Markdown table: for M = 1..max_agents (n = 2 M), the critical path at p = 3 and the largest p that
+    closes within Ts (chain and bus load <= load_limit_pct, seq_aggregate = 1), at the CPI range."""
+    lines = [f"| n | M | chain at p = 3, CPI {M4F_CPI[0]:g} / {M4F_CPI[1]:g} | largest p closing "
+             f"(chain <= Ts, load <= {load_limit_pct:g} %), CPI {M4F_CPI[0]:g} / {M4F_CPI[1]:g} | load at p = 3 |",
+             "|---|---|---|---|---|"]
+    for M in range(1, max_agents + 1):
+        n = 2 * M
+        chain = [critical_path_s(M, 3, counts, c, M4F_HZ, bus, blocks) for c in M4F_CPI]
+        best = []
+        for c in M4F_CPI:
+            ok = [p for p in range(1, _schema.PROTO_MAX_ITERATIONS + 1)
+                  if critical_path_s(M, p, counts, c, M4F_HZ, bus, blocks) <= Ts_s
+                  and load_pct(n, M, blocks, p, bus, Ts_s, status_period, True) <= load_limit_pct]
+            best.append(str(max(ok)) if ok else "-")
+        load3 = load_pct(n, M, blocks, 3, bus, Ts_s, status_period, True)
+        lines.append(f"| {n} | {M} | {chain[0] * 1e3:.2f} / {chain[1] * 1e3:.2f} ms | {best[0]} / {best[1]} | "
+                     f"{load3:.1f} % |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tbmhil.bus.busload",
                                  description="Worst-case bus load of the protocol.")
@@ -290,7 +355,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="the setting status_period: samples between two STATUS pages of an agent (default 1)")
     ap.add_argument("--aggregate", action="store_true",
                     help="the setting seq_aggregate = 1: SEQ carries the first block per motor and block means")
+    ap.add_argument("--critical-path", action="store_true",
+                    help="the sequential chain M p (iterate + SEQ) against Ts from the M4F bench counts "
+                         "(firmware/bench/baseline/cortex-m4f.json), n = 2 M, FD 1/5 Mbit/s, seq_aggregate = 1")
+    ap.add_argument("--counts", default="default settings",
+                    help="configuration of the counts file (default 'default settings'; 'qp_online = 1')")
     args = ap.parse_args(argv)
+    if args.critical_path:
+        counts = bench_counts(configuration=args.counts)
+        print(f"Critical path on {FD_1M_5M.name}, Ts = {args.ts * 1e3:g} ms, {M4F_HZ / 1e6:g} MHz, counts per call "
+              f"(begin / iterate / commit) {counts.begin} / {counts.iterate} / {counts.commit} instructions "
+              f"({counts.what}), status_period = {args.status_period}:\n")
+        print(critical_table(counts, args.ts, FD_1M_5M, args.blocks, status_period=args.status_period))
+        return 0
     if args.table:
         print(f"Worst-case bus load, N = {args.blocks} blocks, p = {args.iterations} iterations, "
               f"Ts = {args.ts * 1e3:g} ms, status_period = {args.status_period}"
