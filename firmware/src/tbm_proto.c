@@ -79,20 +79,21 @@ static uint8_t fd_len_for(int bytes, uint8_t dbc_len)
     return dbc_len;
 }
 
-/* Whether len is a length the receiver accepts for a layout: the DBC's, or for the right-sized FD
- * layouts (MEAS_FD, SEQ_FD, SETPOINT_FD) a valid FD length from 8 bytes up to the DBC's. */
-static int len_ok(tbm_codec_layout_id_t lid, uint8_t dbc_len, uint8_t len)
+/* Whether len is a length the receiver accepts for a layout whose DBC length is dbc_len: that one,
+ * or a valid FD length from 8 bytes up to it (a right-sized MEAS_FD, SEQ_FD or SETPOINT_FD chunk;
+ * a classic layout has no FD length below its at most 8 bytes, so it keeps exactly its own). */
+static int len_ok(uint8_t dbc_len, uint8_t len)
 {
     unsigned i;
     if (len == dbc_len) {
         return 1;
     }
-    if (lid != TBM_CODEC_LAYOUT_MEAS_FD && lid != TBM_CODEC_LAYOUT_SEQ_FD && lid != TBM_CODEC_LAYOUT_SETPOINT_FD) {
-        return 0;
+    if (len > dbc_len) {
+        return 0; /* longer than the DBC's: not the frame it defines */
     }
     for (i = 0u; i < sizeof(fd_lengths); ++i) {
         if (fd_lengths[i] == len) {
-            return len < dbc_len;
+            return 1;
         }
     }
     return 0;
@@ -782,7 +783,7 @@ tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, ui
     if ((f->fd != 0u) != (l->fd != 0u)) {
         return verdict(rx, TBM_RX_BAD_FD);
     }
-    if (!len_ok(lid, l->length, f->len)) {
+    if (!len_ok(l->length, f->len)) {
         return verdict(rx, TBM_RX_BAD_LENGTH);
     }
     if (f->data[0] != tbm_proto_crc8(f->id, f->data, f->len)) {

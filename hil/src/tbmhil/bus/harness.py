@@ -783,8 +783,10 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     M = len(owners)
     ids = list(range(1, M + 1))
-    procs = AgentProcesses([], ids, log_dir=bc.agent_log_dir, ready_timeout_s=60.0 if in_vm() else 20.0,
-                           cpus=cpus)
+    # the agents build their caches at start, all at once: a VM's emulated CPUs need about M / 2 times as
+    # long for M agents as for two (16 agents did not get ready within 60 s in the VM)
+    ready_s = (60.0 if in_vm() else 20.0) * max(1.0, M / 2)
+    procs = AgentProcesses([], ids, log_dir=bc.agent_log_dir, ready_timeout_s=ready_s, cpus=cpus)
     procs.argvs = [agent_argv(exe, AgentSpec(i, tuple(m + 1 for m in owners[i - 1])), iface=bc.iface, fd=bc.fd,
                               agents=M, n_motors=cfg.motors, coordination=cfg.coordination,
                               iterations=cfg.iterations, meas_timeout_ms=meas_ms, step_timeout_ms=step_ms,
