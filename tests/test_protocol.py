@@ -471,8 +471,19 @@ def test_frames_per_sample_and_load() -> None:
     bits = 95 + 68 * 135 + 0.01 * 135
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M) == pytest.approx(100 * bits / 1e6 / 0.01)
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_500K) == pytest.approx(2 * 100 * bits / 1e6 / 0.01)
-    fd = {f.name: f.count for f in busload.frames_per_sample(32, 16, 10, 3, fd=True)}
+    fd: dict[str, float] = {}
+    lengths: dict[str, set[int]] = {}
+    for f in busload.frames_per_sample(32, 16, 10, 3, fd=True):   # a message may come in several lengths
+        fd[f.name] = fd.get(f.name, 0) + f.count
+        lengths.setdefault(f.name, set()).add(f.length)
     assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 2, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
+    # right-sized: 35 measurement values in 64 + 16 bytes, 20 sequence values in 48, 2 setpoints in 8
+    assert lengths["MEAS"] == {64, 16} and lengths["SEQ"] == {48} and lengths["SETPOINT"] == {8}
+    agg = busload.frames_per_sample(32, 16, 10, 3, fd=True, status_period=5, aggregate=True)
+    assert {f.length for f in agg if f.name == "SEQ"} == {32}   # 11 values: 4 + 22 bytes -> 32
+    assert sum(f.count for f in agg if f.name == "STATUS") == 4  # ceil(16 / 5)
+    assert busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M, status_period=5, aggregate=True) < \
+        busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M, aggregate=True) < busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M)
     # the load of the frames the encoder actually produces for one sample equals the model
     for kind, bus in (("classic", busload.CLASSIC_1M), ("fd", busload.FD_1M_5M)):
         enc = protocol.Encoder()
@@ -502,3 +513,18 @@ def test_busload_cli_table() -> None:
     rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [int(row.split("|")[1]) for row in rows] == [4, 8, 16, 32]
     assert "92.8 %" in rows[0]   # n = 4 at 1 Mbit/s, checked by hand in test_frames_per_sample_and_load
+
+
+def test_critical_path_model() -> None:
+    """The chain of one sample: SYNC, MEAS, begin, M p (iterate + SEQ), commit, SETPOINT (n = 2 M)."""
+    counts = busload.Counts(begin=1000, iterate=50000, commit=500, what="test")
+    bus = busload.FD_1M_5M
+    t = bus.frame_time_s
+    # M = 1 (n = 2), p = 1: MEAS 5 values in 16 bytes, SEQ 11 values in 32, SETPOINT 2 in 8
+    want = t(4) + t(16, True) + (1000 + 50000 + 500) * 2.0 / 100e6 + t(32, True) + t(8, True)
+    assert busload.critical_path_s(1, 1, counts, 2.0, 100e6, bus) == pytest.approx(want, rel=1e-12)
+    # every further agent or iteration adds one iterate and one SEQ hop
+    hop = 50000 * 2.0 / 100e6 + t(32, True)
+    assert busload.critical_path_s(1, 3, counts, 2.0, 100e6, bus) == pytest.approx(want + 2 * hop, rel=1e-12)
+    c = busload.bench_counts()   # the M4F bench's baseline, as make count-baseline wrote it
+    assert c.iterate > c.begin > 0 and c.commit > 0

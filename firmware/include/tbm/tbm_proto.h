@@ -23,8 +23,12 @@
  *   latched trip), 0x07F CONFIG, 0x080 SYNC,
  *   0x100 + a SETPOINT of agent a (0x140 + a FD), 0x180 MEAS (0x1C0 FD),
  *   0x200 + a SEQ of agent a (0x240 + a FD), 0x600 + a STATUS of agent a.
- * Lengths are fixed per identifier (the DBC's): SYNC 4, TRIP/FAULT/RESET 6, other classic frames 8,
- * FD frames 64 bytes. CONFIG, SYNC, TRIP/FAULT, RESET and STATUS are classic frames on either bus kind.
+ * Lengths: the classic frames have the DBC's, fixed per identifier (SYNC 4, TRIP/FAULT/RESET 6,
+ * the others 8). The FD frames (MEAS_FD, SEQ_FD, SETPOINT_FD; DBC length 64) are right-sized: a
+ * chunk goes out in the smallest CAN FD length (8, 12, 16, 20, 24, 32, 48, 64) holding its header
+ * and values, and the receiver accepts any of those lengths up to 64 (check 3), decoding the value
+ * slots within the frame (tbm_msg_t.n_values). CONFIG, SYNC, TRIP/FAULT, RESET and STATUS are
+ * classic frames on either bus kind.
  *
  * Configuration: the supervisor sends CONFIG (the protocol version and tbm_proto_config_hash() of
  * the configuration it expects) before the SYNC of its first sample and of every
@@ -33,7 +37,8 @@
  *
  * Receiver checks of tbm_proto_decode(), in this order (the first failing one is the verdict):
  *   1. identifier in the DBC, else TBM_RX_UNKNOWN_ID;  2. FD flag as in the DBC, else TBM_RX_BAD_FD;
- *   3. length as in the DBC, else TBM_RX_BAD_LENGTH;  4. CRC, else TBM_RX_BAD_CRC;
+ *   3. length as in the DBC (FD: a CAN FD length from 8 bytes up to it), else TBM_RX_BAD_LENGTH;
+ *   4. CRC, else TBM_RX_BAD_CRC;
  *   5. multiplexer value (MEAS chunk, STATUS page) defined in the DBC, else TBM_RX_UNKNOWN_ID;
  *   6. alive counter: delta = (counter - last) mod 16 of this identifier; the first frame of an
  *      identifier is accepted; delta 0 (repeated) is TBM_RX_BAD_COUNTER; delta 1..3 (up to two
@@ -125,8 +130,9 @@ typedef struct {
     uint8_t chunk;           /**< chunk index (MEAS, SEQ, SETPOINT) or page (STATUS) */
     uint8_t iteration;       /**< SEQ: iteration p (1..15) */
     uint8_t flags;           /**< SEQ: TBM_SEQ_FLAG_*; SYNC: TBM_SYNC_FLAG_*; TRIP/FAULT: 1 = trip */
-    uint8_t n_values;        /**< value slots of the frame (SEQ, SETPOINT: 2 classic / 30 FD, padding
-                                  zero; MEAS: the values the chunk defines, see tbm_proto_meas_add) */
+    uint8_t n_values;        /**< value slots within the frame (SEQ, SETPOINT: 2 classic, up to 30 FD as
+                                  its length holds, padding zero; MEAS: the values the chunk defines
+                                  within the frame, see tbm_proto_meas_add) */
     tbm_real_t values[TBM_PROTO_VALUES_FD];
     uint16_t code;           /**< TRIP/FAULT: tbm_fault_t; RESET: tbm_reset_reason_t */
     uint16_t detail;         /**< TRIP/FAULT/RESET: code-specific detail */
