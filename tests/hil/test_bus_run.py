@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tbmhil.bus import protocol
+from tbmhil.bus import busload, protocol
 from tbmhil.bus.agents import agent_path
 from tbmhil.bus.canlog import read_candump
 from tbmhil.bus.harness import BusConfig, BusError, run_bus
@@ -103,6 +103,33 @@ def test_lockstep_eight_motors_four_agents_matches_sim(report: dict[str, Any]) -
     _assert_identical(t, ref)
     assert s["faults"] == 0, s["fault_list"]                 # no agent timeout fired
     assert t.extra["bus.frames.setpoint"].min() == 4          # one per agent (2 motors: 1 chunk)
+
+
+# Issue 10 item 3: 32 motors, 16 agents, CAN FD, p_max = 3, the compact encoding (aggregated sequences,
+# right-sized FD frames, one STATUS page per agent every 5 samples). The load is measured from the frames
+# seen on vcan0 (worst-case stuffing of each frame's real length), deterministic in lockstep.
+BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5}
+BUSLOAD_LIMIT_PCT = 50.0
+
+
+def test_lockstep_32_motors_16_agents_fd_bus_load(report: dict[str, Any]) -> None:
+    """n = 32 over M = 16 agent processes: lockstep == sim bit for bit, the measured load <= 50 % and <= the
+    model's worst case (every iteration sent)."""
+    cfg = _cfg(motors=32, agents=16, duration_s=1.0, fd=True, controller=dict(BUSLOAD_32))
+    result = run_bus(cfg, BusConfig(fd=True))
+    s = _assert_clean(result)
+    ref = run_sim(_cfg(motors=32, agents=16, duration_s=1.0, fd=True, controller=dict(BUSLOAD_32)))
+    t = result.trace
+    model = busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M, 0.01, BUSLOAD_32["status_period"], True)
+    report.update(samples=t.steps, bus_load_pct=round(s["bus_load_pct"], 2), model_worst_pct=round(model, 2),
+                  frames_per_sample=s["frames_per_sample"], mean_iterations_bus=s["mean_iterations_used"],
+                  mean_iterations_sim=float(np.mean(ref.iterations_used)), wall_time_s=s["wall_time_s"])
+    assert t.torque_set.shape[1] == 32 and len(result.agent_exit_codes) == 16
+    _assert_identical(t, ref)
+    assert s["faults"] == 0, s["fault_list"]
+    assert s["bus_load_bitrate"] == busload.FD_1M_5M.name
+    assert 0.0 < s["bus_load_pct"] <= model
+    assert s["bus_load_pct"] <= BUSLOAD_LIMIT_PCT
 
 
 def test_lockstep_is_deterministic(report: dict[str, Any]) -> None:

@@ -783,9 +783,9 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     M = len(owners)
     ids = list(range(1, M + 1))
-    # the agents build their caches at start, all at once: a VM's emulated CPUs need about M / 2 times as
-    # long for M agents as for two (16 agents did not get ready within 60 s in the VM)
-    ready_s = (60.0 if in_vm() else 20.0) * max(1.0, M / 2)
+    # the agents build their caches at start, all at once, each at a cost that grows with n (n = 32: 1.5 s
+    # on the host, 0.04 s at n = 8): 16 agents of n = 32 were not ready within 480 s in the VM
+    ready_s = (60.0 if in_vm() else 20.0) * max(1.0, M / 2) * max(1.0, cfg.motors / 8)
     procs = AgentProcesses([], ids, log_dir=bc.agent_log_dir, ready_timeout_s=ready_s, cpus=cpus)
     procs.argvs = [agent_argv(exe, AgentSpec(i, tuple(m + 1 for m in owners[i - 1])), iface=bc.iface, fd=bc.fd,
                               agents=M, n_motors=cfg.motors, coordination=cfg.coordination,
