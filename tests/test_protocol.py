@@ -482,8 +482,9 @@ def test_frames_per_sample_and_load() -> None:
     agg = busload.frames_per_sample(32, 16, 10, 3, fd=True, status_period=5, aggregate=True)
     assert {f.length for f in agg if f.name == "SEQ"} == {32}   # 11 values: 4 + 22 bytes -> 32
     assert sum(f.count for f in agg if f.name == "STATUS") == 4  # ceil(16 / 5)
-    assert busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M, status_period=5, aggregate=True) < \
-        busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M, aggregate=True) < busload.load_pct(32, 16, 10, 3, busload.FD_1M_5M)
+    fd_bus = busload.FD_1M_5M
+    assert busload.load_pct(32, 16, 10, 3, fd_bus, status_period=5, aggregate=True) < \
+        busload.load_pct(32, 16, 10, 3, fd_bus, aggregate=True) < busload.load_pct(32, 16, 10, 3, fd_bus)
     # the load of the frames the encoder actually produces for one sample equals the model
     for kind, bus in (("classic", busload.CLASSIC_1M), ("fd", busload.FD_1M_5M)):
         enc = protocol.Encoder()
