@@ -420,3 +420,23 @@ def test_sim_outputs_land_whole(cli: Any, tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "o" / "s.json").read_text())["steps"] == 20
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["s.json", "t.csv"]
+
+
+def test_loopback_lockstep_with_the_compact_encoding_equals_sim() -> None:
+    """seq_aggregate and status_period over the harness on the loopback bus (the nodes' real frames):
+    lockstep waits for a STATUS page only from the agents due one, the nodes get the lockstep SYNC period
+    (the realtime timeouts of M = 8 at p_max = 3 would not fit one SEQ frame), and the setpoints equal sim."""
+    from tbmhil.bus import busload
+    from tbmhil.bus.harness import BusConfig, run_bus
+    from tbmhil.output.trace import summarize
+    from tbmhil.simulation.loop import SimConfig, run_sim
+    ctl = {"seq_aggregate": 1, "status_period": 5}
+    kw: dict[str, Any] = dict(scenario="set3", duration_s=0.3, plant="linear", motors=16, agents=8, iterations=3,
+                              fd=True, controller=ctl)
+    r = run_bus(SimConfig(**kw), BusConfig(fd=True, loopback=True))
+    ref = run_sim(SimConfig(**kw))
+    assert np.array_equal(r.trace.torque_set, ref.torque_set)
+    s = summarize(r.trace)
+    assert s["faults"] == 0 and s["frames_rejected"]["total"] == 0
+    model = busload.load_pct(16, 8, 10, 3, busload.FD_1M_5M, 0.01, 5, True)
+    assert 0.0 < s["bus_load_pct"] <= model

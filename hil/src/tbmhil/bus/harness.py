@@ -499,7 +499,10 @@ class BusController:
         self.open = True
         self._sp = [[] for _ in range(self.M)]
         self._sp_done = [False] * self.M
-        self._st_done = [False] * self.M
+        # the setting status_period P: agent a sends its STATUS page in the samples with (k + a) mod P = 0
+        # (tbm_bus.c); in the others lockstep does not wait for one
+        P = max(1, int(self.cfg.controller.get("status_period", 1)))
+        self._st_done = [(k + a) % P != 0 for a in range(self.M)]
         self._cnt_done = [False] * self.M
 
     def _complete(self) -> bool:
@@ -824,7 +827,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
         from .loopback import LoopbackBus
         bus = LoopbackBus(drive, settings, bc.kind, int(round(meas_ms * 1e3)), int(round(step_ms * 1e3)), cfg.Ts_s,
                           [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS],
-                          seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib)
+                          seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib,
+                          sync_period_us=int(round(1e3 * (bc.sync_period_ms() or 0.0))))
     meta: dict[str, Any] = {
         "precision": "float", "transport": "loopback (virtual time)" if bc.loopback else transport_name(bc.iface),
         "iface": bc.iface, "timing": bc.timing,

@@ -47,11 +47,12 @@ class LoopbackBus:
 
     def __init__(self, drive: native.DriveParams, settings: Any, kind: str, meas_timeout_us: int,
                  step_timeout_us: int, Ts_s: float, faults: list[Fault] | None = None, seed: int = 0,
-                 run_end_s: float = float("inf"), lib: native.Lib | None = None) -> None:
+                 run_end_s: float = float("inf"), lib: native.Lib | None = None, sync_period_us: int = 0) -> None:
         self.lib = lib = lib or native.load()
         self.drive, self.settings, self.kind = drive, settings, kind
         self.fd = kind == "fd"
         self.timeouts = (int(meas_timeout_us), int(step_timeout_us))
+        self.sync_period_us = int(sync_period_us)   # the nodes' SYNC period (0: Ts), as tbm-agent --sync-period-ms
         self.Ts = float(Ts_s)
         self.run_end = run_end_s
         self.model = busload.FD_1M_5M if self.fd else busload.CLASSIC_500K
@@ -102,7 +103,8 @@ class LoopbackBus:
     # -- nodes --------------------------------------------------------------------------------------
 
     def _node(self, a: int) -> native.BusNode:
-        return native.BusNode(self.drive, self.settings, a, self.kind, *self.timeouts, lib=self.lib, build=self.build)
+        return native.BusNode(self.drive, self.settings, a, self.kind, *self.timeouts, lib=self.lib, build=self.build,
+                              sync_period_us=self.sync_period_us)
 
     def _us(self) -> int:
         return int(round(self.now * 1e6)) & UINT32_MAX

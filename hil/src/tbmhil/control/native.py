@@ -1020,7 +1020,7 @@ class BusNode:
     (us, wrapping). Used by the loopback bus of `tbm-hil run --loopback` (tbmhil.bus.loopback)."""
 
     def __init__(self, params: DriveParams, settings: Any, agent_id: int, kind: str, meas_timeout_us: int,
-                 step_timeout_us: int, lib: Lib | None = None, build: Any = None) -> None:
+                 step_timeout_us: int, lib: Lib | None = None, build: Any = None, sync_period_us: int = 0) -> None:
         self.lib = lib = lib or load()
         self.agent = Agent(params, settings, agent_id, lib, build)
         self.id = int(agent_id)
@@ -1029,6 +1029,7 @@ class BusNode:
         bs.kind = _kind(kind)
         bs.meas_timeout_us = int(meas_timeout_us)
         bs.step_timeout_us = int(step_timeout_us)
+        bs.sync_period_us = int(sync_period_us)   # 0: the agent's Ts; lockstep: the longest a sample may take
         self.c = lib.BusNode()
         lib.check(lib.dll.tbm_bus_init(C.byref(self.c), C.byref(self.agent.c), C.byref(bs)), "tbm_bus_init")
         self._f = lib.CanFrame()
