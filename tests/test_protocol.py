@@ -146,8 +146,10 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
     rel = 1e-6 if not clib.double else 1e-12
     muxes = set()
     for f in frames:
-        assert f.id == m.frame_id and len(f.data) == m.length and f.fd == bool(m.is_fd)
-        sig = m.decode(f.data, decode_choices=False)          # cantools, strict length
+        # FD chunks right-sized (the smallest FD length holding their values), everything else the DBC length
+        assert f.id == m.frame_id and f.fd == bool(m.is_fd)
+        assert len(f.data) == m.length or (m.is_fd and len(f.data) in (8, 12, 16, 20, 24, 32, 48))
+        sig = m.decode(protocol.padded(f.data, m), decode_choices=False)   # cantools, strict length
         verdict, c = p.decode(f, 1000 + m.frame_id)
         assert verdict == "ok" and c is not None
         py = protocol.decode(protocol.Frame(f.id, f.data, f.fd))
@@ -253,9 +255,12 @@ def _all_frames() -> list[protocol.Frame]:
 
 
 def test_candump_log_decodes_completely(tmp_path: Path) -> None:
+    # `cantools decode` insists on the DBC length: the right-sized FD chunks (docs/protocol.md) go in
+    # padded with zeros to it, as a CAN FD controller pads a DLC; the API below takes them as sent
     frames = _all_frames()
+    padded = [protocol.Frame(f.id, protocol.padded(f.data, DB.get_message_by_frame_id(f.id)), f.fd) for f in frames]
     canlog = CanLog("vcan0")     # python-can's CanutilsLogWriter, as `tbm-hil run --log X.log` writes
-    for i, f in enumerate(frames):
+    for i, f in enumerate(padded):
         canlog.add(0.001 * i, f, rx=True)
     canlog.write(tmp_path / "tbm.log")
     log = (tmp_path / "tbm.log").read_text()
@@ -279,7 +284,8 @@ def test_candump_log_decodes_completely(tmp_path: Path) -> None:
     assert len(parsed) == len(frames)
     for fr, f in zip(parsed, frames):
         assert (fr.frame_id, fr.data) == (f.id, f.data)
-        DB.decode_message(fr.frame_id, fr.data)   # strict: raises on any mismatch
+        m = DB.get_message_by_frame_id(fr.frame_id)
+        m.decode(protocol.padded(fr.data, m))   # strict: raises on any mismatch
 
 
 def test_python_can_and_socketcan_conversion() -> None:
@@ -492,8 +498,20 @@ def test_frames_per_sample_and_load() -> None:
     bits = 95 + 68 * 135 + 0.01 * 135
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M) == pytest.approx(100 * bits / 1e6 / 0.01)
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_500K) == pytest.approx(2 * 100 * bits / 1e6 / 0.01)
-    fd = {f.name: f.count for f in busload.frames_per_sample(32, 16, 10, 3, fd=True)}
+    fd: dict[str, float] = {}
+    lengths: dict[str, set[int]] = {}
+    for f in busload.frames_per_sample(32, 16, 10, 3, fd=True):   # a message may come in several lengths
+        fd[f.name] = fd.get(f.name, 0) + f.count
+        lengths.setdefault(f.name, set()).add(f.length)
     assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 2, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
+    # right-sized: 35 measurement values in 64 + 16 bytes, 20 sequence values in 48, 2 setpoints in 8
+    assert lengths["MEAS"] == {64, 16} and lengths["SEQ"] == {48} and lengths["SETPOINT"] == {8}
+    agg = busload.frames_per_sample(32, 16, 10, 3, fd=True, status_period=5, aggregate=True)
+    assert {f.length for f in agg if f.name == "SEQ"} == {32}   # 11 values: 4 + 22 bytes -> 32
+    assert sum(f.count for f in agg if f.name == "STATUS") == 4  # ceil(16 / 5)
+    fd_bus = busload.FD_1M_5M
+    assert busload.load_pct(32, 16, 10, 3, fd_bus, status_period=5, aggregate=True) < \
+        busload.load_pct(32, 16, 10, 3, fd_bus, aggregate=True) < busload.load_pct(32, 16, 10, 3, fd_bus)
     # the load of the frames the encoder actually produces for one sample equals the model
     for kind, bus in (("classic", busload.CLASSIC_1M), ("fd", busload.FD_1M_5M)):
         enc = protocol.Encoder()
@@ -523,3 +541,18 @@ def test_busload_cli_table() -> None:
     rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [int(row.split("|")[1]) for row in rows] == [4, 8, 16, 32]
     assert "92.8 %" in rows[0]   # n = 4 at 1 Mbit/s, checked by hand in test_frames_per_sample_and_load
+
+
+def test_critical_path_model() -> None:
+    """The chain of one sample: SYNC, MEAS, begin, M p (iterate + SEQ), commit, SETPOINT (n = 2 M)."""
+    counts = busload.Counts(begin=1000, iterate=50000, commit=500, what="test")
+    bus = busload.FD_1M_5M
+    t = bus.frame_time_s
+    # M = 1 (n = 2), p = 1: MEAS 5 values in 16 bytes, SEQ 11 values in 32, SETPOINT 2 in 8
+    want = t(4) + t(16, True) + (1000 + 50000 + 500) * 2.0 / 100e6 + t(32, True) + t(8, True)
+    assert busload.critical_path_s(1, 1, counts, 2.0, 100e6, bus) == pytest.approx(want, rel=1e-12)
+    # every further agent or iteration adds one iterate and one SEQ hop
+    hop = 50000 * 2.0 / 100e6 + t(32, True)
+    assert busload.critical_path_s(1, 3, counts, 2.0, 100e6, bus) == pytest.approx(want + 2 * hop, rel=1e-12)
+    c = busload.bench_counts()   # the M4F bench's baseline, as make count-baseline wrote it
+    assert c.iterate > c.begin > 0 and c.commit > 0

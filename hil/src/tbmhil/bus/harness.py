@@ -584,7 +584,10 @@ class BusController:
             self.drives.begin_sample()
         self._sp = [[] for _ in range(self.M)]
         self._sp_done = [False] * self.M
-        self._st_done = [False] * self.M
+        # the setting status_period P: agent a sends its STATUS page in the samples with (k + a) mod P = 0
+        # (tbm_bus.c); in the others lockstep does not wait for one
+        P = max(1, int(self.cfg.controller.get("status_period", 1)))
+        self._st_done = [(k + a) % P != 0 for a in range(self.M)]
         self._cnt_done = [False] * self.M
 
     def _complete(self) -> bool:
@@ -886,8 +889,10 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     M = len(owners)
     ids = list(range(1, M + 1))
-    procs = AgentProcesses([], ids, log_dir=bc.agent_log_dir, ready_timeout_s=60.0 if in_vm() else 20.0,
-                           cpus=cpus)
+    # the agents build their caches at start, all at once, each at a cost that grows with n (n = 32: 1.5 s
+    # on the host, 0.04 s at n = 8): 16 agents of n = 32 were not ready within 480 s in the VM
+    ready_s = (60.0 if in_vm() else 20.0) * max(1.0, M / 2) * max(1.0, cfg.motors / 8)
+    procs = AgentProcesses([], ids, log_dir=bc.agent_log_dir, ready_timeout_s=ready_s, cpus=cpus)
     procs.argvs = [agent_argv(exe, AgentSpec(i, tuple(m + 1 for m in owners[i - 1])), iface=bc.iface, fd=bc.fd,
                               agents=M, n_motors=cfg.motors, coordination=cfg.coordination,
                               iterations=cfg.iterations, meas_timeout_ms=meas_ms, step_timeout_ms=step_ms,
@@ -938,7 +943,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
         from .loopback import LoopbackBus
         bus = LoopbackBus(drive, settings, bc.kind, int(round(meas_ms * 1e3)), int(round(step_ms * 1e3)), cfg.Ts_s,
                           [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS],
-                          seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib)
+                          seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib,
+                          sync_period_us=int(round(1e3 * (bc.sync_period_ms() or 0.0))))
     meta: dict[str, Any] = {
         "precision": "float", "transport": "loopback (virtual time)" if bc.loopback else transport_name(bc.iface),
         "iface": bc.iface, "timing": bc.timing,

@@ -815,6 +815,7 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_pack_meas": (i32, [P(lib.ProtoTx), i32, u16, P(lib.Meas), i32, fp, i32]),
         "tbm_proto_pack_seq": (i32, [P(lib.ProtoTx), i32, i32, u16, i32, u8, real_p, i32, fp, i32]),
         "tbm_proto_pack_setpoint": (i32, [P(lib.ProtoTx), i32, i32, u16, real_p, i32, fp, i32]),
+        "tbm_proto_seq_values": (i32, [i32, i32, i32]),
         "tbm_proto_pack_status": (i32, [P(lib.ProtoTx), i32, u16, P(lib.ProtoStatus), fp, i32]),
         "tbm_proto_pack_status_page": (i32, [P(lib.ProtoTx), i32, u16, i32, P(lib.ProtoStatus), fp]),
         "tbm_proto_pack_fault": (i32, [P(lib.ProtoTx), i32, u16, i32, i32, u16, fp]),
@@ -903,6 +904,10 @@ class Proto:
 
     def frames_needed(self, kind: str, msg_type: str, values: int) -> int:
         return int(self.lib.dll.tbm_proto_frames_needed(_kind(kind), PROTO_MSG_TYPES.index(msg_type), int(values)))
+
+    def seq_values(self, n_own: int, n_blocks: int, aggregate: bool) -> int:
+        """tbm_proto_seq_values: values of an agent's SEQ (aggregate: first block + block means)."""
+        return int(self.lib.dll.tbm_proto_seq_values(int(n_own), int(n_blocks), 1 if aggregate else 0))
 
     def frame_id(self, msg_type: str, kind: str, source: int) -> int:
         return int(self.lib.dll.tbm_proto_id(PROTO_MSG_TYPES.index(msg_type), _kind(kind), int(source)))
@@ -1046,7 +1051,7 @@ class BusNode:
     (us, wrapping). Used by the loopback bus of `tbm-hil run --loopback` (tbmhil.bus.loopback)."""
 
     def __init__(self, params: DriveParams, settings: Any, agent_id: int, kind: str, meas_timeout_us: int,
-                 step_timeout_us: int, lib: Lib | None = None, build: Any = None) -> None:
+                 step_timeout_us: int, lib: Lib | None = None, build: Any = None, sync_period_us: int = 0) -> None:
         self.lib = lib = lib or load()
         self.agent = Agent(params, settings, agent_id, lib, build)
         self.id = int(agent_id)
@@ -1055,6 +1060,7 @@ class BusNode:
         bs.kind = _kind(kind)
         bs.meas_timeout_us = int(meas_timeout_us)
         bs.step_timeout_us = int(step_timeout_us)
+        bs.sync_period_us = int(sync_period_us)   # 0: the agent's Ts; lockstep: the longest a sample may take
         self.c = lib.BusNode()
         lib.check(lib.dll.tbm_bus_init(C.byref(self.c), C.byref(self.agent.c), C.byref(bs)), "tbm_bus_init")
         self._f = lib.CanFrame()
