@@ -100,7 +100,7 @@ PORT_LIB      = $(if $(PORT_SRCS),$(BUILD)/host/libtbm_port_linux.a)
 APP_BINS      = $(patsubst $(APP_DIR)/%.c,$(BUILD)/host/bin/%,$(APP_SRCS))
 
 .PHONY: all setup venv unity apt-setup check check-callgraph check-symbols check-encapsulation check-schema unit lint \
-        pytest hil hil-setup vm-setup test \
+        pytest hil hil-long hil-setup vm-setup test \
         cross cross-toolchain count count-gate count-baseline bench-tools bench bench-venv pil-setup pil pil-test demo faults degraded clean distclean help FORCE
 
 all: $(LIB_FLOAT_SO) $(LIB_FLOAT_A) $(LIB_DOUBLE_SO) $(LIB_DOUBLE_A) $(APP_BINS)
@@ -344,7 +344,9 @@ vm-setup:
 
 # HIL tests over vcan0 (pytest -m hil): natively where the kernel has SocketCAN, else all of them
 # in ONE virtme-ng VM boot (python -m tbmhil.bus.vm). Says which; fails if none ran.
-HIL_PYTEST = $(VENV)/bin/python -m pytest -q -m hil -p no:cacheprovider $(PYTEST_ARGS) $(PYTEST_DIR)
+# HIL_MARK: which HIL tests; `make hil-long` runs the long ones (marker long, more than 30 min in the VM).
+HIL_MARK ?= hil and not long
+HIL_PYTEST = $(VENV)/bin/python -m pytest -q -m '$(HIL_MARK)' -p no:cacheprovider $(PYTEST_ARGS) $(PYTEST_DIR)
 hil: all setup hil-setup vm-setup pil-setup
 	@set +e; cd "$(CURDIR)"; \
 	if $(VENV)/bin/python -c "import sys; from tbmhil.bus import vm; ok, why = vm.can_support('vcan0'); print('hil: ' + why); sys.exit(0 if ok else 1)"; then \
@@ -359,6 +361,10 @@ hil: all setup hil-setup vm-setup pil-setup
 	fi; \
 	if [ "$$rc" -eq 5 ]; then echo "hil: no HIL tests were collected; failing" >&2; exit 1; fi; \
 	exit $$rc
+
+# The long HIL tests (n = 32 over 16 agent processes on vcan0, docs/hil.md): not part of `make test`.
+hil-long:
+	$(MAKE) hil HIL_MARK='hil and long'
 
 # sanitize, fuzz-short and mutants: quality.mk (docs/quality.md)
 test: check unit lint sanitize fuzz-short mutants count-gate pytest pil-test hil
@@ -621,7 +627,8 @@ help:
 	@echo "make unit              Unity tests tests/unit/test_*.c, each against the float and the double library; fails on a failure, crash or missing summary"
 	@echo "make lint              first setup; ruff and mypy on hil/src (strict) and tests/"
 	@echo "make pytest            pytest tests/ without the HIL and PIL tests (-m 'not hil and not pil'; the vm tests boot virtme-ng VMs; the wheel is built and installed into a fresh venv); first all, setup, hil-setup, vm-setup, pil-setup"
-	@echo "make hil               HIL tests (pytest -m hil) over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup, pil-setup"
+	@echo "make hil               HIL tests (pytest -m 'hil and not long') over vcan0, natively or all in one virtme-ng VM where the kernel has no SocketCAN; first all, setup, hil-setup, vm-setup, pil-setup"
+	@echo "make hil-long          the long HIL tests (marker long: n = 32 over 16 agents, more than 30 min in the VM), as make hil; not part of make test"
 	@echo "make test              = check + unit + lint + sanitize + fuzz-short + mutants + count-gate + pytest + pil-test + hil (CI: .ci/run runs make test and make cross)"
 	@echo "make unit-asan         first unity; the Unity tests under ASan+UBSan with gcc (quality.mk)"
 	@echo "make unit-asan-clang   first unity, clang-deps; the Unity tests under ASan+UBSan with clang"

@@ -112,6 +112,7 @@ BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5}
 BUSLOAD_LIMIT_PCT = 50.0
 
 
+@pytest.mark.long
 def test_lockstep_32_motors_16_agents_fd_bus_load(report: dict[str, Any]) -> None:
     """n = 32 over M = 16 agent processes: lockstep == sim bit for bit, the measured load <= 50 % and <= the
     model's worst case (every iteration sent)."""
