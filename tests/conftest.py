@@ -67,7 +67,8 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "vm: boots a virtme-ng VM from the host (~30 s per boot)")
     config.addinivalue_line("markers", "hil: needs SocketCAN (vcan0): `make hil` runs these natively or in one VM")
     config.addinivalue_line("markers", "pil: starts qemu-system-arm with the PIL images: `make pil-test` runs these")
-    config.addinivalue_line("markers", "long: a HIL test of more than 30 min in the VM: `make hil-long` runs these, `make hil` not")
+    config.addinivalue_line("markers", "long: a HIL test of more than 30 min in the VM: `make hil-long` runs these, "
+                                       "`make hil` not")
 
 
 @pytest.fixture(scope="session")
