@@ -541,57 +541,14 @@ static void fgm_update(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
 /* Block metric (tbm_qp.h): with a_i = v_i - ub_i and b_i = v_i - lb_i, clamp(v_i - rho, lb_i, ub_i)
  * = v_i - clamp(rho, a_i, b_i), so F(rho) = rho + r sum_i clamp(rho, a_i, b_i): increasing
  * (1 + r m > 0: P_b positive definite), linear between its breakpoints {a_i, b_i} and of slope 1
- * outside them. lo is the largest breakpoint with F <= 0, hi the smallest with F > 0: adjacent,
- * the root between them. A NaN v gives a NaN rho, which the clamps that follow map into the box. */
-static tbm_real_t block_shift(const tbm_real_t *a, const tbm_real_t *b, int m, tbm_real_t r)
+ * outside them. root_between() takes F at the breakpoints x: lo is the largest with F <= 0, hi the
+ * smallest with F > 0, adjacent, and the root lies between them (or beyond the outermost one, on
+ * slope 1). A NaN v gives a NaN rho, which the clamps that follow map into the box. */
+static tbm_real_t root_between(const tbm_real_t *x, const tbm_real_t *fx, int count)
 {
-    tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
-    int have_lo = 0, have_hi = 0, e, j;
-    for (e = 0; e < 2 * m; ++e) {
-        const tbm_real_t x = e < m ? a[e] : b[e - m];
-        tbm_real_t h = (tbm_real_t)0, fx;
-        for (j = 0; j < m; ++j) {
-            h += clamp(x, a[j], b[j]);
-        }
-        fx = x + r * h;
-        if (fx <= (tbm_real_t)0) {
-            if (!have_lo || x > lo) {
-                lo = x;
-                flo = fx;
-                have_lo = 1;
-            }
-        } else if (!have_hi || x < hi) {
-            hi = x;
-            fhi = fx;
-            have_hi = 1;
-        }
-    }
-    if (!have_lo) {
-        return hi - fhi;
-    }
-    if (!have_hi) {
-        return lo - flo;
-    }
-    return fhi > flo ? lo - flo * (hi - lo) / (fhi - flo) : lo;
-}
-
-/* block_shift() for m = 2, written out: clamp(a_i, a_i, b_i) = a_i, so F at each breakpoint needs
- * the other variable's clamp only. */
-static tbm_real_t block_shift2(tbm_real_t a0, tbm_real_t b0, tbm_real_t a1, tbm_real_t b1, tbm_real_t r)
-{
-    tbm_real_t x[4];
-    tbm_real_t fx[4];
     tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
     int have_lo = 0, have_hi = 0, e;
-    x[0] = a0;
-    x[1] = b0;
-    x[2] = a1;
-    x[3] = b1;
-    fx[0] = a0 + r * (a0 + clamp(a0, a1, b1));
-    fx[1] = b0 + r * (b0 + clamp(b0, a1, b1));
-    fx[2] = a1 + r * (a1 + clamp(a1, a0, b0));
-    fx[3] = b1 + r * (b1 + clamp(b1, a0, b0));
-    for (e = 0; e < 4; ++e) {
+    for (e = 0; e < count; ++e) {
         if (fx[e] <= (tbm_real_t)0) {
             if (!have_lo || x[e] > lo) {
                 lo = x[e];
@@ -611,6 +568,40 @@ static tbm_real_t block_shift2(tbm_real_t a0, tbm_real_t b0, tbm_real_t a1, tbm_
         return lo - flo;
     }
     return fhi > flo ? lo - flo * (hi - lo) / (fhi - flo) : lo;
+}
+
+/* F at the 2m breakpoints, then root_between(). */
+static tbm_real_t block_shift(const tbm_real_t *a, const tbm_real_t *b, int m, tbm_real_t r)
+{
+    tbm_real_t x[2 * TBM_QP_METRIC_MAX_M];
+    tbm_real_t fx[2 * TBM_QP_METRIC_MAX_M];
+    int e, j;
+    for (e = 0; e < 2 * m; ++e) {
+        tbm_real_t h = (tbm_real_t)0;
+        x[e] = e < m ? a[e] : b[e - m];
+        for (j = 0; j < m; ++j) {
+            h += clamp(x[e], a[j], b[j]);
+        }
+        fx[e] = x[e] + r * h;
+    }
+    return root_between(x, fx, 2 * m);
+}
+
+/* block_shift() for m = 2, written out: clamp(a_i, a_i, b_i) = a_i, so F at each breakpoint needs
+ * the other variable's clamp only. */
+static tbm_real_t block_shift2(tbm_real_t a0, tbm_real_t b0, tbm_real_t a1, tbm_real_t b1, tbm_real_t r)
+{
+    tbm_real_t x[4];
+    tbm_real_t fx[4];
+    x[0] = a0;
+    x[1] = b0;
+    x[2] = a1;
+    x[3] = b1;
+    fx[0] = a0 + r * (a0 + clamp(a0, a1, b1));
+    fx[1] = b0 + r * (b0 + clamp(b0, a1, b1));
+    fx[2] = a1 + r * (a1 + clamp(a1, a0, b0));
+    fx[3] = b1 + r * (b1 + clamp(b1, a0, b0));
+    return root_between(x, fx, 4);
 }
 
 /* Block metric: z = argmin over the box of ||z - v||_P, v = y - P^-1 g / L (tbm_qp.h), block by
