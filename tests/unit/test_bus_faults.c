@@ -416,7 +416,9 @@ static void test_chunks_of_two_iterations_do_not_combine(void)
 
 /* On FD a chunk has 30 slots; agent 0's 10 values leave 20 of padding, which must not land in the
  * next agents' slices. Node 3 still collects its measurements when agents 2 and 0 send (their
- * sequences are kept until its sample starts); agent 2's sequence must survive agent 0's frame. */
+ * sequences are kept until its sample starts); agent 2's sequence must survive agent 0's frame.
+ * The project's packer sends right-sized FD frames (no padding); agent 0's frame is sent here at
+ * the DBC's full 64 bytes, zero slots after its values, as another packer may send it. */
 static void test_chunk_padding_stays_in_the_senders_slice(void)
 {
     tbm_can_frame_t f[TBM_PROTO_MAX_FRAMES];
@@ -430,9 +432,12 @@ static void test_chunk_padding_stays_in_the_senders_slice(void)
         to_node(3, &f[c], 110u);
     }
     count = forge_seq(0, 0, 1, 0.5, TBM_BUS_FD, f);
-    for (c = 0; c < count; ++c) {
-        to_node(3, &f[c], 120u);
-    }
+    TEST_ASSERT_EQUAL_INT(1, count);
+    TEST_ASSERT_TRUE(f[0].len < 64u);
+    memset(&f[0].data[f[0].len], 0, 64u - (size_t)f[0].len);
+    f[0].len = 64u;
+    f[0].data[0] = tbm_proto_crc8(f[0].id, f[0].data, f[0].len);
+    to_node(3, &f[0], 120u);
     meas_node(3, 0, -1, 130u);
     TEST_ASSERT_TRUE(slice_is(3, 0, 0.5));
     TEST_ASSERT_TRUE(slice_is(3, 2, 0.75));
