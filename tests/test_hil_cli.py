@@ -152,7 +152,9 @@ def test_log_round_trip_sorted_with_direction(tmp_path: Path, ext: str) -> None:
         assert (m.arbitration_id, bytes(m.data), bool(m.is_fd)) == (f.id, f.data, f.fd)
         assert bool(m.bitrate_switch) == f.fd
         assert m.is_rx == (i % 2 == 1), (ext, i)
-        db.decode_message(m.arbitration_id, bytes(m.data))   # strict: raises on a wrong length or layout
+        # strict: raises on a wrong layout; a right-sized FD frame padded to the DBC length (docs/protocol.md)
+        msg = db.get_message_by_frame_id(m.arbitration_id)
+        db.decode_message(m.arbitration_id, protocol.padded(bytes(m.data), msg))
     times = [m.timestamp for m in back]
     assert times == sorted(times) and times[-1] - times[0] == pytest.approx((len(frames) - 1) * 1e-3, abs=1e-5)
     if ext == ".log":
