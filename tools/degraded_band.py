@@ -41,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from doc_block import write_block  # tools/doc_block.py (this directory is on sys.path)
 
 from tbmhil.bus.harness import BusConfig, run_bus
 from tbmhil.control import native
@@ -184,13 +185,8 @@ def main() -> int:
         Path(a.json).write_text(json.dumps(results, indent=1) + "\n")
     if a.doc:
         doc = Path(a.doc)
-        body = doc.read_text()
-        if BEGIN not in body or END not in body:
-            print(f"degraded: {doc} has no {BEGIN} ... {END} markers", file=sys.stderr)
+        if not write_block(doc, BEGIN, END, text, "degraded"):
             return 1
-        pre, rest = body.split(BEGIN, 1)
-        _, post = rest.split(END, 1)
-        doc.write_text(f"{pre}{BEGIN}\n{text}\n{END}{post}")
         print(f"degraded: wrote the table into {doc}", file=sys.stderr)
     return 0
 

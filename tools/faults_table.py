@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from doc_block import write_block  # tools/doc_block.py (this directory is on sys.path)
+
 from tbmhil.bus.harness import BusConfig, run_bus
 from tbmhil.control import native
 from tbmhil.output.trace import summarize, write_summary
@@ -138,13 +140,8 @@ def main() -> int:
                  f"violations {bases['sim']['violations']} / {bases['run']['violations']}.")
     table = "\n".join([head, *rows, "", base_line])
     doc = Path(a.doc)
-    text = doc.read_text()
-    if BEGIN not in text or END not in text:
-        print(f"faults: {doc} has no {BEGIN} ... {END} markers", file=sys.stderr)
+    if not write_block(doc, BEGIN, END, table, "faults"):
         return 1
-    pre, rest = text.split(BEGIN, 1)
-    _, post = rest.split(END, 1)
-    doc.write_text(f"{pre}{BEGIN}\n{table}\n{END}{post}")
     print(f"faults: wrote the table of {len(rows)} faults into {doc}", file=sys.stderr)
     return 0
 
