@@ -264,7 +264,7 @@ static const abi_field_t superv_config_fields[] = {
     ABI_FIELD(tbm_superv_config_t, T_N_Nm),
     ABI_FIELD(tbm_superv_config_t, T_max_Nm),
     ABI_FIELD(tbm_superv_config_t, overload_Nm),
-    ABI_FIELD(tbm_superv_config_t, overload_time_s),
+    ABI_FIELD(tbm_superv_config_t, overload_time_us),
     ABI_FIELD(tbm_superv_config_t, omega_min_rad_s),
     ABI_FIELD(tbm_superv_config_t, omega_max_rad_s),
     ABI_FIELD(tbm_superv_config_t, overspeed_margin_rad_s),
@@ -272,8 +272,8 @@ static const abi_field_t superv_config_fields[] = {
 
 static const abi_field_t superv_fields[] = {
     ABI_FIELD(tbm_superv_t, cause),
-    ABI_FIELD(tbm_superv_t, at_s),
-    ABI_FIELD(tbm_superv_t, over_s),
+    ABI_FIELD(tbm_superv_t, at_us),
+    ABI_FIELD(tbm_superv_t, over_us),
     ABI_FIELD(tbm_superv_t, tripped),
     ABI_FIELD(tbm_superv_t, trips),
     ABI_FIELD(tbm_superv_t, ref_clamped),

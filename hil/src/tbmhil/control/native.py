@@ -17,6 +17,7 @@ package's own copy (tbmhil/_lib/, in a wheel), else ``build/host/libtbm.so`` and
 from __future__ import annotations
 
 import ctypes as C
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -105,7 +106,7 @@ class Lib:
         if problems:
             raise RuntimeError(f"binding out of date with {path}: " + "; ".join(problems)
                                + " (regenerate with tools/gen_schema.py and rebuild the library)")
-        dbl, i32 = C.c_double, C.c_int
+        dbl, i32, u32 = C.c_double, C.c_int, C.c_uint32
 
         P = C.POINTER
         real_p = P(real)
@@ -142,12 +143,12 @@ class Lib:
             "tbm_agent_limits": (i32, [P(self.Agent), real_p]),
             "tbm_agent_plaus": (i32, [P(self.Agent), P(self.Plaus)]),
             "tbm_superv_config_default": (i32, [P(self.SupervConfig), P(self.Params)]),
-            "tbm_superv_set_rated": (i32, [P(self.SupervConfig), i32, dbl]),
+            "tbm_superv_set_rated": (i32, [P(self.SupervConfig), i32, real]),
             "tbm_superv_init": (None, [P(self.Superv)]),
-            "tbm_superv_step": (i32, [P(self.Superv), P(self.SupervConfig), dbl, dbl, real_p, real]),
+            "tbm_superv_step": (i32, [P(self.Superv), P(self.SupervConfig), u32, u32, real_p, real]),
             "tbm_superv_ref": (real, [P(self.Superv), P(self.SupervConfig), real]),
             "tbm_superv_check_setpoints": (i32, [P(self.Superv), P(self.SupervConfig), real_p]),
-            "tbm_superv_drive_fault": (i32, [P(self.Superv), P(self.SupervConfig), i32, dbl]),
+            "tbm_superv_drive_fault": (i32, [P(self.Superv), P(self.SupervConfig), i32, u32]),
             "tbm_trip_cause_str": (C.c_char_p, [i32]),
             "tbm_agent_info": (i32, [P(self.Agent), P(self.AgentInfo)]),
             "tbm_coord_init": (i32, [P(self.Coord), P(P(self.Agent)), i32, i32]),
@@ -714,6 +715,11 @@ class Coordinator:
         return [a.facts() for a in self.agents]
 
 
+def _us(t_s: float) -> int:
+    """A time in s as the C clocks take it: integer us, wrapping at 2^32 (tbm_superv.h, tbm_bus.h)."""
+    return round(t_s * 1e6) & 0xFFFFFFFF
+
+
 class Supervisor:
     """The machine's supervisor (tbm_superv.h) as the harness runs it: the trip rule on the drives'
     measured torques and omega_m, the output limit on the reference, the setpoint violations."""
@@ -737,26 +743,30 @@ class Supervisor:
         return float(self.lib.dll.tbm_superv_ref(C.byref(self.st), C.byref(self.cfg), ref_rad_s))
 
     def step(self, t_s: float, dt_s: float, torque_meas_Nm: ArrayLike, omega_m: float) -> None:
+        """One sample at t_s lasting dt_s (s): the rule in C, whose clock is integer us (tbm_superv.h;
+        t_us wraps like a node's now_us, the trips keep t_s)."""
         before = [int(self.st.cause[i]) for i in range(self.n)]
         t = self.lib.real_array(torque_meas_Nm, self.n)
-        if self.lib.dll.tbm_superv_step(C.byref(self.st), C.byref(self.cfg), t_s, dt_s, self.lib.ptr(t),
-                                        omega_m) < 0:
+        if not dt_s >= 0.0 or not math.isfinite(dt_s):
+            raise ValueError(f"tbm_superv_step: bad dt_s {dt_s}")
+        if self.lib.dll.tbm_superv_step(C.byref(self.st), C.byref(self.cfg), _us(t_s), round(dt_s * 1e6),
+                                        self.lib.ptr(t), omega_m) < 0:
             raise ValueError("tbm_superv_step: bad arguments")
         for i in range(self.n):
             c = int(self.st.cause[i])
             if c != before[i] and c != 0:
                 self.trips.append({"motor": i + 1, "cause": str(self.lib.dll.tbm_trip_cause_str(c).decode()),
-                                   "at_s": float(self.st.at_s[i])})
+                                   "at_s": float(t_s)})
 
     def drive_fault(self, motor: int, t_s: float) -> bool:
         """Motor `motor` (0-based)'s drive reports a fault (the CiA 402 statusword's fault bit) at t_s:
         latched as the trip cause "drive fault" (tbm_superv_drive_fault); True if it tripped now."""
-        r = int(self.lib.dll.tbm_superv_drive_fault(C.byref(self.st), C.byref(self.cfg), int(motor), float(t_s)))
+        r = int(self.lib.dll.tbm_superv_drive_fault(C.byref(self.st), C.byref(self.cfg), int(motor), _us(t_s)))
         if r < 0:
             raise ValueError(f"tbm_superv_drive_fault: bad motor {motor}")
         if r:
             self.trips.append({"motor": motor + 1, "cause": str(self.lib.dll.tbm_trip_cause_str(
-                int(self.st.cause[motor])).decode()), "at_s": float(self.st.at_s[motor])})
+                int(self.st.cause[motor])).decode()), "at_s": float(t_s)})
         return bool(r)
 
     def check_setpoints(self, setpoint_Nm: ArrayLike) -> int:
