@@ -181,6 +181,18 @@ static tbm_err_t init_drives(tbm_bus_node_t *n)
     return TBM_OK;
 }
 
+/* The trip rule on the own motors: the design's T_N for each, their setpoint limits. */
+static tbm_err_t init_rule(tbm_bus_node_t *n)
+{
+    tbm_real_t tmax[TBM_MAX_MOTORS];
+    int i;
+    for (i = 0; i < n->info.n_own; ++i) {
+        tmax[i] = n->info.T_max_Nm[n->info.own_motor[i]];
+    }
+    tbm_superv_init(&n->rule);
+    return tbm_superv_config_init(&n->rule_cfg, n->info.n_own, tmax);
+}
+
 void tbm_bus_settings_default(tbm_bus_settings_t *s)
 {
     if (s == NULL) {
@@ -297,6 +309,10 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     tbm_proto_rx_init(&node->rx);
     node->state = TBM_BUS_IDLE;
     node->status.mode = (uint8_t)agent->settings.mode;
+    err = init_rule(node);
+    if (err != TBM_OK) {
+        return err;
+    }
     return init_drives(node);
 }
 
@@ -785,6 +801,56 @@ static void count_silence(tbm_bus_node_t *n)
     }
 }
 
+/* The trip rule of Remark 1 on the own motors, at a SYNC the node runs (tbm_bus.h). Time: integer
+ * us, the SYNC numbers' gap times Ts (exact, no FPU needed: 500 samples of 10 ms are 5 s on every
+ * build; lockstep HIL paces SYNC by the agents, so the wall clock between SYNCs is not the
+ * machine's time); a gap beyond TBM_PROTO_SYNC_MAX_GAP is a renumbering and counts one sample. */
+static void trip_rule(tbm_bus_node_t *n, uint32_t now_us)
+{
+    tbm_trip_cause_t before[TBM_MAX_MOTORS];
+    uint32_t gap = 1u;
+    int i, tripped;
+    if (n->rule_armed) {
+        gap = (uint32_t)(uint16_t)(n->sample - n->rule_sample);
+        if (gap < 1u || gap > TBM_PROTO_SYNC_MAX_GAP) {
+            gap = 1u;
+        }
+    }
+    n->rule_armed = 1u;
+    n->rule_sample = n->sample;
+    for (i = 0; i < n->info.n_own; ++i) {
+        before[i] = n->rule.cause[i];
+        if (n->cia402) {
+            const tbm_real_t t = tbm_cia402_torque_Nm(&n->drive[i]);
+            if (isfinite(t)) {
+                n->rule_torque_Nm[i] = t; /* unknown (no or a stale TPDO): the last known torque */
+            }
+        } else {
+            n->rule_torque_Nm[i] = n->last_setpoint_Nm[i]; /* native drives: what they were told */
+        }
+    }
+    /* omega_m 0: OVERSPEED is the machine supervisor's (tbm_bus.h) */
+    tripped = tbm_superv_step(&n->rule, &n->rule_cfg, now_us, gap * n->info.Ts_us, n->rule_torque_Nm,
+                              (tbm_real_t)0);
+    if (tripped <= 0) {
+        return;
+    }
+    for (i = 0; i < n->info.n_own; ++i) {
+        if (n->rule.cause[i] != before[i]) {
+            const int m = n->info.own_motor[i];
+            tbm_can_frame_t f;
+            if (tbm_proto_pack_fault(&n->tx, own_id(n), n->sample, 1, TBM_FAULT_DRIVE_TORQUE,
+                                     (uint16_t)(((uint32_t)m << 8) | (uint32_t)n->rule.cause[i]), &f) == 1) {
+                queue(n, &f, 1);
+                inc8(&n->status.faults);
+            }
+            n->ev.drive_trip = m + 1;
+        }
+    }
+    n->trip_code = (uint16_t)TBM_FAULT_DRIVE_TORQUE;
+    enter_stop(n, TBM_BUS_STOP_TRIP, now_us);
+}
+
 static tbm_err_t start_sample(tbm_bus_node_t *n, uint16_t sample, uint8_t flags, uint32_t now_us)
 {
     if (n->state == TBM_BUS_WAIT_UPSTREAM || n->state == TBM_BUS_WAIT_ROUND) {
@@ -937,7 +1003,13 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             node->stop = (uint8_t)TBM_BUS_STOP_NONE; /* a valid SYNC again: bumpless restart */
             node->join = 1u;
         }
-        return start_sample(node, msg.sample, msg.flags, now_us);
+        {
+            const tbm_err_t err = start_sample(node, msg.sample, msg.flags, now_us);
+            if (err == TBM_OK) {
+                trip_rule(node, now_us);
+            }
+            return err;
+        }
     case TBM_MSG_MEAS:
         if (node->state == TBM_BUS_MEAS && tbm_proto_meas_add(&node->meas, &msg)) {
             return begin_sample(node, now_us);
@@ -975,6 +1047,12 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
             node->join = 1u; /* the model stood still: restart from the next measurements */
             node->ev.trip_reset = 1;
             node->ev.reset_reason = (int)msg.code;
+            {
+                int i; /* the rule's latches and time above 0.8 T_N restart with the node */
+                for (i = 0; i < node->info.n_own; ++i) {
+                    (void)tbm_superv_reset_trip(&node->rule, &node->rule_cfg, i);
+                }
+            }
         }
         if (msg.code != (uint16_t)TBM_RESET_NONE && msg.code < (uint16_t)TBM_RESET_REASON_COUNT_) {
             /* the operator's reset also gives the own drives their fault resets again */
@@ -1163,6 +1241,26 @@ void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us)
     } else {
         /* off the bus anyway (no CONFIG with this node's hash): nothing to stop */
     }
+}
+
+tbm_err_t tbm_bus_set_rated(tbm_bus_node_t *node, int motor, tbm_real_t T_N_Nm)
+{
+    int i;
+    if (node == NULL) {
+        return TBM_ERR_NULL;
+    }
+    for (i = 0; i < node->info.n_own; ++i) {
+        if (node->info.own_motor[i] == motor) {
+            if (!(T_N_Nm > (tbm_real_t)0) || !isfinite(T_N_Nm)) {
+                return TBM_ERR_PARAM;
+            }
+            if (T_N_Nm < node->info.T_max_Nm[motor]) {
+                return TBM_ERR_LIMITS;
+            }
+            return tbm_superv_set_rated(&node->rule_cfg, i, T_N_Nm);
+        }
+    }
+    return TBM_ERR_SIZE;
 }
 
 void tbm_bus_fail(tbm_bus_node_t *node, uint16_t detail)

@@ -134,6 +134,7 @@ static const char msg_fault_10[] = "trip latched; setpoints ramp to 0 until rese
 static const char msg_fault_11[] = "the node stops on an error";
 static const char msg_fault_12[] = "implausible measurements";
 static const char msg_fault_13[] = "a CiA 402 drive reports a fault";
+static const char msg_fault_14[] = "drive torque above the rated limits (Remark 1)";
 static const char msg_fault_unknown[] = "unknown fault";
 static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_0,
@@ -150,6 +151,7 @@ static const char *const fault_msg[TBM_FAULT_CODE_COUNT_] = {
     msg_fault_11,
     msg_fault_12,
     msg_fault_13,
+    msg_fault_14,
 };
 
 const char *tbm_fault_str(tbm_fault_t fault)

@@ -42,6 +42,8 @@ static int live[MAX_NODES];
 static tbm_proto_tx_t sup_tx;
 static tbm_proto_rx_t sup_rx;          /* the supervisor / drives, listening to every node */
 static uint32_t now_us;
+static int tpdo_on;                    /* 1: the drives send their TPDO1 (tpdo_pm) before each SYNC */
+static int16_t tpdo_pm[N_MOT];         /* each drive's actual torque 0x6077, per mille of 1875 N m */
 
 /* What the supervisor saw in one sample. */
 typedef struct {
@@ -82,6 +84,7 @@ static void make_nodes(int n_agents, tbm_mode_t mode)
     tbm_proto_tx_init(&sup_tx);
     tbm_proto_rx_init(&sup_rx);
     now_us = T0_US;
+    tpdo_on = 0;
 }
 
 static void observe(const tbm_can_frame_t *f, uint16_t k, seen_t *s)
@@ -185,6 +188,16 @@ static void sample(uint16_t k, const tbm_meas_t *m, seen_t *s)
     now_us = T0_US + (uint32_t)k * TS_US;
     if (k % TBM_PROTO_CONFIG_PERIOD == 0u) {
         TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_config(&sup_tx, k, hash, &frames[0]));
+        to_live(&frames[0], k, s);
+    }
+    for (c = 0; tpdo_on && c < N_MOT; ++c) {
+        /* drive c's TPDO1: Operation enabled, the actual torque, speed 0 */
+        memset(&frames[0], 0, sizeof(frames[0]));
+        frames[0].id = tbm_cia402_tpdo_id(settings.drive_node_id_base + c);
+        frames[0].len = (uint8_t)TBM_CIA402_TPDO_LEN;
+        frames[0].data[0] = 0x37u;
+        frames[0].data[2] = (uint8_t)((uint16_t)tpdo_pm[c] & 0xFFu);
+        frames[0].data[3] = (uint8_t)((uint16_t)tpdo_pm[c] >> 8);
         to_live(&frames[0], k, s);
     }
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_sync(&sup_tx, k, k == 0u ? TBM_SYNC_FLAG_RESET : 0u, &frames[0]));
@@ -628,6 +641,18 @@ static void test_sync_finishes_an_unfinished_sample(void)
 
 /* ---- trips --------------------------------------------------------------------------------------- */
 
+/* Two sequential agents at the equilibrium for `samples` samples; returns motor 1's last setpoint. */
+static tbm_real_t run_two_agents(tbm_meas_t *m, seen_t *s, int samples)
+{
+    int k;
+    make_nodes(2, TBM_MODE_SEQUENTIAL);
+    equilibrium_meas(m, W0);
+    for (k = 0; k < samples; ++k) {
+        sample((uint16_t)k, m, s);
+    }
+    return s->torque[0];
+}
+
 /* A TRIP from the supervisor latches: FAULT SUPERVISOR, setpoints ramp to 0 at each SYNC and stay
  * there; a RESET without a reason changes nothing, one with a reason restarts at the next SYNC. */
 static void test_trip_latches_until_a_reset_with_a_reason(void)
@@ -637,12 +662,7 @@ static void test_trip_latches_until_a_reset_with_a_reason(void)
     tbm_can_frame_t f;
     tbm_real_t last;
     int k;
-    make_nodes(2, TBM_MODE_SEQUENTIAL);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 3; ++k) {
-        sample((uint16_t)k, &m, &s);
-    }
-    last = s.torque[0];
+    last = run_two_agents(&m, &s, 3);
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&sup_tx, 0xFF, 2, 1, TBM_FAULT_BUS_ERROR, 77, &f));
     memset(&s, 0, sizeof(s));
     send_sup(&f, &s);
@@ -706,6 +726,169 @@ static void test_local_trip_latches_every_node(void)
     TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_bus_trip(NULL, TBM_FAULT_NONE, 0, 0u));
 }
 
+/* ---- the trip rule of Remark 1 in the node (tbm_bus.h; tbm_superv.h) ------------------------------ */
+
+/* Two sequential agents with CiA 402 drives (motors 1, 2: agent 1; 3, 4: agent 2) whose TPDOs
+ * carry `pm` per mille of T_N = 1875 N m (0x6076 default). */
+static void make_cia402_nodes(int16_t pm)
+{
+    int i;
+    make_nodes(2, TBM_MODE_SEQUENTIAL);
+    settings.drives = (int)TBM_DRIVES_CIA402;
+    for (i = 0; i < M; ++i) {
+        make_node(i);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_config_hash(&params, &settings, &hash));
+    hash = tbm_proto_config_hash(hash);
+    for (i = 0; i < N_MOT; ++i) {
+        tpdo_pm[i] = pm;
+    }
+    tpdo_on = 1;
+}
+
+/* Above T_N at all (1001 per mille = 1876.9 N m > 1875 N m) trips PEAK at that SYNC, exactly T_N
+ * does not: the node's TRIP names the motor and the cause, the node latches and so does the other
+ * (TRIP_LATCHED); the node's other motor and the other node's motors are not tripped by the rule. */
+static void test_node_rule_peak_trips_its_motor_at_once(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    int k;
+    make_cia402_nodes(400);
+    equilibrium_meas(&m, W0);
+    for (k = 0; k < 3; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(0, s.trips[0] + s.trips[1]);
+    }
+    tpdo_pm[2] = 1000; /* exactly T_N */
+    sample(3, &m, &s);
+    TEST_ASSERT_EQUAL_INT(0, s.trips[1]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[1]));
+    tpdo_pm[2] = 1001;
+    sample(4, &m, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.trips[1]);
+    TEST_ASSERT_EQUAL_INT(1, s.faults[1][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT((2 << 8) | TBM_TRIP_PEAK, s.fault_detail[1][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT(4, s.fault_sample[1][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[1]));
+    TEST_ASSERT_EQUAL_UINT16(TBM_FAULT_DRIVE_TORQUE, nodes[1].trip_code);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_PEAK, nodes[1].rule.cause[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, nodes[1].rule.cause[1]);
+    /* the other node latches the TRIP it received, its own rule did not trip */
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_INT(0, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT((1 << 8) | TBM_FAULT_DRIVE_TORQUE, s.fault_detail[0][TBM_FAULT_TRIP_LATCHED]);
+    TEST_ASSERT_EQUAL_INT(0, nodes[0].rule.tripped);
+    /* latched: one TRIP, however long the torque stays above */
+    for (k = 5; k < 20; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(0, s.trips[1]);
+    }
+}
+
+/* Above 0.8 T_N (801 per mille = 1501.9 N m): the 500th sample above makes exactly 5 s and does not
+ * trip, the 501st trips OVERLOAD; a sample at exactly 0.8 T_N restarts the count; a motor held at
+ * exactly 0.8 T_N (800 per mille = 1500 N m) never trips. */
+static void test_node_rule_overload_after_more_than_five_seconds(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    int k;
+    make_cia402_nodes(800);
+    equilibrium_meas(&m, W0);
+    tpdo_pm[1] = 801;
+    for (k = 0; k < 499; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    tpdo_pm[1] = 800; /* 4.99 s above, then at the threshold: the count restarts */
+    sample(499, &m, &s);
+    tpdo_pm[1] = 801;
+    for (k = 500; k < 1000; ++k) { /* 500 samples above: exactly 5 s */
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT_MESSAGE(0, s.trips[0], "tripped at 5 s or less");
+    }
+    TEST_ASSERT_EQUAL_UINT32(5000000u, nodes[0].rule.over_us[1]);
+    TEST_ASSERT_EQUAL_UINT32(0u, nodes[0].rule.over_us[0]);
+    sample(1000, &m, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT((1 << 8) | TBM_TRIP_OVERLOAD, s.fault_detail[0][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_OVERLOAD, nodes[0].rule.cause[1]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, nodes[0].rule.cause[0]);
+    TEST_ASSERT_EQUAL_INT(0, nodes[1].rule.tripped);
+}
+
+/* After the trip the setpoints ramp from the last ones to 0 within stop_time (1 s) and stay there;
+ * the latch holds until a RESET with a reason, which clears the rule too: a torque still above T_N
+ * trips again at the next SYNC. */
+static void test_node_rule_trip_ramps_to_zero_and_latches_until_reset(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    tbm_can_frame_t f;
+    tbm_real_t from;
+    int k;
+    make_cia402_nodes(400);
+    equilibrium_meas(&m, W0);
+    for (k = 0; k < 5; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    from = nodes[0].last_setpoint_Nm[0];
+    TEST_ASSERT_TRUE(from > 100.0f);
+    tpdo_pm[0] = 1100;
+    sample(5, &m, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] <= from);
+    for (k = 6; k < 105; ++k) { /* 0.99 s after the trip: still ramping down */
+        const tbm_real_t before = nodes[0].last_setpoint_Nm[0];
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] <= before);
+    }
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] > 0.0f);
+    sample(105, &m, &s); /* 1 s after the trip: 0 on both own motors */
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] == 0.0f && nodes[0].last_setpoint_Nm[1] == 0.0f);
+    sample(106, &m, &s); /* the other node latched a few frames later: 0 at its next SYNC */
+    TEST_ASSERT_TRUE(nodes[1].last_setpoint_Nm[0] == 0.0f && nodes[1].last_setpoint_Nm[1] == 0.0f);
+    for (k = 107; k < 120; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(0, s.trips[0]);
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] == 0.0f);
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_reset(&sup_tx, 120, TBM_RESET_OPERATOR, 0, &f));
+    send_sup(&f, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_NONE, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_INT(0, nodes[0].rule.tripped);
+    sample(120, &m, &s); /* still above T_N: trips again */
+    TEST_ASSERT_EQUAL_INT(1, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_UINT32(2u, nodes[0].rule.trips);
+}
+
+/* Native drives: nothing on the bus measures their torque, so the node checks what it commands
+ * (its setpoints, <= T_max <= T_N): at the design's T_N = T_max / 0.8 never a trip; T_N per own
+ * motor, checked (finite, > 0, >= T_max), only for the node's own motors. */
+static void test_node_rule_native_checks_its_setpoints_and_rated_torque(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    int k;
+    (void)run_two_agents(&m, &s, 1);
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SIZE, tbm_bus_set_rated(&nodes[0], 2, (tbm_real_t)1875.0)); /* agent 2's */
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)NAN));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)INFINITY));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)-1.0));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)1499.0)); /* < T_max */
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_bus_set_rated(NULL, 1, (tbm_real_t)1875.0));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_set_rated(&nodes[1], 3, (tbm_real_t)1500.0)); /* = T_max */
+    TEST_ASSERT_TRUE(nodes[1].rule_cfg.overload_Nm[1] == (tbm_real_t)1200.0);
+    TEST_ASSERT_TRUE(nodes[1].rule_cfg.T_N_Nm[0] == (tbm_real_t)1875.0);
+    for (k = 1; k < 50; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    TEST_ASSERT_EQUAL_INT(0, s.trips[0] + s.trips[1]);
+    TEST_ASSERT_TRUE(nodes[1].rule_torque_Nm[1] > 100.0f);
+}
+
 /* Bus-off (tbm_bus_bus_off, what tbm_node_pass calls on the port's report): the stop at once; a
  * SYNC that reaches the node while it is still off does not resume it; the restart sends FAULT
  * BUS_ERROR (TBM_BUS_FAULT_BUS_OFF) and the next valid SYNC resumes it. A watchdog stop becomes a
@@ -717,12 +900,7 @@ static void test_bus_off_stops_and_the_restart_resumes(void)
     tbm_can_frame_t f;
     tbm_real_t last;
     int k;
-    make_nodes(2, TBM_MODE_SEQUENTIAL);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 3; ++k) {
-        sample((uint16_t)k, &m, &s);
-    }
-    last = s.torque[0];
+    last = run_two_agents(&m, &s, 3);
     TEST_ASSERT_TRUE(last > 100.0f);
     tbm_bus_bus_off(&nodes[0], 1, now_us);
     TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_BUS_OFF, tbm_bus_stop_state(&nodes[0]));
@@ -986,12 +1164,23 @@ static int emit_drive(void)
     return count_code(0, TBM_FAULT_DRIVE, 0);
 }
 
+static int emit_drive_torque(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    make_cia402_nodes(400);
+    tpdo_pm[0] = 1200; /* 2250 N m > T_N */
+    equilibrium_meas(&m, W0);
+    sample(0, &m, &s);
+    return s.faults[0][TBM_FAULT_DRIVE_TORQUE];
+}
+
 /* One scenario per fault code, in the schema's order: a new code without one fails to compile. */
 static const emit_fn EMITTERS[] = {
     NULL, /* NONE */
     emit_meas_timeout, emit_upstream_timeout, emit_qp_nonfinite, emit_bus_error, emit_rejects, emit_config,
     emit_supervisor, emit_sync_timeout, emit_agent_silent, emit_trip_latched, emit_node_error,
-    emit_plausibility, emit_drive,
+    emit_plausibility, emit_drive, emit_drive_torque,
 };
 typedef char emitters_cover_every_code[(sizeof(EMITTERS) / sizeof(EMITTERS[0]) == TBM_FAULT_CODE_COUNT_) ? 1 : -1];
 
@@ -1020,6 +1209,10 @@ int main(void)
     RUN_TEST(test_sync_finishes_an_unfinished_sample);
     RUN_TEST(test_trip_latches_until_a_reset_with_a_reason);
     RUN_TEST(test_local_trip_latches_every_node);
+    RUN_TEST(test_node_rule_peak_trips_its_motor_at_once);
+    RUN_TEST(test_node_rule_overload_after_more_than_five_seconds);
+    RUN_TEST(test_node_rule_trip_ramps_to_zero_and_latches_until_reset);
+    RUN_TEST(test_node_rule_native_checks_its_setpoints_and_rated_torque);
     RUN_TEST(test_faults_of_other_nodes_are_counted);
     RUN_TEST(test_bus_off_stops_and_the_restart_resumes);
     RUN_TEST(test_every_fault_code_is_emitted);

@@ -62,6 +62,19 @@
  *    ramp, SYNCs only keep the numbering; a RESET frame with a reason (not TBM_RESET_NONE) clears
  *    it and the node restarts bumplessly at the next SYNC.
  *
+ * The trip rule of Remark 1 on the own motors (tbm_superv.h, docs/safety.md): at every SYNC the
+ * node accepts while running, each own motor's drive torque is checked against its rated torque
+ * T_N (default TBM_SUPERV_T_N_DEFAULT_NM, per motor by tbm_bus_set_rated): above T_N trips PEAK,
+ * above 0.8 T_N for more than 5 s (the samples' time in integer us: the SYNC numbers' gap times
+ * the agent's Ts) trips OVERLOAD. The torque: with drives = cia402 the drive's measured torque
+ * (TPDO 0x6077; while unknown, the last known one: a silent drive is FAULT DRIVE's); with native
+ * drives nothing on the bus measures it, so the node checks the torque it commands (its last
+ * setpoints), and the measured torque is the machine supervisor's (the harness). OVERSPEED stays
+ * the machine supervisor's: the node's omega_m is the raw MEAS value, and a one-sample glitch of it
+ * must not stop the machine. A trip sends one TRIP (DRIVE_TORQUE, detail: motor << 8 |
+ * tbm_trip_cause_t) per own motor that tripped and latches like tbm_bus_trip (TBM_BUS_STOP_TRIP:
+ * the stop ramp, RESET with a reason clears it and the rule's state).
+ *
  * Never silent: FAULT REJECTS (detail: frames rejected since the last report) at the end of a
  * sample in which the E2E checks rejected frames; FAULT BUS_ERROR at the first CAN error of a
  * sample (tbm_bus_count_bus_error); FAULT NODE_ERROR from tbm_bus_fail before the port stops;
@@ -90,6 +103,7 @@
 
 #include "tbm/tbm_cia402.h"
 #include "tbm/tbm_proto.h"
+#include "tbm/tbm_superv.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -145,6 +159,8 @@ typedef struct {
     int drive_tpdo;             /**< 1 if a TPDO of an own CiA 402 drive arrived */
     int drive_fault;            /**< own motor (0-based, among all motors) + 1 of a CiA 402 drive fault
                                      begun in this call (FAULT DRIVE sent; 0: none) */
+    int drive_trip;             /**< own motor (0-based, among all motors) + 1 that the trip rule tripped
+                                     in this call (TRIP DRIVE_TORQUE sent; the last one if several; 0: none) */
 } tbm_bus_events_t;
 
 /** One agent node. Caller-owned; the agent must outlive the node. */
@@ -207,6 +223,11 @@ typedef struct {
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
     uint8_t cia402;                          /**< 1: setting drives = cia402 (RPDO1 per own motor, not SETPOINT) */
     tbm_cia402_drive_t drive[TBM_MAX_MOTORS]; /**< own motors' CiA 402 drives (index: own motor, 0..n_own-1) */
+    tbm_superv_config_t rule_cfg;            /**< the trip rule on the own motors (index: own motor) */
+    tbm_superv_t rule;                       /**< its state (latched causes, time above 0.8 T_N) */
+    tbm_real_t rule_torque_Nm[TBM_MAX_MOTORS]; /**< the torque each own drive was last checked at, N m */
+    uint16_t rule_sample;                    /**< sample of the rule's last step */
+    uint8_t rule_armed;                      /**< 1 once the rule ran */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
 
@@ -260,6 +281,12 @@ void tbm_bus_bus_off(tbm_bus_node_t *node, int off, uint32_t now_us);
 /** Raise a trip locally (e.g. the drive supervision of Remark 1): send TRIP (code, detail) from
  *  this agent and latch it like a received one. TBM_ERR_NULL, TBM_ERR_SETTING for a code out of range. */
 tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, uint32_t now_us);
+
+/** Rated torque T_N of own motor `motor` (0-based among all motors), N m, for the trip rule (file
+ *  comment): TBM_ERR_NULL, TBM_ERR_SIZE for a motor the node does not own, TBM_ERR_PARAM for a value
+ *  not finite or <= 0, TBM_ERR_LIMITS for a T_N below the motor's T_max (a setpoint the agent may
+ *  command would trip PEAK by itself). Call after tbm_bus_init, before the first SYNC. */
+tbm_err_t tbm_bus_set_rated(tbm_bus_node_t *node, int motor, tbm_real_t T_N_Nm);
 
 /** The node is about to stop on an error (the daemon before it exits, an image before it halts):
  *  queue FAULT NODE_ERROR with `detail` (e.g. the tbm_err_t) for the port to send. */

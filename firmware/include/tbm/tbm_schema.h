@@ -179,6 +179,7 @@ typedef enum {
     TBM_FAULT_NODE_ERROR,       /**< the node stops on an error (detail: the tbm_err_t or the port's error) */
     TBM_FAULT_PLAUSIBILITY,     /**< a measured signal failed its plausibility checks k samples in a row (detail: the signal, tbm_plaus.h) */
     TBM_FAULT_DRIVE,            /**< a CiA 402 drive of this agent faulted or went silent (detail: motor (0-based) << 8 | tbm_cia402_fault_t, tbm_cia402.h) */
+    TBM_FAULT_DRIVE_TORQUE,     /**< the node's trip rule (Remark 1, tbm_superv.h) tripped an own motor on its drive's torque: sent as TRIP (detail: motor (0-based) << 8 | tbm_trip_cause_t) */
     TBM_FAULT_CODE_COUNT_       /**< number of fault codes (not a code) */
 } tbm_fault_t;
 

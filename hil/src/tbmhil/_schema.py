@@ -141,6 +141,7 @@ FAULT_NAMES: tuple[str, ...] = (
     'node_error',
     'plausibility',
     'drive',
+    'drive_torque',
 )
 # tbm_reset_reason_t
 RESET_REASON_NAMES: tuple[str, ...] = (
@@ -447,7 +448,7 @@ ABI_FIXED: dict[str, int] = {
     'qp_status_count': 3,
     'msg_type_count': 10,
     'rx_class_count': 8,
-    'fault_code_count': 14,
+    'fault_code_count': 15,
     'reset_reason_count': 4,
     'trip_cause_count': 5,
     'bus_state_count': 4,
