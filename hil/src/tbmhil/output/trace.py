@@ -24,6 +24,8 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 
+from .. import _schema as schema
+
 __all__ = [
     "Trace",
     "Progress",
@@ -231,9 +233,7 @@ def summarize(trace: Trace) -> dict[str, Any]:
         "constraint_violations": violations,
         "violations": violations_0_tmax,
         "trips": list(meta.get("supervisor_trips", [])) + [
-            {"motor": int(f.get("detail", 0)), "cause": str(f.get("code", "")),
-             "at_s": float(f.get("sample", 0)) * float(meta.get("Ts_s", 0.01)), "source": f.get("source")}
-            for f in meta.get("fault_list", []) if f.get("type") == "trip"],
+            _bus_trip(f, float(meta.get("Ts_s", 0.01))) for f in meta.get("fault_list", []) if f.get("type") == "trip"],
         "omega_m_final": float(trace.omega_m[-1]),
         "omega_m_ref_final": float(trace.omega_m_ref[-1]),
         "omega_p_final": [float(v) for v in trace.omega_p[-1, :]],
@@ -250,6 +250,19 @@ def summarize(trace: Trace) -> dict[str, Any]:
     summary: dict[str, Any] = _plain(meta)
     summary.update(computed)
     return summary
+
+
+def _bus_trip(f: dict[str, Any], Ts_s: float) -> dict[str, Any]:
+    """A TRIP frame the harness received as a summary trip: a node's trip rule (code drive_torque,
+    tbm_bus.h) names the motor (0-based, detail >> 8) and the cause (tbm_trip_cause_t, detail & 0xFF);
+    any other TRIP keeps its code as the cause and its detail as the motor. `source` says who."""
+    code, detail = str(f.get("code", "")), int(f.get("detail", 0))
+    motor, cause = detail, code
+    if code == "drive_torque":
+        c = detail & 0xFF
+        motor = (detail >> 8) + 1
+        cause = schema.TRIP_CAUSE_NAMES[c] if c < len(schema.TRIP_CAUSE_NAMES) else str(c)
+    return {"motor": motor, "cause": cause, "at_s": float(f.get("sample", 0)) * Ts_s, "source": f.get("source")}
 
 
 def _bus_fields(trace: Trace) -> dict[str, Any]:

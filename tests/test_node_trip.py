@@ -1,0 +1,40 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The trip rule of Remark 1 in each agent node (tbm_bus.h, tbm_superv.h) end to end: `tbm-hil run
+--loopback --drives cia402` with a drive that overshoots; the node that owns the motor sees the
+drive's measured torque (TPDO 0x6077) above T_N, sends its own TRIP (drive_torque, motor << 8 |
+cause), and the summary's `trips` has it with who detected it, next to the harness's supervisor."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tbmhil.bus.harness import BusConfig, run_bus
+from tbmhil.output.trace import summarize
+from tbmhil.simulation.faults import parse_fault
+from tbmhil.simulation.loop import SimConfig
+
+
+def test_node_trips_its_overloaded_motor_on_the_loopback_bus() -> None:
+    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True, controller={"drives": 1},
+                    faults=[parse_fault("drive-overshoot:2:2.5@0.2")])
+    r = run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime"))
+    s = summarize(r.trace)
+    node = [t for t in s["trips"] if t.get("source") is not None]
+    # motor 2 (agent 1's) at 2.5 x ~1170 N m > T_N = 1875 N m: PEAK, from the node that owns it, once
+    assert node == [{"motor": 2, "cause": "peak", "at_s": node[0]["at_s"], "source": "agent 1"}]
+    assert 0.2 < node[0]["at_s"] <= 0.25
+    # the machine's supervisor (the harness, tbm_superv on the plant's torque) trips it as well
+    assert [t["motor"] for t in s["supervisor_trips"]] == [2]
+    e = s["fault_injection"][0]
+    assert e["detected_by_nodes"]["by"] == f"agent 1: TRIP drive_torque (detail {1 << 8 | 2})"
+    assert s["violations"] == 0
+    # latched: every setpoint ramps down from the trip on (1 s ramp; the run ends within it)
+    k = int(round(node[0]["at_s"] / cfg.Ts_s))
+    T = r.trace.torque_set
+    assert np.all(np.diff(T[k + 1:], axis=0) <= 1e-9) and np.all(T[-1] < T[k])
+
+
+def test_no_trip_without_the_fault() -> None:
+    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.3, fd=True, controller={"drives": 1})
+    s = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime")).trace)
+    assert s["trips"] == []
