@@ -245,5 +245,24 @@ def test_daemon_machine_without_motors_or_params_out_of_range(tmp_path: Path) ->
     assert r.returncode == 2 and "cannot read the machine file" in r.stderr
 
 
+def test_rated_torque_per_motor(tmp_path: Path) -> None:
+    """[motor] / [[motors]] T_N_Nm: the trip rule's rated torque, per motor, in both readers; not part
+    of the configuration hash (each node checks only its own motors); T_N below T_max is refused by
+    the daemon's node (tbm_bus_set_rated), a non-positive one by machine.py as well."""
+    p = tmp_path / "m.toml"
+    p.write_text("[machine]\nmotors = 4\n[motor]\nT_N_Nm = 1800\n[[motors]]\nindex = 3\nT_N_Nm = 1600\n")
+    m = machine.load(p)
+    assert m.drive.T_N_Nm is not None and list(m.drive.T_N_Nm) == [1800.0, 1800.0, 1600.0, 1800.0]
+    assert machine.load(MACHINES[0]).drive.T_N_Nm is None
+    assert daemon_hash(p, 2) == m.config_hash()
+    p.write_text("[machine]\nmotors = 4\n[[motors]]\nindex = 2\nT_N_Nm = 1400\n")
+    r = agent("--machine", str(p), "--id", "1", "--print-config")
+    assert r.returncode == 2 and "motor 2: T_N_Nm = 1400 N m" in r.stderr and "T_max = 1500" in r.stderr, r.stderr
+    assert agent("--machine", str(p), "--id", "2", "--print-config").returncode == 0   # not agent 2's motor
+    p.write_text("[machine]\nmotors = 4\n[motor]\nT_N_Nm = -5\n")
+    with pytest.raises(machine.MachineError, match="T_N_Nm"):
+        machine.load(p)
+
+
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__]))

@@ -6,6 +6,8 @@ cause), and the summary's `trips` has it with who detected it, next to the harne
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from tbmhil.bus.harness import BusConfig, run_bus
@@ -38,3 +40,16 @@ def test_no_trip_without_the_fault() -> None:
     cfg = SimConfig(scenario="step", plant="linear", duration_s=0.3, fd=True, controller={"drives": 1})
     s = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime")).trace)
     assert s["trips"] == []
+
+
+def test_machine_files_rated_torque_reaches_the_nodes(tmp_path: Path) -> None:
+    """T_N_Nm of the machine file (per motor) is the node's T_N: drive 2 overshooting to 1.4 x ~1170
+    N m stays below the default T_N = 1875 N m but exceeds T_N = 1500 N m (= its T_max) at once."""
+    m = tmp_path / "m.toml"
+    m.write_text("[machine]\nmotors = 4\n[partition]\nagents = 2\n[[motors]]\nindex = 2\nT_N_Nm = 1500\n")
+    for machine_file, expected in ((None, []), (str(m), [(2, "peak", "agent 1")])):
+        cfg = SimConfig(scenario="step", plant="linear", duration_s=0.3, fd=True, controller={"drives": 1},
+                        machine=machine_file, faults=[parse_fault("drive-overshoot:2:1.4@0.2")])
+        s = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime")).trace)
+        node = [(t["motor"], t["cause"], t["source"]) for t in s["trips"] if t.get("source") is not None]
+        assert node == expected, (machine_file, s["trips"])

@@ -71,6 +71,19 @@ static int build(const tbm_agentd_config_t *c)
         tbm_agentd_msg("cannot build the bus node of agent %ld: %s", c->id, tbm_err_str(err));
         return tbm_agentd_config_error(err) ? TBM_AGENTD_EXIT_CONFIG : TBM_AGENTD_EXIT_LIBRARY;
     }
+    {
+        /* the trip rule's rated torque T_N of each own motor (the machine file's T_N_Nm) */
+        int i;
+        for (i = 0; i < g_info.n_own; ++i) {
+            const int m = g_info.own_motor[i];
+            err = tbm_bus_set_rated(&g_node, m, (tbm_real_t)c->T_N_Nm[m]);
+            if (err != TBM_OK) {
+                tbm_agentd_msg("motor %d: T_N_Nm = %g N m: %s (T_N must be finite and at least T_max = %g N m)", m + 1,
+                    c->T_N_Nm[m], tbm_err_str(err), c->params.motor[m].T_max_Nm);
+                return TBM_AGENTD_EXIT_CONFIG;
+            }
+        }
+    }
     return 0;
 }
 

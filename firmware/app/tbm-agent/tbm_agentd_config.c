@@ -1203,6 +1203,9 @@ int tbm_agentd_config_parse(int argc, char **argv, tbm_agentd_config_t *cfg)
         return tbm_agentd_config_error(err) ? TBM_AGENTD_EXIT_CONFIG : TBM_AGENTD_EXIT_LIBRARY;
     }
 
+    for (i = 0; i < TBM_MAX_MOTORS; ++i) {
+        cfg->T_N_Nm[i] = machine != NULL ? mach.T_N_Nm[i] : TBM_SUPERV_T_N_DEFAULT_NM;
+    }
     if (machine != NULL) {
         cfg->params = mach.params;
         snprintf(cfg->machine, sizeof(cfg->machine), "%s", mach.path);

@@ -45,6 +45,8 @@ typedef struct {
     tbm_agent_settings_t settings;            /* the agent's (and the controller's) settings */
     tbm_bus_settings_t bus_settings;          /* the node's */
     tbm_params_t params;                      /* the drive's: Table 1, or the machine file's */
+    double T_N_Nm[TBM_MAX_MOTORS];            /* rated torque of each motor for the node's trip rule, N m
+                                                 (the machine file's T_N_Nm, default 1875) */
     char machine[TBM_AGENTD_MAX_STR];         /* --machine FILE, "" if none */
     char machine_name[TBM_AGENTD_MAX_STR];    /* its [machine] name */
     long bitrate, data_bitrate;               /* the machine file's [bus] bit rates, bit/s (0 without one) */

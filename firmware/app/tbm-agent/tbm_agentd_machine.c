@@ -409,6 +409,17 @@ static double *motor_field(tbm_motor_params_t *mp, const char *key)
     return NULL;
 }
 
+/* A motor parameter by name (tbm_motor_params_t, or T_N_Nm: the machine's rated torque of that
+ * motor, which the node's trip rule takes, tbm_bus_set_rated); NULL if there is none. */
+static double *motor_key(tbm_agentd_machine_t *m, int k, const char *key)
+{
+    static double none; /* [motor] checks the key on motor 0 only */
+    if (strcmp(key, "T_N_Nm") == 0) {
+        return k < TBM_MAX_MOTORS ? &m->T_N_Nm[k] : &none;
+    }
+    return motor_field(&m->params.motor[k], key);
+}
+
 static int mode_of(const char *s, tbm_mode_t *m)
 {
     int i;
@@ -542,6 +553,9 @@ int tbm_agentd_machine_load(const char *path, tbm_agentd_machine_t *m)
     if (err != TBM_OK) {
         return fail(path, 0, "tbm_params_default(%d): %s", n, tbm_err_str(err));
     }
+    for (i = 0; i < TBM_MAX_MOTORS; ++i) {
+        m->T_N_Nm[i] = TBM_SUPERV_T_N_DEFAULT_NM;
+    }
     for (i = 0; i < g_n_entries; ++i) {
         e = &g_entries[i];
         if (e->table == TAB_DRIVE) {
@@ -552,8 +566,8 @@ int tbm_agentd_machine_load(const char *path, tbm_agentd_machine_t *m)
             *(e->key[0] == 'J' ? &m->params.J_m : e->key[0] == 'b' ? &m->params.b_m : &m->params.r_m) = x;
         } else if (e->table == TAB_MOTOR) {
             int k;
-            if (motor_field(&m->params.motor[0], e->key) == NULL) {
-                return fail(path, e->line, "unknown key '%s' in [motor] (allowed: J_c, J_d, T_max_Nm, T_min_Nm, b_c, b_d, c_t, k_t, q, r_i)",
+            if (motor_key(m, 0, e->key) == NULL) {
+                return fail(path, e->line, "unknown key '%s' in [motor] (allowed: J_c, J_d, T_N_Nm, T_max_Nm, T_min_Nm, b_c, b_d, c_t, k_t, q, r_i)",
                             e->key);
             }
             rc = want_number(path, e, &x);
@@ -561,7 +575,7 @@ int tbm_agentd_machine_load(const char *path, tbm_agentd_machine_t *m)
                 return rc;
             }
             for (k = 0; k < n; ++k) {
-                *motor_field(&m->params.motor[k], e->key) = x;
+                *motor_key(m, k, e->key) = x;
             }
         }
     }
@@ -601,14 +615,14 @@ int tbm_agentd_machine_load(const char *path, tbm_agentd_machine_t *m)
                 if (e->table != TAB_MOTORS || e->element != el || e == idx) {
                     continue;
                 }
-                if (motor_field(&m->params.motor[0], e->key) == NULL) {
+                if (motor_key(m, 0, e->key) == NULL) {
                     return fail(path, e->line, "unknown key '%s' in [[motors]] index %ld", e->key, l);
                 }
                 rc = want_number(path, e, &x);
                 if (rc != 0) {
                     return rc;
                 }
-                *motor_field(&m->params.motor[l - 1], e->key) = x;
+                *motor_key(m, (int)l - 1, e->key) = x;
             }
         }
     }

@@ -36,6 +36,8 @@ typedef struct {
     double Ts_s;                           /* [machine] Ts_s, s (default 0.01) */
     int line_Ts_s;                         /* its line, 0 if defaulted */
     tbm_params_t params;                   /* Table 1, then [drive], [motor], [[motors]] */
+    double T_N_Nm[TBM_MAX_MOTORS];         /* [motor] / [[motors]] T_N_Nm: rated torque of each motor for the
+                                              node's trip rule, N m (default 1875; tbm_bus_set_rated checks it) */
     int n_agents;                          /* [partition] agents (default 2, 1 for one motor or centralized) */
     int agent_of_motor[TBM_MAX_MOTORS];    /* 0-based (default: contiguous groups) */
     tbm_mode_t mode;                       /* [controller] coordination (default sequential) */

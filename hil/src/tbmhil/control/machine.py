@@ -5,7 +5,8 @@ agree by construction.
 
     [machine]                 motors (n), Ts_s (s)
     [drive]                   cutterhead: J_m (kg m^2), b_m (N m s/rad), r_m (m)
-    [motor]                   every motor: q, J_d, b_d, J_c, b_c, r_i, k_t, c_t, T_min_Nm, T_max_Nm
+    [motor]                   every motor: q, J_d, b_d, J_c, b_c, r_i, k_t, c_t, T_min_Nm, T_max_Nm, and
+                              T_N_Nm (rated torque of the trip rule, N m; default 1875, >= T_max)
     [[motors]]                one motor's overrides: index (1-based) and any [motor] key
     [partition]               agents (M), agent_of_motor (1-based list; default: contiguous groups)
     [bus]                     kind ("classic" | "fd"), bitrate, data_bitrate (bit/s)
@@ -23,6 +24,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from . import native
 
@@ -109,7 +112,7 @@ def from_dict(doc: dict[str, Any], path: Path, lib: native.Lib | None = None) ->
     _unknown("drive", d, _DRIVE_KEYS, path)
     for k, v in d.items():
         setattr(drive.plant, k, _number(path, "drive", k, v))
-    motor_keys = set(native.MOTOR_FIELDS)
+    motor_keys = set(native.MOTOR_FIELDS) | {"T_N_Nm"}
     common = dict(doc.get("motor", {}))
     _unknown("motor", common, motor_keys, path)
     per = doc.get("motors", [])
@@ -123,10 +126,20 @@ def from_dict(doc: dict[str, Any], path: Path, lib: native.Lib | None = None) ->
             raise MachineError(f"{path}: [[motors]] needs index within 1..{n}, got {idx!r}")
         _unknown(f"motors index {idx}", e, motor_keys, path)
         overrides.append((idx - 1, e))
+    # T_N of a motor without T_N_Nm: the library's default (TBM_SUPERV_T_N_DEFAULT_NM)
+    sup = native.Supervisor(drive, lib)
+    rated = np.array([float(sup.cfg.T_N_Nm[i]) for i in range(n)])
     for i, o in overrides:
         for k, v in o.items():
-            arr = drive.T_min_Nm if k == "T_min_Nm" else drive.T_max_Nm if k == "T_max_Nm" else getattr(drive.plant, k)
+            arr = (rated if k == "T_N_Nm" else drive.T_min_Nm if k == "T_min_Nm" else drive.T_max_Nm if k == "T_max_Nm"
+                   else getattr(drive.plant, k))
             arr[i] = _number(path, "motor", k, v)
+    if any("T_N_Nm" in o for _, o in overrides):
+        try:
+            native.Supervisor(drive, lib, rated)   # finite, > 0 (tbm_superv_set_rated); >= T_max: the nodes
+        except native.TbmError as e:
+            raise MachineError(f"{path}: [motor] T_N_Nm is rejected by the library: {e}") from None
+        drive.T_N_Nm = rated
     try:
         native.to_c_params(drive, lib)   # tbm_params_check: the library's ranges
     except native.TbmError as e:

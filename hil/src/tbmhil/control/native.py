@@ -275,6 +275,10 @@ class DriveParams:
     plant: PlantParams
     T_min_Nm: FloatArray
     T_max_Nm: FloatArray
+    #: rated torque T_N of each motor for the trip rule, N m (the machine file's T_N_Nm; None: the
+    #: library's default, 1875 N m): the nodes' (tbm_bus_set_rated) and the harness supervisor's.
+    #: Not a tbm_motor_params_t field: the model does not use it.
+    T_N_Nm: FloatArray | None = None
 
     @property
     def n(self) -> int:
@@ -731,6 +735,8 @@ class Supervisor:
         self.cfg = lib.SupervConfig()
         lib.check(lib.dll.tbm_superv_config_default(C.byref(self.cfg), C.byref(self._cparams)),
                   "tbm_superv_config_default")
+        if T_N_Nm is None:
+            T_N_Nm = params.T_N_Nm   # the machine file's, if it has any
         if T_N_Nm is not None:
             for i, v in enumerate(np.asarray(T_N_Nm, dtype=np.float64).ravel()[: self.n]):
                 lib.check(lib.dll.tbm_superv_set_rated(C.byref(self.cfg), i, float(v)), "tbm_superv_set_rated")
@@ -838,6 +844,7 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_fault_str": (C.c_char_p, [i32]),
         "tbm_bus_settings_default": (None, [P(lib.BusSettings)]),
         "tbm_bus_init": (i32, [P(lib.BusNode), P(lib.Agent), P(lib.BusSettings)]),
+        "tbm_bus_set_rated": (i32, [P(lib.BusNode), i32, lib.real]),
         "tbm_bus_on_frame": (i32, [P(lib.BusNode), fp, u32]),
         "tbm_bus_poll": (i32, [P(lib.BusNode), u32]),
         "tbm_bus_next_deadline": (u32, [P(lib.BusNode), u32]),
@@ -1073,6 +1080,12 @@ class BusNode:
         bs.sync_period_us = int(sync_period_us)   # 0: the agent's Ts; lockstep: the longest a sample may take
         self.c = lib.BusNode()
         lib.check(lib.dll.tbm_bus_init(C.byref(self.c), C.byref(self.agent.c), C.byref(bs)), "tbm_bus_init")
+        if params.T_N_Nm is not None:
+            # the trip rule's T_N of the node's own motors (tbm_bus_set_rated checks it against T_max)
+            owners = list(settings.agent_of_motor)[: params.n]
+            for m in (i for i in range(params.n) if owners[i] == self.id):
+                lib.check(lib.dll.tbm_bus_set_rated(C.byref(self.c), m, float(params.T_N_Nm[m])),
+                          f"tbm_bus_set_rated (motor {m + 1})")
         self._f = lib.CanFrame()
 
     def on_frame(self, frame: RawFrame, now_us: int) -> None:
