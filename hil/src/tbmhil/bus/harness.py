@@ -48,7 +48,7 @@ from ..control import native
 from ..output.trace import Trace
 from ..simulation.faults import CIA402_KINDS, PlantFaults
 from ..simulation.loop import SimConfig, StepResult, fault_summary, prepare, run_loop
-from . import busload, protocol, vm
+from . import busload, canif, protocol, vm
 from .agents import AgentError, AgentProcesses, AgentSpec, agent_argv, agent_path, check_agent, partition
 from .canlog import CanLog, check_log_path
 
@@ -99,6 +99,12 @@ class BusConfig:
     agent_log_dir: str | None = None        # keep the agents' stderr here (default: a temp dir, removed)
     pin_cpu: bool | None = None             # run harness and spawned agents on one CPU (default: lockstep only)
     loopback: bool = False                  # the agents as bus nodes in this process on the loopback bus
+    # the python-can interface (tbm-hil run --interface ..., bus/canif.py); None: SocketCAN on iface, whose name is
+    # then the channel; otherwise iface is the channel as text (for messages and the logs' channel column)
+    can_if: canif.CanInterface | None = None
+
+    def can_interface(self) -> canif.CanInterface:
+        return self.can_if if self.can_if is not None else canif.CanInterface(channel=self.iface)
 
     @property
     def kind(self) -> str:
@@ -137,9 +143,16 @@ def n_agents(cfg: SimConfig) -> int:
     return 1 if cfg.coordination == "centralized" else cfg.agents
 
 
-def bus_of(kind: str) -> busload.Bus:
-    """The bit rates the bus load is computed for: classic 500 kbit/s; FD 1 Mbit/s nominal, 5 Mbit/s data."""
-    return busload.FD_1M_5M if kind == "fd" else busload.CLASSIC_500K
+def bus_of(kind: str, ci: canif.CanInterface | None = None) -> busload.Bus:
+    """The bit rates the bus load is computed for: those the interface is opened with (--bitrate,
+    --data-bitrate, python-can's configuration), else classic 500 kbit/s; FD 1 Mbit/s nominal, 5 Mbit/s data."""
+    base = busload.FD_1M_5M if kind == "fd" else busload.CLASSIC_500K
+    if ci is None or ci.interface in canif.KERNEL_BITRATE or ci.bitrate is None:
+        return base
+    if kind != "fd":
+        return busload.Bus(f"classic {ci.bitrate / 1e3:g} kbit/s", float(ci.bitrate))
+    data = float(ci.data_bitrate or base.data_bps or ci.bitrate)
+    return busload.Bus(f"FD {ci.bitrate / 1e6:g}/{data / 1e6:g} Mbit/s", float(ci.bitrate), data)
 
 
 def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> None:
@@ -168,8 +181,15 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         raise ValueError("--set Ts_s: use --Ts (the plant and the agents share it)")
     for path in bc.log_paths():
         log_format(path, bc)    # an unknown extension fails here, before the run
-    if not bc.iface or len(bc.iface) > 15 or "/" in bc.iface:
+    ci = bc.can_interface()
+    if ci.socketcan and (not bc.iface or len(bc.iface) > 15 or "/" in bc.iface):
         raise ValueError(f"--bus {bc.iface!r}: not a network interface name (1..15 characters)")
+    if not ci.socketcan and not bc.attach and check_daemon and not bc.loopback:
+        what = (f"--interface {ci.interface}" if ci.origin.get("interface") == "option"
+                else f"interface {ci.interface} (python-can's configuration)")
+        raise ValueError(f"{what}: tbm-agent speaks SocketCAN only (firmware/port/linux), so "
+                         f"tbm-hil run cannot start agents on {ci.name}; use --attach with the agents already on "
+                         "that bus (drive controllers, MCU boards), or --interface socketcan")
     for name, v in (("--meas-timeout-ms", bc.meas_timeout_ms), ("--step-timeout-ms", bc.step_timeout_ms)):
         lo_ms, hi_ms = lim["bus_timeout_min_us"] / 1e3, lim["bus_timeout_max_us"] / 1e3
         if v is not None and not lo_ms <= v <= hi_ms:
@@ -249,7 +269,7 @@ class BusController:
         self.n = cfg.motors
         self.Ts = cfg.Ts_s
         self.realtime = bc.timing == "realtime"
-        self.busmodel = bus_of(self.kind)
+        self.busmodel = bus_of(self.kind, bc.can_if)
         u0 = np.asarray(initial_torque_Nm, dtype=np.float64)
         self.agents = [_Agent(a, list(m), last_setpoint=u0[list(m)].copy()) for a, m in enumerate(owners)]
         self.M = len(self.agents)
@@ -302,6 +322,9 @@ class BusController:
         # the clocks: the bus's own (the loopback bus's virtual time) or the system's
         self._clock = getattr(bus, "monotonic", time.monotonic)
         self._stamp = getattr(bus, "wall", time.time)
+        # a received frame's time: its timestamp where that is the system's (SocketCAN's kernel receive time) or the
+        # bus's own clock (the loopback bus); else (pcan, kvaser, ...: the device's clock) the time it is read here
+        self._rx_stamped = hasattr(bus, "wall") or canif.kernel_timestamps(bus)
         # faults (simulation/faults.py): the harness's own (sync-loss, sync-jump) and what it saw
         self.faults_cfg = list(cfg.faults)
         self.fault_injected: dict[int, float] = {}      # index among the bus faults -> first time it acted
@@ -389,7 +412,7 @@ class BusController:
             self.error_frames += 1
             return
         f = protocol.Frame.from_can(m)
-        ts = float(m.timestamp)
+        ts = float(m.timestamp) if self._rx_stamped else self._stamp()
         if self.log is not None:
             self.log.add(ts, f, rx=True)
         self.frames_rx += 1
@@ -903,12 +926,15 @@ def _agent_processes(cfg: SimConfig, bc: BusConfig, owners: list[list[int]],
     return procs
 
 
-def open_bus(iface: str, fd: bool) -> Any:
+def open_bus(bc: BusConfig) -> Any:
+    """The python-can bus of bc.can_interface() (bus/canif.py)."""
     import can
+    ci = bc.can_interface()
     try:
-        return can.Bus(interface="socketcan", channel=iface, fd=fd)
-    except (OSError, can.CanError) as e:
-        raise BusError(f"cannot open SocketCAN interface {iface}{' (FD)' if fd else ''}: {e}") from None
+        return canif.open_bus(ci, bc.fd)
+    except (OSError, ValueError, can.CanError) as e:
+        what = f"SocketCAN interface {ci.channel}" if ci.socketcan else f"the {ci.interface} interface {ci.name}"
+        raise BusError(f"cannot open {what}{' (FD)' if bc.fd else ''}: {e}") from None
 
 
 def log_format(path: str, bc: BusConfig) -> str:
@@ -937,6 +963,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     owners = partition(cfg.motors, M, cfg.coordination, cfg.partition)
     meas_ms, step_ms = bc.timeouts_ms(cfg)
     log = CanLog(bc.iface) if bc.log_paths() else None
+    opened_here = bus is None and not bc.loopback     # the python-can bus of bc.can_interface()
     settings = native.default_settings(cfg.motors, M, cfg.coordination, lib, Ts_s=cfg.Ts_s,
                                        max_iterations=cfg.iterations, **cfg.overrides())
     if bc.loopback and bus is None:
@@ -946,19 +973,22 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
                           seed=cfg.fault_seed, run_end_s=scen.duration_s, lib=lib,
                           sync_period_us=int(round(1e3 * (bc.sync_period_ms() or 0.0))))
     meta: dict[str, Any] = {
-        "precision": "float", "transport": "loopback (virtual time)" if bc.loopback else transport_name(bc.iface),
+        "precision": "float",
+        "transport": "loopback (virtual time)" if bc.loopback else transport_name(bc.can_interface().name),
         "iface": bc.iface, "timing": bc.timing,
         "fd": bc.fd, "bus_kind": bc.kind, "attach": bc.attach, "coordination": cfg.coordination,
         "iterations": cfg.iterations, "agents": M, "partition": [[m + 1 for m in o] for o in owners],
         "agent_timeouts_ms": {"meas": meas_ms, "step": step_ms}, "controller": native.settings_dict(settings),
     }
+    if opened_here:
+        meta["can"] = bc.can_interface().summary(bc.fd)    # python-can's interface, channel, bit rates
     if bc.timing == "lockstep":
         meta["lockstep_wait_s"] = bc.lockstep_wait_s()
     procs: AgentProcesses | None = None
     spawn = bus is None and not bc.attach
     own_bus = bus is None or bc.loopback
     if bus is None:
-        bus = open_bus(bc.iface, bc.fd)
+        bus = open_bus(bc)
     # the wall-clock timeline: realtime on a bus with the system's clock (the loopback bus's is virtual)
     wall_clock = bc.timing == "realtime" and not hasattr(bus, "wall")
     ctrl: BusController | None = None

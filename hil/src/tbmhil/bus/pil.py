@@ -387,6 +387,9 @@ def run_pil(cfg: SimConfig, bc: Any, target_name: str, image: str | None = None,
     tr = result.trace
     counts = np.array([tr.extra[f"bus.instructions.agent{a + 1}"] for a in range(M)])
     tr.meta["transport"] = f"SLCAN over the serial port of {M} x QEMU {target.board} (-icount shift=0)"
+    tr.meta["can"] = {"interface": "slcan", "channel": f"socket://127.0.0.1 (one per agent, {M})", "fd": bool(cfg.fd),
+                      "bitrate": 1_000_000 if cfg.fd else 500_000, "data_bitrate": 5_000_000 if cfg.fd else None,
+                      "bitrate_set_by": "tbm-hil run", "config": {"interface": "pil", "channel": "pil"}}
     tr.meta["pil"] = count_stats(counts, cfg.coordination, target, cfg.Ts_s)
     tr.meta["pil"]["image"] = str(image_path(target_name, image))
     tr.meta["pil"]["frames_relayed"] = relay.relayed

@@ -28,14 +28,20 @@ from .common import (
 
 
 def add_parser(sub: Any) -> None:
-    r = sub.add_parser("run", help="run a scenario with the agents as tbm-agent processes over SocketCAN",
-                       description="Run one scenario closed loop over CAN: one tbm-agent process per agent on "
-                                   "IFACE (or --attach to running ones), the plant and the measurements here. "
-                                   "Without SocketCAN in this kernel the command re-runs itself in a virtme-ng VM "
-                                   "(vcan0) unless --no-vm.",
+    r = sub.add_parser("run", help="run a scenario closed loop over CAN (SocketCAN agents, or any python-can bus)",
+                       description="Run one scenario closed loop over CAN: one tbm-agent process per agent on a "
+                                   "SocketCAN interface (or --attach to running ones), the plant and the measurements "
+                                   "here. Without SocketCAN in this kernel the command re-runs itself in a virtme-ng "
+                                   "VM (vcan0) unless --no-vm. Any other python-can interface (--interface pcan, "
+                                   "kvaser, slcan, virtual, ...) needs --attach: tbm-agent speaks SocketCAN only, so "
+                                   "the agents must be on that bus already (drive controllers, MCU boards); no VM "
+                                   "then. Without --interface/--channel/--bitrate, python-can's own configuration "
+                                   "decides (CAN_INTERFACE, CAN_CHANNEL, CAN_BITRATE, CAN_CONFIG; /etc/can.conf, "
+                                   "~/can.conf, ~/.can, ~/.canrc), and SocketCAN on vcan0 where it names no "
+                                   "interface. docs/real-bus.md: bringing up a real CAN FD bus.",
                        epilog="Exit codes: 0 ok; 1 the run failed (a missing setpoint, an agent failed or did "
-                              "not exit 0 at SIGTERM); 2 bad options; 3 no SocketCAN and no VM; "
-                              "124/125 the VM timed out / could not run the command.")
+                              "not exit 0 at SIGTERM, the interface did not open); 2 bad options; 3 no SocketCAN and "
+                              "no VM; 124/125 the VM timed out / could not run the command.")
     add_scenario_options(r)
     add_bus_options(r)
     r.set_defaults(func=cmd_run)
@@ -44,7 +50,24 @@ def add_parser(sub: Any) -> None:
 def add_bus_options(p: argparse.ArgumentParser) -> None:
     """The options of `run` beyond the scenario options."""
     b = p.add_argument_group("bus")
-    b.add_argument("--bus", default="vcan0", metavar="IFACE", help="SocketCAN interface (default vcan0)")
+    b.add_argument("--bus", default=None, metavar="IFACE",
+                   help="SocketCAN network interface: the same as --interface socketcan --channel IFACE (default "
+                        "vcan0 where python-can's configuration names no interface)")
+    b.add_argument("--interface", default=None, metavar="NAME",
+                   help="python-can interface (socketcan, pcan, kvaser, slcan, virtual, ...: can.VALID_INTERFACES); "
+                        "other than socketcan it needs --attach (default: python-can's configuration, else socketcan)")
+    b.add_argument("--channel", default=None, metavar="CH",
+                   help="the interface's channel, as python-can names it: can0, PCAN_USBBUS1, 0 (kvaser), "
+                        "/dev/ttyACM0 or socket://HOST:PORT (slcan), any name (virtual) (default: python-can's "
+                        "configuration, else vcan0 on socketcan)")
+    b.add_argument("--bitrate", type=bit_rate, default=None, metavar="BPS",
+                   help="nominal bit rate, bit/s, passed to the interface (not socketcan: the kernel sets it, "
+                        "`ip link`); also the rate the summary's bus_load_pct is computed for")
+    b.add_argument("--data-bitrate", "--data_bitrate", dest="data_bitrate", type=bit_rate, default=None,
+                   metavar="BPS", help="CAN FD data-phase bit rate, bit/s (needs --fd; not socketcan)")
+    b.add_argument("--can-context", default=None, metavar="NAME",
+                   help="python-can's configuration context: section [NAME] of its config file, CAN_INTERFACE_NAME "
+                        "etc. (can.Bus(config_context=NAME))")
     b.add_argument("--timing", "--mode", dest="timing", choices=("lockstep", "realtime"), default=None,
                    help="lockstep (default without bus faults): wait for every agent each sample, deterministic; "
                         "realtime (default with a bus --fault): wall-clock Ts (--loopback: virtual time), a setpoint "
@@ -62,7 +85,8 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                         "the extension: .log candump -l, .asc Vector ASC, .blf Vector BLF (repeatable)")
     b.add_argument("--candump", default=None, metavar="FILE", help="the same as --log FILE in candump -l format")
     b.add_argument("--attach", action="store_true",
-                   help="talk to agents that are already running on IFACE instead of starting them")
+                   help="talk to agents that are already running on the bus instead of starting them (the only "
+                        "mode on an interface other than socketcan)")
     b.add_argument("--no-vm", action="store_true",
                    help="without SocketCAN here, fail instead of re-running in a virtme-ng VM")
     b.add_argument("--meas-timeout-ms", type=positive_float, default=None, metavar="MS",
@@ -87,10 +111,49 @@ def add_bus_options(p: argparse.ArgumentParser) -> None:
                    help="kill the VM fallback after S seconds, boot included (default 3600)")
 
 
+def bit_rate(text: str) -> int:
+    """--bitrate / --data-bitrate: a positive whole number of bit/s."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: a bit rate in bit/s, e.g. 1000000") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a bit rate in bit/s must be > 0")
+    return v
+
+
+#: the options that name the CAN interface (none of them applies to --loopback or --pil)
+CAN_OPTIONS = ("bus", "interface", "channel", "bitrate", "data_bitrate", "can_context")
+
+
+def can_interface(args: argparse.Namespace) -> Any:
+    """The python-can interface of the options and python-can's configuration (bus/canif.py); UsageError."""
+    from ..bus import canif
+    interface, channel = args.interface, args.channel
+    if args.bus is not None:
+        if interface not in (None, canif.SOCKETCAN):
+            raise UsageError(f"--bus {args.bus} is a SocketCAN interface: it does not go with --interface {interface} "
+                             "(use --channel)")
+        if channel is not None and channel != args.bus:
+            raise UsageError(f"--bus {args.bus} and --channel {channel}: give one of them")
+        interface, channel = canif.SOCKETCAN, args.bus
+    given = {k for k, v in (("interface", interface), ("channel", channel), ("bitrate", args.bitrate),
+                            ("data_bitrate", args.data_bitrate)) if v is not None}
+    ci = checked(canif.resolve, interface, channel, args.bitrate, args.data_bitrate, args.can_context)
+    checked(canif.check, ci, bool(args.fd), given)
+    return ci
+
+
 def bus_config(args: argparse.Namespace) -> Any:
     from ..bus.harness import BusConfig
     timing = args.timing or ("realtime" if any(not f.plant for f in args.faults) else "lockstep")
-    return BusConfig(iface=args.bus, fd=args.fd, timing=timing, attach=args.attach, candump=args.candump,
+    own = [f"--{k.replace('_', '-')}" for k in CAN_OPTIONS if getattr(args, k, None) is not None]
+    if own and (args.loopback or args.pil):
+        raise UsageError(f"{own[0]}: {'--loopback' if args.loopback else '--pil'} runs on its own bus "
+                         "(no python-can interface)")
+    ci = None if args.loopback or args.pil else can_interface(args)
+    iface = "vcan0" if ci is None else (str(ci.channel) if ci.channel is not None else ci.interface)
+    return BusConfig(iface=iface, can_if=ci, fd=args.fd, timing=timing, attach=args.attach, candump=args.candump,
                      logs=list(args.logs),
                      loopback=args.loopback,
                      meas_timeout_ms=args.meas_timeout_ms, step_timeout_ms=args.step_timeout_ms, wait_s=args.wait,
@@ -126,7 +189,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         return cmd_pil(args, cfg, bc)
     checked(validate_run, cfg, bc)      # bad options fail here, before any VM or agent
     check_output_paths(args)
-    if not bc.loopback and (args.spawn or args.connect or args.serve):
+    socketcan = bc.can_interface().socketcan
+    if not bc.loopback and socketcan and (args.spawn or args.connect or args.serve):
         from ..bus import vm
         from ..bus.harness import in_vm
         ok, why = vm.can_support(bc.iface)
@@ -134,7 +198,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--spawn/--connect/--serve: the live view needs the run in this process, but there is "
                              f"no SocketCAN here ({why}) and the run would go to a VM: use --loopback, or a "
                              "machine with SocketCAN")
-    if not bc.loopback:
+    if not bc.loopback and socketcan:
         rc = bus_or_vm(args, bc.iface,
                        output_paths(args) + ([Path(args.agent_logs) / "x"] if args.agent_logs else []))
         if rc is not None:
