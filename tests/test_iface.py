@@ -29,6 +29,7 @@ from tbmhil.control import native
 from tbmhil.simulation.loop import SimConfig, prepare, run_sim
 
 UINT32_MAX = 0xFFFFFFFF
+SCHEMA_PATH = Path(__file__).resolve().parents[1] / "hil" / "src" / "tbmhil" / "schemas" / "summary.schema.json"
 #: the scenario of the closed-loop tests (lockstep; the linear plant, as the vcan tests)
 KW: dict[str, Any] = dict(scenario="set3", duration_s=0.5, plant="linear", motors=4, agents=2, iterations=3, fd=True)
 ARGS = ["--scenario", "set3", "--duration", "0.5", "--plant", "linear", "--motors", "4", "--agents", "2",
@@ -123,6 +124,10 @@ def _assert_equals_sim(summary_path: Path, csv_path: Path) -> dict[str, Any]:
     from tbmhil.output.trace import summarize
     assert s["rmse_omega_m"] == pytest.approx(summarize(ref)["rmse_omega_m"], rel=1e-12)
     assert s["frames_rejected"]["total"] == 0 and s["deadline_misses"] == 0 and s["faults"] == 0
+    import jsonschema
+    schema = json.loads(SCHEMA_PATH.read_text())
+    errors = [e.message for e in jsonschema.validators.validator_for(schema)(schema).iter_errors(s)]
+    assert errors == []          # the summary's can block included
     return s
 
 

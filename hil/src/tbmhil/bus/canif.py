@@ -56,7 +56,9 @@ class CanInterface:
         """For messages: ``vcan0`` on SocketCAN (the network interface), else ``INTERFACE CHANNEL``."""
         if self.socketcan:
             return str(self.channel)
-        return f"{self.interface} {self.channel}" if self.channel is not None else f"{self.interface} (its default channel)"
+        if self.channel is None:
+            return f"{self.interface} (its default channel)"
+        return f"{self.interface} {self.channel}"
 
     def summary(self, fd: bool) -> dict[str, Any]:
         """The summary's ``can`` block."""
@@ -75,12 +77,15 @@ def _origin(given: dict[str, Any], key: str, cfg: dict[str, Any]) -> str:
 
 
 def _positive_int(name: str, v: Any) -> int:
+    """A bit rate from python-can's configuration (an int, or a string it could not cast), bit/s."""
+    if isinstance(v, bool) or not isinstance(v, (int, str)):
+        raise ValueError(f"{name} {v!r} (python-can's configuration): not a bit rate in bit/s")
     try:
         out = int(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} {v!r}: not a bit rate in bit/s") from None
-    if out <= 0 or out != v and not isinstance(v, str):
-        raise ValueError(f"{name} {v!r}: not a bit rate in bit/s")
+    except ValueError:
+        raise ValueError(f"{name} {v!r} (python-can's configuration): not a bit rate in bit/s") from None
+    if out <= 0:
+        raise ValueError(f"{name} {v!r} (python-can's configuration): not a bit rate in bit/s")
     return out
 
 
@@ -159,7 +164,7 @@ def bus_kwargs(ci: CanInterface, fd: bool) -> dict[str, Any]:
 def open_bus(ci: CanInterface, fd: bool) -> Any:
     """The python-can bus (OSError / can.CanError propagate)."""
     import can
-    bus = can.Bus(ignore_config=True, **bus_kwargs(ci, fd))
+    bus: Any = can.Bus(ignore_config=True, **bus_kwargs(ci, fd))
     if ci.interface == "slcan" and fd and ci.bitrate is not None and ci.data_bitrate is not None:
         # python-can's slcan takes the data bit rate only through set_bitrate (or a timing object)
         bus.set_bitrate(ci.bitrate, ci.data_bitrate)
