@@ -185,6 +185,25 @@ def test_resolution_follows_python_can(monkeypatch: pytest.MonkeyPatch) -> None:
     assert ci.origin == {"interface": "option", "channel": "option"}
 
 
+def test_fd_bit_timing_for_pcan_and_kvaser() -> None:
+    """FD rates on pcan / kvaser go as python-can's BitTimingFd at 80 MHz, 80 % / 75 % (docs/real-bus.md's table)."""
+    for name in canif.TIMING_FD_INTERFACES:
+        ci = canif.CanInterface(name, "c", 1000000, 5000000)
+        kw = canif.bus_kwargs(ci, True)
+        t = kw["timing"]
+        assert "bitrate" not in kw and "data_bitrate" not in kw
+        assert (t.f_clock, t.nom_brp, t.nom_tseg1, t.nom_tseg2, t.nom_sjw) == (80_000_000, 1, 63, 16, 16)
+        assert (t.data_brp, t.data_tseg1, t.data_tseg2, t.data_sjw) == (1, 11, 4, 4)
+        assert (t.nom_sample_point, t.data_sample_point) == (80.0, 75.0)
+        assert "timing" not in canif.bus_kwargs(ci, False)          # classic: the bit rate as is
+        assert canif.bus_kwargs(ci, False)["bitrate"] == 1000000
+    # a timing of python-can's configuration wins
+    own = canif.CanInterface("pcan", "c", 1000000, 5000000, options={"timing": "x"})
+    assert canif.bus_kwargs(own, True)["timing"] == "x"
+    canif.check(canif.CanInterface("pcan", "c", options={"f_clock_mhz": 80, **{k: 1 for k in canif.PCAN_FD_KEYS}}),
+                True, set())
+
+
 def test_bus_load_model_follows_the_bit_rates() -> None:
     ci = canif.CanInterface("kvaser", 0, 250000)
     assert bus_of("classic", ci).nominal_bps == 250e3 and bus_of("classic", ci).data_bps is None
@@ -212,8 +231,10 @@ def test_bad_interface_options_fail_in_one_line(capsys: pytest.CaptureFixture[st
     assert main(["run", *ARGS[:-2], "--quiet", "--interface", "virtual", "--attach", "--data-bitrate",
                  "2000000"]) == 2
     assert "classic CAN, which has no data phase" in capsys.readouterr().err
-    err = _usage(capsys, "--interface", "pcan", "--attach", "--bitrate", "1000000", "--data-bitrate", "5000000")
-    assert "f_clock_mhz" in err and "nom_brp" in err
+    err = _usage(capsys, "--interface", "pcan", "--attach")
+    assert "f_clock_mhz" in err and "nom_brp" in err and "--data-bitrate" in err
+    err = _usage(capsys, "--interface", "kvaser", "--attach", "--bitrate", "1000000", "--data-bitrate", "7000000")
+    assert "no bit timing at 80 MHz" in err
     err = _usage(capsys, "--interface", "virtual", "--channel", "x")
     assert "tbm-agent speaks SocketCAN only" in err and "--attach" in err
     err = _usage(capsys, "--bus", "can0", "--interface", "pcan", "--attach")

@@ -27,6 +27,14 @@ KERNEL_BITRATE = (SOCKETCAN,)
 #: The keys python-can's pcan interface needs for CAN FD (its PcanBus docstring): a clock and both
 #: phases' prescaler and segments, or a ``timing`` (can.BitTimingFd); ``bitrate`` covers classic only.
 PCAN_FD_KEYS = ("nom_brp", "nom_tseg1", "nom_tseg2", "nom_sjw", "data_brp", "data_tseg1", "data_tseg2", "data_sjw")
+#: Interfaces that take CAN FD bit rates as a can.BitTimingFd (``timing``): pcan needs one (or the keys above),
+#: kvaser has presets only for some data rates (its BITRATE_FD: 0.5, 1, 2, 4, 8 Mbit/s; not 5). For them an FD
+#: run with a --bitrate and no timing of its own gets one computed by python-can (BitTimingFd.from_sample_point)
+#: at the clock both accept and the sample points of docs/real-bus.md.
+TIMING_FD_INTERFACES = ("pcan", "kvaser")
+FD_CLOCK_HZ = 80_000_000
+NOMINAL_SAMPLE_POINT_PCT = 80.0
+DATA_SAMPLE_POINT_PCT = 75.0
 #: The keys this module owns (the rest of python-can's configuration is passed through as is).
 _OWN = ("interface", "channel", "bitrate", "data_bitrate", "fd")
 
@@ -141,17 +149,43 @@ def check(ci: CanInterface, fd: bool, given: set[str]) -> None:
         ch = str(ci.channel)
         if not ch or len(ch) > 15 or "/" in ch:
             raise ValueError(f"--channel {ch!r}: not a network interface name (1..15 characters)")
-    if ci.interface == "pcan" and fd and "timing" not in ci.options and not (
-            {"f_clock", "f_clock_mhz"} & set(ci.options) and set(PCAN_FD_KEYS) <= set(ci.options)):
-        raise ValueError("--interface pcan with --fd: python-can's pcan interface takes CAN FD bit timing as "
-                         f"f_clock_mhz and {', '.join(PCAN_FD_KEYS)} (not --bitrate/--data-bitrate): put them in "
-                         "python-can's config file (docs/real-bus.md)")
+    if ci.interface == "pcan" and fd and ci.bitrate is None and not _own_fd_timing(ci):
+        raise ValueError("--interface pcan with --fd: python-can's pcan interface needs the CAN FD bit timing: give "
+                         f"--bitrate and --data-bitrate, or f_clock_mhz and {', '.join(PCAN_FD_KEYS)} in python-can's "
+                         "config file (docs/real-bus.md)")
+    fd_timing(ci, fd)     # an impossible pair of rates fails here
+
+
+def _own_fd_timing(ci: CanInterface) -> bool:
+    """Whether python-can's configuration carries an FD bit timing of its own (a timing, or pcan's keys)."""
+    o = set(ci.options)
+    return "timing" in o or (bool({"f_clock", "f_clock_mhz"} & o) and set(PCAN_FD_KEYS) <= o)
+
+
+def fd_timing(ci: CanInterface, fd: bool) -> Any:
+    """The can.BitTimingFd an FD run passes to pcan / kvaser (TIMING_FD_INTERFACES), or None (ValueError: the
+    rates have no timing at FD_CLOCK_HZ)."""
+    if not fd or ci.interface not in TIMING_FD_INTERFACES or ci.bitrate is None or _own_fd_timing(ci):
+        return None
+    import can
+    data = ci.data_bitrate if ci.data_bitrate is not None else ci.bitrate
+    try:
+        return can.BitTimingFd.from_sample_point(f_clock=FD_CLOCK_HZ, nom_bitrate=ci.bitrate,
+                                                 nom_sample_point=NOMINAL_SAMPLE_POINT_PCT, data_bitrate=data,
+                                                 data_sample_point=DATA_SAMPLE_POINT_PCT)
+    except ValueError as e:
+        raise ValueError(f"--bitrate {ci.bitrate} --data-bitrate {data} on {ci.interface}: no bit timing at "
+                         f"{FD_CLOCK_HZ / 1e6:g} MHz with sample points {NOMINAL_SAMPLE_POINT_PCT:g} % / "
+                         f"{DATA_SAMPLE_POINT_PCT:g} % ({e}); give a timing in python-can's config file") from None
 
 
 def bus_kwargs(ci: CanInterface, fd: bool) -> dict[str, Any]:
     """The keyword arguments of ``can.Bus`` (python-can's configuration already applied: ignore_config)."""
     kw: dict[str, Any] = {**ci.options, "interface": ci.interface, "channel": ci.channel, "fd": bool(fd)}
-    if ci.interface not in KERNEL_BITRATE:
+    timing = fd_timing(ci, fd)
+    if timing is not None:
+        kw["timing"] = timing
+    elif ci.interface not in KERNEL_BITRATE:
         if ci.bitrate is not None:
             kw["bitrate"] = ci.bitrate
         if fd and ci.data_bitrate is not None:   # a classic run has no data phase: not passed on
