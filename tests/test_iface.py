@@ -271,3 +271,30 @@ def test_validate_run_keeps_socketcan_checks() -> None:
     validate_run(cfg, BusConfig(iface="x", can_if=ci, fd=True, attach=True))
     with pytest.raises(ValueError, match="SocketCAN only"):
         validate_run(cfg, BusConfig(iface="x", can_if=ci, fd=True))
+
+
+def test_bus_is_the_socketcan_channel(monkeypatch: pytest.MonkeyPatch) -> None:
+    """--bus IFACE = --interface socketcan --channel IFACE, whatever python-can's configuration says."""
+    from tbmhil.cli import build_parser
+    from tbmhil.cli.run import bus_config
+    monkeypatch.setenv("CAN_INTERFACE", "kvaser")
+    monkeypatch.setenv("CAN_CHANNEL", "1")
+    args = build_parser().parse_args(["run", "--bus", "can0", "--fd"])
+    bc = bus_config(args)
+    assert bc.iface == "can0" and bc.can_interface().socketcan and bc.can_interface().channel == "can0"
+    assert bc.can_interface().origin == {"interface": "option", "channel": "option"}
+    args = build_parser().parse_args(["run", "--channel", "2", "--attach"])    # the interface from CAN_INTERFACE
+    ci = bus_config(args).can_interface()
+    assert (ci.interface, ci.channel) == ("kvaser", 2)      # python-can casts "2" as it does for its config
+
+
+def test_run_help_describes_the_interface_options(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as e:
+        main(["run", "--help"])
+    assert e.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    for opt in ("--interface NAME", "--channel CH", "--bitrate BPS", "--data-bitrate BPS", "--can-context NAME",
+                "--bus IFACE"):
+        assert opt in out, opt
+    assert "CAN_INTERFACE" in out and "~/.canrc" in out and "tbm-agent speaks SocketCAN only" in out
+    assert "docs/real-bus.md" in out
