@@ -3,7 +3,8 @@
 
 :class:`BusController` is the loop's controller (loop.Controller): per sample k it sends SYNC(k)
 (Reset at k = 0) and the MEAS(k) frames, collects every agent's SETPOINT(k) and STATUS page, and
-returns the torques. Frames are python-can messages on ``can.Bus(interface='socketcan')``, encoded
+returns the torques. Frames are python-can messages on the bus of BusConfig.can_interface()
+(SocketCAN by default; any python-can interface through bus/canif.py, `tbm-hil run --interface`), encoded
 and checked by tbmhil.bus.protocol (cantools from the DBC; the E2E CRC from the C library).
 
 Timing (BusConfig.timing, `tbm-hil run --timing`):
