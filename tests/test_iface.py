@@ -298,3 +298,13 @@ def test_run_help_describes_the_interface_options(capsys: pytest.CaptureFixture[
         assert opt in out, opt
     assert "CAN_INTERFACE" in out and "~/.canrc" in out and "tbm-agent speaks SocketCAN only" in out
     assert "docs/real-bus.md" in out
+
+
+def test_only_socketcan_timestamps_are_the_harness_clock() -> None:
+    """The harness trusts a frame's timestamp only from SocketCAN (kernel receive time); a virtual bus (or pcan,
+    kvaser: device clocks) gets the harness's own clock at reception."""
+    bus = can.Bus(interface="virtual", channel="tbm-test-ts", ignore_config=True, preserve_timestamps=True)
+    try:
+        assert not canif.kernel_timestamps(bus)
+    finally:
+        bus.shutdown()
