@@ -442,8 +442,9 @@ tbm_err_t tbm_qp_setup(tbm_qp_cache_t *c, int n, const double *H, const double *
     return TBM_OK;
 }
 
-/* NaN-safe in the sense that matters here: a NaN v maps to hi (the comparisons are false), never
- * out of the box. */
+/* A NaN v comes back as is (both comparisons are false): solve() checks the iterates and
+ * reports a non-finite one as TBM_QP_NONFINITE with the clamped warm start, so no NaN leaves the
+ * solver, and none is hidden inside the box where the check could not see it. */
 static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -451,6 +452,57 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 
 /* The start of t = A s (tbm_la_gemv adds to a vector). */
 static const tbm_real_t zero_blocks[TBM_MAX_BLOCKS];
+
+/* The B part of gradient_kron() for m = 2 and a tridiagonal B (bw = 1: the move penalty's
+ * first differences, the default blocks), with t = A s given: row b's three entries and the
+ * neighbouring blocks' y in registers, so that no row pays the general band loop's set-up (about
+ * two thirds of its instructions at bw = 1 on the M4F). The sums run in the general loop's order,
+ * f + t first, then the columns b - 1, b, b + 1, so the result is the same to the bit. nb >= 2. */
+static void gradient_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f,
+                              const tbm_real_t *t, tbm_real_t *g)
+{
+    const int nb = c->kron_nb;
+    const tbm_real_t *row = c->kron_b;  /* &B_(b, b) */
+    tbm_real_t yl0 = y[0], yl1 = y[1]; /* block b - 1 */
+    tbm_real_t y0 = y[2], y1 = y[3];   /* block b */
+    tbm_real_t a0, a1;
+    int b;
+    a0 = f[0] + t[0];
+    a1 = f[1] + t[0];
+    a0 += row[0] * yl0;
+    a1 += row[0] * yl1;
+    a0 += row[1] * y0;
+    a1 += row[1] * y1;
+    g[0] = a0;
+    g[1] = a1;
+    for (b = 1; b < nb - 1; ++b) {
+        const tbm_real_t yr0 = y[2 * b + 2], yr1 = y[2 * b + 3];
+        row += nb + 1;
+        a0 = f[2 * b] + t[b];
+        a1 = f[2 * b + 1] + t[b];
+        a0 += row[-1] * yl0;
+        a1 += row[-1] * yl1;
+        a0 += row[0] * y0;
+        a1 += row[0] * y1;
+        a0 += row[1] * yr0;
+        a1 += row[1] * yr1;
+        g[2 * b] = a0;
+        g[2 * b + 1] = a1;
+        yl0 = y0;
+        yl1 = y1;
+        y0 = yr0;
+        y1 = yr1;
+    }
+    row += nb + 1;
+    a0 = f[2 * b] + t[b];
+    a1 = f[2 * b + 1] + t[b];
+    a0 += row[-1] * yl0;
+    a1 += row[-1] * yl1;
+    a0 += row[0] * y0;
+    a1 += row[0] * y1;
+    g[2 * b] = a0;
+    g[2 * b + 1] = a1;
+}
 
 /* g = H y + f with H = A (x) 1 1' + B (x) I_m (tbm_qp.h): s_b = sum_k y_(b,k), t = A s (the
  * four-row kernel), then g_(b,k) = f_(b,k) + t_b + sum_c B_bc y_(c,k) over the band |b - c| <= bw.
@@ -481,6 +533,10 @@ static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tb
         } while (++b < nb);
     }
     tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
+    if (m == 2 && bw == 1) {
+        gradient_tridiag2(c, y, f, t, g);
+        return;
+    }
     for (b = 0; b < nb; ++b) {
         const int lo = b - bw < 0 ? 0 : b - bw;
         const int hi = b + bw >= nb ? nb - 1 : b + bw;
@@ -543,7 +599,7 @@ static void fgm_update(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
  * (1 + r m > 0: P_b positive definite), linear between its breakpoints {a_i, b_i} and of slope 1
  * outside them. root_between() takes F at the breakpoints x: lo is the largest with F <= 0, hi the
  * smallest with F > 0, adjacent, and the root lies between them (or beyond the outermost one, on
- * slope 1). A NaN v gives a NaN rho, which the clamps that follow map into the box. */
+ * slope 1). A NaN v gives a NaN rho and NaN iterates, which solve() reports (clamp() above). */
 static tbm_real_t root_between(const tbm_real_t *x, const tbm_real_t *fx, int count)
 {
     tbm_real_t lo = (tbm_real_t)0, hi = (tbm_real_t)0, flo = (tbm_real_t)0, fhi = (tbm_real_t)0;
