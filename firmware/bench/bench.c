@@ -34,12 +34,21 @@
 #include "tbm/tbm_qp.h"
 #include "tbm/tbm_settings.h"
 
-#define N_MOTORS 4
-#define N_AGENTS 2
+/* The machine: n = 4 motors over M = 2 agents; BENCH_DEFS='-DBENCH_MOTORS=8' counts agents of 4
+ * motors (n_z = 40: the partition of docs/protocol.md, "Critical path"), the load scaled with n so
+ * that each motor carries what it carries at n = 4. */
+#ifndef BENCH_MOTORS
+#define BENCH_MOTORS 4
+#endif
+#ifndef BENCH_AGENTS
+#define BENCH_AGENTS 2
+#endif
+#define N_MOTORS BENCH_MOTORS
+#define N_AGENTS BENCH_AGENTS
 #define TS_S 0.01
 #define DURATION_S 60.0
 #define STEPS 6000
-#define LOAD_NM 90e3
+#define LOAD_NM (90e3 * (double)N_MOTORS / 4.0)
 #define W0_RAD_S 4.0
 #define ITER_HIST 1001   /* QP iteration counts 0..1000 */
 
@@ -69,9 +78,9 @@ static const ref_event_t set2_events[] = {
 };
 #define N_EVENTS ((int)(sizeof(set2_events) / sizeof(set2_events[0])))
 
-/* Plant perturbation (fixed, within set2's +-1 %): k_t and c_t factors per motor. */
-static const double kt_factor[N_MOTORS] = {1.0072, 0.9913, 1.0035, 0.9951};
-static const double ct_factor[N_MOTORS] = {0.9938, 1.0089, 0.9967, 1.0054};
+/* Plant perturbation (fixed, within set2's +-1 %): k_t and c_t factors, motor i takes entry i mod 4. */
+static const double kt_factor[4] = {1.0072, 0.9913, 1.0035, 0.9951};
+static const double ct_factor[4] = {0.9938, 1.0089, 0.9967, 1.0054};
 
 static tbm_params_t params;        /* the controller's model: Table 1 */
 static tbm_params_t plant_params;  /* the plant: k_t, c_t perturbed */
@@ -423,7 +432,11 @@ static void run_config(const char *label, const tbm_agent_settings_t *s)
 
     bench_puts("== ");
     bench_puts(label);
-    bench_puts("\ncontroller: n = 4 motors, M = 2 agents, sequential, p_max = ");
+    bench_puts("\ncontroller: n = ");
+    bench_put_i32(N_MOTORS);
+    bench_puts(" motors, M = ");
+    bench_put_i32(N_AGENTS);
+    bench_puts(" agents, sequential, p_max = ");
     bench_put_i32(settings.max_iterations);
     bench_puts(" (always all), n_z = ");
     bench_put_i32(info.n_z);
@@ -525,8 +538,8 @@ int main(void)
     }
     plant_params = params;
     for (i = 0; i < N_MOTORS; ++i) {
-        plant_params.motor[i].k_t *= kt_factor[i];
-        plant_params.motor[i].c_t *= ct_factor[i];
+        plant_params.motor[i].k_t *= kt_factor[i % 4];
+        plant_params.motor[i].c_t *= ct_factor[i % 4];
     }
     err = tbm_model_build(&plant, &plant_params, TS_S, &scratch.model_work);
     if (err != TBM_OK) {

@@ -453,11 +453,59 @@ static tbm_real_t clamp(tbm_real_t v, tbm_real_t lo, tbm_real_t hi)
 /* The start of t = A s (tbm_la_gemv adds to a vector). */
 static const tbm_real_t zero_blocks[TBM_MAX_BLOCKS];
 
-/* The B part of gradient_kron() for m = 2 and a tridiagonal B (bw = 1: the move penalty's
- * first differences, the default blocks), with t = A s given: row b's three entries and the
- * neighbouring blocks' y in registers, so that no row pays the general band loop's set-up (about
- * two thirds of its instructions at bw = 1 on the M4F). The sums run in the general loop's order,
- * f + t first, then the columns b - 1, b, b + 1, so the result is the same to the bit. nb >= 2. */
+/* The B part of gradient_kron() for a tridiagonal B (bw = 1: the move penalty's first
+ * differences, the default blocks), with t = A s given: row b's three entries loaded once for the
+ * block's m outputs and the three blocks' y walked by pointer, so that no output pays the general
+ * band loop's set-up and index arithmetic (about two thirds of its instructions at bw = 1 on the
+ * M4F). The sums run in the general loop's order, f + t first, then the columns b - 1, b, b + 1,
+ * so the result is the same to the bit. nb >= 2. */
+static void gradient_tridiag(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f,
+                             const tbm_real_t *t, tbm_real_t *g)
+{
+    const int m = c->kron_m;
+    const int nb = c->kron_nb;
+    const tbm_real_t *row = c->kron_b;  /* &B_(b, b) */
+    const tbm_real_t *yc = y;           /* block b */
+    const tbm_real_t *yr = y + m;       /* block b + 1 */
+    const tbm_real_t *const yend = y + m;
+    tbm_real_t dg = row[0], up = row[1], lo;
+    int b;
+    do { /* block 0 */
+        tbm_real_t a = *f++ + t[0];
+        a += dg * *yc++;
+        a += up * *yr++;
+        *g++ = a;
+    } while (yc != yend);
+    for (b = 1; b < nb; ++b) {
+        const tbm_real_t tb = t[b];
+        const tbm_real_t *yl = yc - m;  /* block b - 1 */
+        const tbm_real_t *const ye = yc + m;
+        row += nb + 1;
+        lo = row[-1];
+        dg = row[0];
+        if (b < nb - 1) {
+            up = row[1];
+            do {
+                tbm_real_t a = *f++ + tb;
+                a += lo * *yl++;
+                a += dg * *yc++;
+                a += up * *yr++;
+                *g++ = a;
+            } while (yc != ye);
+        } else {
+            do {
+                tbm_real_t a = *f++ + tb;
+                a += lo * *yl++;
+                a += dg * *yc++;
+                *g++ = a;
+            } while (yc != ye);
+        }
+    }
+}
+
+/* gradient_tridiag() for m = 2 (two own motors per agent, the default layouts), with the
+ * neighbouring blocks' y in registers: 63 720 instead of 74 280 M4F instructions a solve at the
+ * defaults (make count). The same sums in the same order. */
 static void gradient_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f,
                               const tbm_real_t *t, tbm_real_t *g)
 {
@@ -533,8 +581,12 @@ static void gradient_kron(const tbm_qp_cache_t *c, const tbm_real_t *y, const tb
         } while (++b < nb);
     }
     tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
-    if (m == 2 && bw == 1) {
-        gradient_tridiag2(c, y, f, t, g);
+    if (bw == 1) {
+        if (m == 2) {
+            gradient_tridiag2(c, y, f, t, g);
+        } else {
+            gradient_tridiag(c, y, f, t, g);
+        }
         return;
     }
     for (b = 0; b < nb; ++b) {

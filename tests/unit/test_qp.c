@@ -1278,7 +1278,7 @@ static void test_structured_product(void)
 {
     static const int cases[][4] = {/* m, nb, bw, expected kron_m */
                                    {2, 10, 1, 2}, {2, 3, 1, 2}, {2, 10, 0, 2}, {4, 4, 3, 4}, {3, 5, 2, 3},
-                                   {2, 16, 2, 2}};
+                                   {2, 16, 2, 2}, {4, 5, 1, 4}, {3, 4, 1, 3}};
     static tbm_qp_cache_t dense;
     static tbm_real_t z_s[TBM_MAX_NZ];
     const double tol = TBM_USE_DOUBLE ? 1e-12 : 1e-4;
