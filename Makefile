@@ -557,12 +557,15 @@ pil: all setup bench-tools $(PIL_IMAGES)
 # The regression gate (tools/count_gate.py): the counts of a fresh run against the baseline checked in
 # at COUNT_BASELINE; a count more than 2 % (or one tick) above it fails. Deterministic, so it gates
 # make test. To accept a change of the counts, rewrite the baseline (make count-baseline) and commit
-# it with the change. QEMU writes the semihosting console to stderr.
+# it with the change. QEMU writes the semihosting console to stderr. A bench with BENCH_DEFS writes
+# its own file: agents of 4 motors (the busload critical path, --per-agent 4) by
+#   make BUILD=build-b8 count-baseline BENCH_DEFS=-DBENCH_MOTORS=8 COUNT_BASELINE=firmware/bench/baseline/cortex-m4f-4-per-agent.json
 COUNT_BASELINE ?= $(BENCH_DIR)/baseline/cortex-m4f.json
 COUNT_OUT       = $(BENCH_BUILD)/count.txt
 COUNT_VERSIONS  = --toolchain "$$($(CROSS_CC) --version | head -n1)" --qemu "$$(qemu-system-arm --version | head -n1)"
-count_gate_default = @if [ -n "$(strip $(BENCH_DEFS)$(CROSS_EXTRA_CFLAGS))" ]; then \
-	    echo "$@: the baseline is of the default bench and build; unset BENCH_DEFS and CROSS_EXTRA_CFLAGS" >&2; exit 2; fi
+COUNT_BASELINE_DEFAULT = $(BENCH_DIR)/baseline/cortex-m4f.json
+count_gate_default = @if [ -n "$(strip $(BENCH_DEFS)$(CROSS_EXTRA_CFLAGS))" ] && [ "$(COUNT_BASELINE)" = "$(COUNT_BASELINE_DEFAULT)" ]; then \
+	    echo "$@: $(COUNT_BASELINE_DEFAULT) is of the default bench and build; unset BENCH_DEFS and CROSS_EXTRA_CFLAGS, or give another COUNT_BASELINE" >&2; exit 2; fi
 count-gate: $(BENCH_BUILD)/bench.elf | bench-tools
 	$(count_gate_default)
 	@command -v $(PYTHON) >/dev/null 2>&1 || tools/ensure_apt.sh python3

@@ -464,6 +464,29 @@ def test_sim_outputs_land_whole(cli: Any, tmp_path: Path) -> None:
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["s.json", "t.csv"]
 
 
+def test_32_motors_on_8_agents_load_half_the_fd_bus() -> None:
+    """Issue 10 item 3 through the partition: n = 32 over M = 8 agents of 4 motors, p_max = 3 with every
+    iteration used (conv_tol_Nm = 0), seq_aggregate, status_period 5, on CAN FD 1/5 Mbit/s: the model's
+    worst case and the load of the nodes' real frames on the loopback bus are both at most 50 %, the
+    measurement within the model and close to it (every sample runs all three iterations), while M = 16
+    stays above (docs/protocol.md, "Bus load")."""
+    from tbmhil.bus import busload
+    from tbmhil.bus.harness import BusConfig, run_bus
+    from tbmhil.output.trace import summarize
+    from tbmhil.simulation.loop import SimConfig
+    bus = busload.FD_1M_5M
+    model = busload.load_pct(32, busload.agents_of(32, 4), 10, 3, bus, 0.01, 5, True)
+    assert busload.agents_of(32, 4) == 8 and model <= 50.0
+    assert busload.load_pct(32, 16, 10, 3, bus, 0.01, 5, True) > 50.0
+    ctl = {"seq_aggregate": 1, "status_period": 5, "conv_tol_Nm": 0.0}
+    cfg = SimConfig(scenario="set2", duration_s=0.2, plant="linear", motors=32, agents=8, iterations=3, fd=True,
+                    controller=ctl)
+    s = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True)).trace)
+    assert s["frames_rejected"]["total"] == 0 and s["deadline_misses"] == 0
+    assert s["mean_iterations_used"] == pytest.approx(3.0)
+    assert 0.9 * model <= s["bus_load_pct"] <= model
+
+
 def test_loopback_lockstep_with_the_compact_encoding_equals_sim() -> None:
     """seq_aggregate and status_period over the harness on the loopback bus (the nodes' real frames):
     lockstep waits for a STATUS page only from the agents due one, the nodes get the lockstep SYNC period

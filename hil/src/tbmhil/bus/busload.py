@@ -257,14 +257,21 @@ def frames_load_pct(frames: Iterable[Any], duration_s: float, bus: Bus) -> float
     return 100.0 * frames_time_s(frames, bus) / duration_s
 
 
+def agents_of(n: int, per_agent: int) -> int:
+    """M for agents of per_agent motors (the partition; the last agent takes the rest)."""
+    if per_agent < 1:
+        raise ValueError(f"need at least 1 motor per agent, got {per_agent}")
+    return max(1, -(-n // per_agent))
+
+
 def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: int = 3, Ts_s: float = 0.01,
-          status_period: int = 1, aggregate: bool = False) -> str:
-    """Markdown table: M = n/2 agents, frames per sample and worst-case load for the three buses."""
+          status_period: int = 1, aggregate: bool = False, per_agent: int = 2) -> str:
+    """Markdown table: M = n/per_agent agents, frames per sample and worst-case load for the three buses."""
     head = ("| n | M | SEQ values/agent | classic frames/sample | 500 kbit/s | 1 Mbit/s | FD frames/sample "
             "(FD + classic) | FD 1/5 Mbit/s | max p at 100 % (500k / 1M / FD) |")
     lines = [head, "|" + "---|" * 9]
     for n in motors:
-        M = max(1, n // 2)
+        M = agents_of(n, per_agent)
         own = agent_motors(n, M)
         cl = frames_per_sample(n, M, blocks, iterations, False, status_period, aggregate)
         fd = frames_per_sample(n, M, blocks, iterations, True, status_period, aggregate)
@@ -288,7 +295,8 @@ M4F_HZ, M4F_CPI = 168e6, (1.5, 2.5)   # docs/hil.md, "CPI": an STM32F42x, the ra
 
 @dataclass(frozen=True)
 class Counts:
-    """Instructions of one agent call at n_z = 20 (n_own = 2, N = 10), from `make count` (the M4F bench)."""
+    """Instructions of one agent call (n_z = 20 for agents of 2 motors, N = 10), from `make count` (the M4F
+    bench; BENCH_DEFS=-DBENCH_MOTORS=8 for agents of 4)."""
 
     begin: int
     iterate: int
@@ -305,11 +313,12 @@ def bench_counts(path: Path = COUNTS_FILE, configuration: str = "default setting
 
 
 def critical_path_s(agents: int, iterations: int, counts: Counts, cpi: float, hz: float, bus: Bus,
-                    blocks: int = 10, aggregate: bool = True) -> float:
+                    blocks: int = 10, aggregate: bool = True, per_agent: int = 2) -> float:
     """One sample's sequential chain (docs/protocol.md "Critical path"): SYNC and MEAS on the bus, the
     slowest begin, M p iterates each followed by its SEQ frames (agent i's iteration p waits for agent
-    i-1's), the slowest commit and its SETPOINT. Agents of 2 motors (n = 2 M), the calls at `counts`."""
-    n = 2 * agents
+    i-1's), the slowest commit and its SETPOINT. Agents of per_agent motors (n = per_agent M), the calls
+    at `counts` (which must be of agents that size)."""
+    n = per_agent * agents
     fd = bus.fd
     fr = frames_per_sample(n, agents, blocks, iterations, fd, 1, aggregate)
     t_bus = {f.name: bus.frame_time_s(f.length, f.fd) for f in fr}
@@ -322,19 +331,20 @@ def critical_path_s(agents: int, iterations: int, counts: Counts, cpi: float, hz
 
 
 def critical_table(counts: Counts, Ts_s: float = 0.01, bus: Bus = FD_1M_5M, blocks: int = 10,
-                   max_agents: int = 16, load_limit_pct: float = 50.0, status_period: int = 5) -> str:
-    """Markdown table: for M = 1..max_agents (n = 2 M), the critical path at p = 3 and the largest p that
-    closes within Ts (chain and bus load <= load_limit_pct, seq_aggregate = 1), at the CPI range."""
+                   max_agents: int = 16, load_limit_pct: float = 50.0, status_period: int = 5,
+                   per_agent: int = 2) -> str:
+    """Markdown table: for M = 1..max_agents (n = per_agent M), the critical path at p = 3 and the largest p
+    that closes within Ts (chain and bus load <= load_limit_pct, seq_aggregate = 1), at the CPI range."""
     lines = [f"| n | M | chain at p = 3, CPI {M4F_CPI[0]:g} / {M4F_CPI[1]:g} | largest p closing "
              f"(chain <= Ts, load <= {load_limit_pct:g} %), CPI {M4F_CPI[0]:g} / {M4F_CPI[1]:g} | load at p = 3 |",
              "|---|---|---|---|---|"]
     for M in range(1, max_agents + 1):
-        n = 2 * M
-        chain = [critical_path_s(M, 3, counts, c, M4F_HZ, bus, blocks) for c in M4F_CPI]
+        n = per_agent * M
+        chain = [critical_path_s(M, 3, counts, c, M4F_HZ, bus, blocks, per_agent=per_agent) for c in M4F_CPI]
         best = []
         for c in M4F_CPI:
             ok = [p for p in range(1, _schema.PROTO_MAX_ITERATIONS + 1)
-                  if critical_path_s(M, p, counts, c, M4F_HZ, bus, blocks) <= Ts_s
+                  if critical_path_s(M, p, counts, c, M4F_HZ, bus, blocks, per_agent=per_agent) <= Ts_s
                   and load_pct(n, M, blocks, p, bus, Ts_s, status_period, True) <= load_limit_pct]
             best.append(str(max(ok)) if ok else "-")
         load3 = load_pct(n, M, blocks, 3, bus, Ts_s, status_period, True)
@@ -346,7 +356,10 @@ def critical_table(counts: Counts, Ts_s: float = 0.01, bus: Bus = FD_1M_5M, bloc
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tbmhil.bus.busload",
                                  description="Worst-case bus load of the protocol.")
-    ap.add_argument("--table", action="store_true", help="markdown table for n = 4, 8, 16, 32 (M = n/2)")
+    ap.add_argument("--table", action="store_true",
+                    help="markdown table for n = 4, 8, 16, 32 (M = n / --per-agent)")
+    ap.add_argument("--per-agent", type=int, default=2, metavar="K",
+                    help="the partition: K motors per agent, M = n / K (default 2)")
     ap.add_argument("--motors", type=int, nargs="+", default=[4, 8, 16, 32])
     ap.add_argument("--blocks", type=int, default=10, help="input blocks N (default 10)")
     ap.add_argument("--iterations", type=int, default=3, help="coordination iterations p (default 3)")
@@ -357,25 +370,38 @@ def main(argv: list[str] | None = None) -> int:
                     help="the setting seq_aggregate = 1: SEQ carries the first block per motor and block means")
     ap.add_argument("--critical-path", action="store_true",
                     help="the sequential chain M p (iterate + SEQ) against Ts from the M4F bench counts "
-                         "(firmware/bench/baseline/cortex-m4f.json), n = 2 M, FD 1/5 Mbit/s, seq_aggregate = 1")
+                         "(--counts-file), n = K M, FD 1/5 Mbit/s, seq_aggregate = 1")
     ap.add_argument("--counts", default="default settings",
                     help="configuration of the counts file (default 'default settings'; 'qp_online = 1')")
+    ap.add_argument("--counts-file", type=Path, default=None, metavar="JSON",
+                    help="--critical-path: the counts of agents of --per-agent motors, written by make "
+                         "count-baseline (default firmware/bench/baseline/cortex-m4f.json, agents of 2; "
+                         "cortex-m4f-4-per-agent.json: agents of 4)")
     args = ap.parse_args(argv)
+    if args.per_agent < 1:
+        ap.error(f"--per-agent {args.per_agent}: need at least 1 motor per agent")
     if args.critical_path:
-        counts = bench_counts(configuration=args.counts)
+        path = args.counts_file or COUNTS_FILE
+        if args.counts_file is None and args.per_agent != 2:
+            ap.error("--critical-path --per-agent K needs --counts-file with the counts of agents of K motors")
+        counts = bench_counts(path, configuration=args.counts)
+        if f"n = {2 * args.per_agent} motors, M = 2 agents" not in counts.what:
+            ap.error(f"{path}: its counts are not of agents of {args.per_agent} motors ({counts.what})")
         print(f"Critical path on {FD_1M_5M.name}, Ts = {args.ts * 1e3:g} ms, {M4F_HZ / 1e6:g} MHz, counts per call "
               f"(begin / iterate / commit) {counts.begin} / {counts.iterate} / {counts.commit} instructions "
               f"({counts.what}), status_period = {args.status_period}:\n")
-        print(critical_table(counts, args.ts, FD_1M_5M, args.blocks, status_period=args.status_period))
+        print(critical_table(counts, args.ts, FD_1M_5M, args.blocks, max_agents=32 // args.per_agent,
+                             status_period=args.status_period, per_agent=args.per_agent))
         return 0
     if args.table:
         print(f"Worst-case bus load, N = {args.blocks} blocks, p = {args.iterations} iterations, "
               f"Ts = {args.ts * 1e3:g} ms, status_period = {args.status_period}"
               f"{', seq_aggregate = 1' if args.aggregate else ''}:\n")
-        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_period, args.aggregate))
+        print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_period, args.aggregate,
+                    args.per_agent))
         return 0
     for n in args.motors:
-        M = max(1, n // 2)
+        M = agents_of(n, args.per_agent)
         for b in BUSES:
             fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_period, args.aggregate)
             print(f"n={n} M={M} {b.name}: " + ", ".join(f"{f.name} {f.count:g}" for f in fr) +
