@@ -467,6 +467,7 @@ static void gradient_tridiag(const tbm_qp_cache_t *c, const tbm_real_t *y, const
     const tbm_real_t *row = c->kron_b;  /* &B_(b, b) */
     const tbm_real_t *yc = y;           /* block b */
     const tbm_real_t *yr = y + m;       /* block b + 1 */
+    const tbm_real_t *yl = y;           /* block b - 1, from b = 1 on */
     const tbm_real_t *const yend = y + m;
     tbm_real_t dg = row[0], up = row[1], lo;
     int b;
@@ -478,9 +479,8 @@ static void gradient_tridiag(const tbm_qp_cache_t *c, const tbm_real_t *y, const
     } while (yc != yend);
     for (b = 1; b < nb; ++b) {
         const tbm_real_t tb = t[b];
-        const tbm_real_t *yl = yc - m;  /* block b - 1 */
         const tbm_real_t *const ye = yc + m;
-        row += nb + 1;
+        row = &row[nb + 1];
         lo = row[-1];
         dg = row[0];
         if (b < nb - 1) {
@@ -525,7 +525,7 @@ static void gradient_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *y, cons
     g[1] = a1;
     for (b = 1; b < nb - 1; ++b) {
         const tbm_real_t yr0 = y[2 * b + 2], yr1 = y[2 * b + 3];
-        row += nb + 1;
+        row = &row[nb + 1];
         a0 = f[2 * b] + t[b];
         a1 = f[2 * b + 1] + t[b];
         a0 += row[-1] * yl0;
@@ -541,7 +541,7 @@ static void gradient_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *y, cons
         y0 = yr0;
         y1 = yr1;
     }
-    row += nb + 1;
+    row = &row[nb + 1];
     a0 = f[2 * b] + t[b];
     a1 = f[2 * b + 1] + t[b];
     a0 += row[-1] * yl0;
