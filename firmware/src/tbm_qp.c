@@ -504,8 +504,8 @@ static void gradient_tridiag(const tbm_qp_cache_t *c, const tbm_real_t *y, const
 }
 
 /* gradient_tridiag() for m = 2 (two own motors per agent, the default layouts), with the
- * neighbouring blocks' y in registers: 63 720 instead of 74 280 M4F instructions a solve at the
- * defaults (make count). The same sums in the same order. */
+ * neighbouring blocks' y in registers: about 14 % fewer M4F instructions a solve at the defaults
+ * (make count: 63 720 against 74 280 through gradient_tridiag). The same sums in the same order. */
 static void gradient_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *y, const tbm_real_t *f,
                               const tbm_real_t *t, tbm_real_t *g)
 {
