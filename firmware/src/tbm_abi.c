@@ -406,6 +406,7 @@ static const abi_field_t cia402_drive_fields[] = {
     ABI_FIELD(tbm_cia402_drive_t, fault_new),
     ABI_FIELD(tbm_cia402_drive_t, faults),
     ABI_FIELD(tbm_cia402_drive_t, resets),
+    ABI_FIELD(tbm_cia402_drive_t, target_pm_sent),
     ABI_FIELD(tbm_cia402_drive_t, refused),
     ABI_FIELD(tbm_cia402_drive_t, nonfinite),
     ABI_FIELD(tbm_cia402_drive_t, saturated),

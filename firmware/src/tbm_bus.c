@@ -481,6 +481,13 @@ static tbm_err_t finish_sample(tbm_bus_node_t *n)
     for (i = 0; i < n->info.n_own; ++i) {
         n->last_setpoint_Nm[i] = own[i];
     }
+    for (i = 0; i < (int)n->cia402 * n->info.n_own; ++i) {
+        /* a CiA 402 drive that refused the target torque (not in Operation enabled: the walk there,
+         * a fault) applies none: the model commits 0 for it, not the torque it was offered */
+        if (n->drive[i].target_pm_sent == 0u) {
+            applied[n->info.own_motor[i]] = (tbm_real_t)0;
+        }
+    }
     memcpy(n->applied_Nm, applied, (size_t)n->info.n_motors * sizeof(tbm_real_t));
     err = tbm_agent_commit(a, applied);
     if (err != TBM_OK) {
@@ -641,6 +648,14 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     tbm_err_t err;
 
     n->m = n->meas.meas;
+    for (j = 0; j < (int)n->cia402 * n->info.n_own; ++j) {
+        /* CiA 402: the own motors' speeds are the drives' own measurement (0x606C, motor shaft),
+         * not the harness's copy in MEAS; a missing or stale TPDO keeps MEAS's value */
+        const tbm_real_t v = tbm_cia402_velocity_rad_s(&n->drive[j]);
+        if (isfinite(v)) {
+            n->m.omega_p_rad_s[n->info.own_motor[j]] = v;
+        }
+    }
     if (n->join) {
         return join_sample(n);
     }

@@ -197,12 +197,14 @@ int tbm_cia402_pack_rpdo(tbm_cia402_drive_t *d, tbm_real_t torque_Nm, int enable
         d->resets_left--;
         d->resets++;
     }
+    d->target_pm_sent = 0u;
     if (!isfinite(torque_Nm)) {
         d->nonfinite++;
     } else if (!enable || d->state != (uint8_t)TBM_CIA402_OPERATION_ENABLED) {
         d->refused++;
     } else {
         int clamped = 0;
+        d->target_pm_sent = 1u;
         pm = tbm_cia402_torque_to_pm(torque_Nm, d->rated_Nm, d->lo_pm, d->hi_pm, &clamped);
         if (clamped) {
             d->saturated++;

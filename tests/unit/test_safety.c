@@ -44,6 +44,8 @@ static tbm_proto_rx_t sup_rx;          /* the supervisor / drives, listening to 
 static uint32_t now_us;
 static int tpdo_on;                    /* 1: the drives send their TPDO1 (tpdo_pm) before each SYNC */
 static int16_t tpdo_pm[N_MOT];         /* each drive's actual torque 0x6077, per mille of 1875 N m */
+static uint16_t tpdo_sw[N_MOT];        /* each drive's statusword 0x6041 (0x37: Operation enabled) */
+static double tpdo_dv[N_MOT];          /* added to the measured motor speed in 0x606C, rad/s */
 
 /* What the supervisor saw in one sample. */
 typedef struct {
@@ -191,13 +193,21 @@ static void sample(uint16_t k, const tbm_meas_t *m, seen_t *s)
         to_live(&frames[0], k, s);
     }
     for (c = 0; tpdo_on && c < N_MOT; ++c) {
-        /* drive c's TPDO1: Operation enabled, the actual torque, speed 0 */
+        /* drive c's TPDO1: its statusword, the actual torque, the motor speed of the measurement
+         * (+ tpdo_dv) in 0.001 rad/s */
+        const double v = ((double)m->omega_p_rad_s[c] + tpdo_dv[c]) / TBM_CIA402_VELOCITY_UNIT_RAD_S;
+        const uint32_t vu = (uint32_t)(int32_t)(v < 0.0 ? v - 0.5 : v + 0.5);
         memset(&frames[0], 0, sizeof(frames[0]));
         frames[0].id = tbm_cia402_tpdo_id(settings.drive_node_id_base + c);
         frames[0].len = (uint8_t)TBM_CIA402_TPDO_LEN;
-        frames[0].data[0] = 0x37u;
+        frames[0].data[0] = (uint8_t)(tpdo_sw[c] & 0xFFu);
+        frames[0].data[1] = (uint8_t)(tpdo_sw[c] >> 8);
         frames[0].data[2] = (uint8_t)((uint16_t)tpdo_pm[c] & 0xFFu);
         frames[0].data[3] = (uint8_t)((uint16_t)tpdo_pm[c] >> 8);
+        frames[0].data[4] = (uint8_t)(vu & 0xFFu);
+        frames[0].data[5] = (uint8_t)((vu >> 8) & 0xFFu);
+        frames[0].data[6] = (uint8_t)((vu >> 16) & 0xFFu);
+        frames[0].data[7] = (uint8_t)(vu >> 24);
         to_live(&frames[0], k, s);
     }
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_sync(&sup_tx, k, k == 0u ? TBM_SYNC_FLAG_RESET : 0u, &frames[0]));
@@ -742,8 +752,68 @@ static void make_cia402_nodes(int16_t pm)
     hash = tbm_proto_config_hash(hash);
     for (i = 0; i < N_MOT; ++i) {
         tpdo_pm[i] = pm;
+        tpdo_sw[i] = 0x37u;
+        tpdo_dv[i] = 0.0;
     }
     tpdo_on = 1;
+}
+
+/* ---- CiA 402 drives as the measurement and as what is applied (docs/cia402.md) --------------------- */
+
+/* The own motors' speeds come from the drives' 0x606C: a drive reporting a speed far beyond the
+ * plausible range (MEAS still plausible) is what the agent checks and predicts with, so its
+ * plausibility check raises FAULT PLAUSIBILITY (signal omega_p of that motor) after
+ * plaus_samples = 3 in a row; the other node, whose drives agree with MEAS, raises none. */
+static void test_cia402_velocity_is_the_motor_speed_measurement(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    uint32_t events;
+    int k, signal, raised = 0, other = 0;
+    make_cia402_nodes(400);
+    equilibrium_meas(&m, W0);
+    for (k = 0; k < 3; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_plaus_fault(&agents[0], &events, &signal));
+    TEST_ASSERT_EQUAL_UINT32(0u, events);
+    tpdo_dv[1] = 500.0; /* motor 2 (agent 1's second) far above its range */
+    for (k = 3; k < 9; ++k) {
+        sample((uint16_t)k, &m, &s);
+        raised += s.faults[0][TBM_FAULT_PLAUSIBILITY];
+        other += s.faults[1][TBM_FAULT_PLAUSIBILITY];
+    }
+    TEST_ASSERT_EQUAL_INT(1, raised);
+    TEST_ASSERT_EQUAL_INT(0, other);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_plaus_fault(&agents[0], &events, &signal));
+    TEST_ASSERT_EQUAL_UINT32(1u, events);
+    TEST_ASSERT_EQUAL_INT(1, signal); /* the pinion speeds are signals 0..n-1 (tbm_plaus.h) */
+}
+
+/* A drive that refuses its target torque (Switched on, not Operation enabled: its RPDO carries 0)
+ * applies none: the node's model commits 0 N m for it, and the offered torque for the drive that
+ * took it. */
+static void test_cia402_refused_torque_is_committed_as_zero(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    tbm_real_t u[TBM_MAX_MOTORS];
+    int k;
+    make_cia402_nodes(400);
+    equilibrium_meas(&m, W0);
+    for (k = 0; k < 3; ++k) {
+        sample((uint16_t)k, &m, &s);
+    }
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agents[0], u));
+    TEST_ASSERT_TRUE(u[0] > (tbm_real_t)100 && u[1] > (tbm_real_t)100);
+    tpdo_sw[0] = 0x23u; /* Switched on */
+    sample(3, &m, &s);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agents[0], u));
+    TEST_ASSERT_EQUAL_FLOAT(0.0f, (float)u[0]);
+    TEST_ASSERT_TRUE(u[1] > (tbm_real_t)100);
+    TEST_ASSERT_TRUE(nodes[0].drive[0].refused >= 1u);
+    TEST_ASSERT_EQUAL_UINT8(0u, nodes[0].drive[0].target_pm_sent);
+    TEST_ASSERT_EQUAL_UINT8(1u, nodes[0].drive[1].target_pm_sent);
 }
 
 /* Above T_N at all (1001 per mille = 1876.9 N m > 1875 N m) trips PEAK at that SYNC, exactly T_N
@@ -1209,6 +1279,8 @@ int main(void)
     RUN_TEST(test_sync_finishes_an_unfinished_sample);
     RUN_TEST(test_trip_latches_until_a_reset_with_a_reason);
     RUN_TEST(test_local_trip_latches_every_node);
+    RUN_TEST(test_cia402_velocity_is_the_motor_speed_measurement);
+    RUN_TEST(test_cia402_refused_torque_is_committed_as_zero);
     RUN_TEST(test_node_rule_peak_trips_its_motor_at_once);
     RUN_TEST(test_node_rule_overload_after_more_than_five_seconds);
     RUN_TEST(test_node_rule_trip_ramps_to_zero_and_latches_until_reset);

@@ -105,6 +105,7 @@ typedef struct {
     uint8_t fault_new;           /**< 1: a fault episode began since the last tbm_cia402_take_fault */
     uint32_t faults;             /**< fault episodes seen */
     uint32_t resets;             /**< fault resets sent */
+    uint8_t target_pm_sent;      /**< 1: the last RPDO carried the offered target torque (Operation enabled, finite) */
     uint32_t refused;            /**< setpoints sent as 0 because the drive was not in Operation enabled */
     uint32_t nonfinite;          /**< non-finite setpoints sent as 0 */
     uint32_t saturated;          /**< setpoints clamped to [lo_pm, hi_pm] */

@@ -775,6 +775,7 @@ STRUCTS: dict[str, Struct] = {
         Field('fault_new', 'uint8', '', ()),
         Field('faults', 'uint32', '', ()),
         Field('resets', 'uint32', '', ()),
+        Field('target_pm_sent', 'uint8', '', ()),
         Field('refused', 'uint32', '', ()),
         Field('nonfinite', 'uint32', '', ()),
         Field('saturated', 'uint32', '', ()),
