@@ -692,7 +692,7 @@ static tbm_real_t block_shift(const tbm_real_t *a, const tbm_real_t *b, int m, t
         }
         fx[e] = x[e] + r * h;
     }
-    return root_between(x, fx, 2 * m);
+    return root_between(x, fx, e); /* e = 2m: the breakpoints written (gcc -fanalyzer follows e, not 2m) */
 }
 
 /* block_shift() for m = 2, written out: clamp(a_i, a_i, b_i) = a_i, so F at each breakpoint needs
