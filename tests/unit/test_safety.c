@@ -758,6 +758,21 @@ static void make_cia402_nodes(int16_t pm)
     tpdo_on = 1;
 }
 
+/* make_cia402_nodes(pm) at the equilibrium measurement *m, then samples 0..samples-1 with every
+ * trip counted into *trips (NULL: not counted). */
+static void cia402_warm(int16_t pm, int samples, tbm_meas_t *m, seen_t *s, int *trips)
+{
+    int k;
+    make_cia402_nodes(pm);
+    equilibrium_meas(m, W0);
+    for (k = 0; k < samples; ++k) {
+        sample((uint16_t)k, m, s);
+        if (trips != NULL) {
+            *trips += s->trips[0] + s->trips[1];
+        }
+    }
+}
+
 /* ---- CiA 402 drives as the measurement and as what is applied (docs/cia402.md) --------------------- */
 
 /* The own motors' speeds come from the drives' 0x606C: a drive reporting a speed far beyond the
@@ -770,11 +785,7 @@ static void test_cia402_velocity_is_the_motor_speed_measurement(void)
     seen_t s;
     uint32_t events;
     int k, signal, raised = 0, other = 0;
-    make_cia402_nodes(400);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 3; ++k) {
-        sample((uint16_t)k, &m, &s);
-    }
+    cia402_warm(400, 3, &m, &s, NULL);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_plaus_fault(&agents[0], &events, &signal));
     TEST_ASSERT_EQUAL_UINT32(0u, events);
     tpdo_dv[1] = 500.0; /* motor 2 (agent 1's second) far above its range */
@@ -798,12 +809,7 @@ static void test_cia402_refused_torque_is_committed_as_zero(void)
     tbm_meas_t m;
     seen_t s;
     tbm_real_t u[TBM_MAX_MOTORS];
-    int k;
-    make_cia402_nodes(400);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 3; ++k) {
-        sample((uint16_t)k, &m, &s);
-    }
+    cia402_warm(400, 3, &m, &s, NULL);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_last_torques(&agents[0], u));
     TEST_ASSERT_TRUE(u[0] > (tbm_real_t)100 && u[1] > (tbm_real_t)100);
     tpdo_sw[0] = 0x23u; /* Switched on */
@@ -823,13 +829,9 @@ static void test_node_rule_peak_trips_its_motor_at_once(void)
 {
     tbm_meas_t m;
     seen_t s;
-    int k;
-    make_cia402_nodes(400);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 3; ++k) {
-        sample((uint16_t)k, &m, &s);
-        TEST_ASSERT_EQUAL_INT(0, s.trips[0] + s.trips[1]);
-    }
+    int k, trips = 0;
+    cia402_warm(400, 3, &m, &s, &trips);
+    TEST_ASSERT_EQUAL_INT(0, trips);
     tpdo_pm[2] = 1000; /* exactly T_N */
     sample(3, &m, &s);
     TEST_ASSERT_EQUAL_INT(0, s.trips[1]);
@@ -897,11 +899,7 @@ static void test_node_rule_trip_ramps_to_zero_and_latches_until_reset(void)
     tbm_can_frame_t f;
     tbm_real_t from;
     int k;
-    make_cia402_nodes(400);
-    equilibrium_meas(&m, W0);
-    for (k = 0; k < 5; ++k) {
-        sample((uint16_t)k, &m, &s);
-    }
+    cia402_warm(400, 5, &m, &s, NULL);
     from = nodes[0].last_setpoint_Nm[0];
     TEST_ASSERT_TRUE(from > 100.0f);
     tpdo_pm[0] = 1100;
