@@ -83,6 +83,7 @@ def render_header(s: Schema) -> str:
         "#define TBM_SCHEMA_H",
         "",
         "#include <stddef.h>",
+        "#include <stdint.h>",
         "",
         "#ifdef __cplusplus",
         'extern "C" {',
@@ -159,6 +160,9 @@ def render_header(s: Schema) -> str:
         if e.str_fn:
             out += _doc_block(e.str_doc)
             out += [f"const char *{e.str_fn}({e.c} {e.key});", ""]
+    out += _doc_block("The CiA 301 EMCY error code of a fault code (the schema's emcy) and, in *error_register "
+                      "(may be NULL), its error register; 0x1000 (generic error) and 0x01 for a code out of range.")
+    out += ["uint16_t tbm_fault_emcy(tbm_fault_t fault, uint8_t *error_register);", ""]
     out += ["#ifdef __cplusplus", "}", "#endif", "", "#endif /* TBM_SCHEMA_H */", ""]
     return "\n".join(out)
 
@@ -227,6 +231,21 @@ def render_source(s: Schema) -> str:
                 f"    if ((unsigned){e.key} >= (unsigned){e.count}) {{",
                 f"        return msg_{e.key}_unknown;", "    }",
                 f"    return {e.key}_msg[{e.key}];", "}", ""]
+    fault = s.enum("fault")
+    if any(v.emcy < 0 or not 0 <= v.emcy <= 0xFFFF or not 0 <= v.emcy_reg <= 0xFF for v in fault.values):
+        raise SystemExit("gen_schema: every fault code needs emcy (0..0xFFFF) and emcy_reg (0..0xFF)")
+    out += ["/* CiA 301 EMCY error code and error register of each fault code (the schema's emcy, emcy_reg). */",
+            f"static const uint16_t fault_emcy[{fault.count}] = {{"]
+    out += [f"    0x{v.emcy:04X}u,  /* {v.name} */" for v in fault.values]
+    out += ["};", f"static const uint8_t fault_emcy_reg[{fault.count}] = {{"]
+    out += [f"    0x{v.emcy_reg:02X}u,  /* {v.name} */" for v in fault.values]
+    out += ["};", "",
+            "uint16_t tbm_fault_emcy(tbm_fault_t fault, uint8_t *error_register)", "{",
+            f"    const int ok = (unsigned)fault < (unsigned){fault.count};",
+            "    if (error_register != NULL) {",
+            "        *error_register = ok ? fault_emcy_reg[fault] : (uint8_t)0x01u;",
+            "    }",
+            "    return ok ? fault_emcy[fault] : (uint16_t)0x1000u;", "}", ""]
     for st in s.settings:
         out += [f"static const char name_{st.name}[] = {_cstr(st.name)};",
                 f"static const char unit_{st.name}[] = {_cstr(st.unit)};",
@@ -389,6 +408,10 @@ def render_python(s: Schema) -> str:
         out.append(f"{e.key.upper()}_NAMES: tuple[str, ...] = (")
         out += [f"    {v.py!r}," for v in e.values]
         out.append(")")
+    out += ["", "# CiA 301 EMCY (error code, error register) of each fault code, in the C order",
+            "FAULT_EMCY: tuple[tuple[int, int], ...] = ("]
+    out += [f"    (0x{v.emcy:04X}, 0x{v.emcy_reg:02X}),  # {v.name}" for v in s.enum("fault").values]
+    out.append(")")
     out += ["", "# ---- limits (the overridable maxima: defaults) ----"]
     for lim in s.limits:
         name = lim.name.removeprefix("TBM_") + ("_DEFAULT" if lim.overridable else "")
@@ -448,8 +471,8 @@ def _settings_block(s: Schema) -> str:
 
 def _fault_block(s: Schema) -> str:
     e = s.enum("fault")
-    rows = ["| code | name | meaning |", "|---|---|---|"]
-    rows += [f"| {i} | `{v.name}` | {v.msg} |" for i, v in enumerate(e.values)]
+    rows = ["| code | name | meaning | CANopen EMCY code, error register |", "|---|---|---|---|"]
+    rows += [f"| {i} | `{v.name}` | {v.msg} | 0x{v.emcy:04X}, 0x{v.emcy_reg:02X} |" for i, v in enumerate(e.values)]
     return "\n".join(rows)
 
 

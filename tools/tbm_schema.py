@@ -43,6 +43,8 @@ class EnumValue:
     py: str          # bad_crc
     doc: str
     msg: str
+    emcy: int = -1      # fault codes: the CiA 301 EMCY error code (-1: none)
+    emcy_reg: int = 0   # and its error register
 
 
 @dataclass(frozen=True)
@@ -253,7 +255,8 @@ def _enums(raw: list[dict[str, Any]]) -> list[Enum]:
             doc = v.get("doc", msg)
             if not doc:
                 raise SchemaError(f"enum {key}: value {name} needs doc or msg")
-            vals.append(EnumValue(name, v.get("c", prefix + name), name.lower(), doc, msg))
+            vals.append(EnumValue(name, v.get("c", prefix + name), name.lower(), doc, msg,
+                                  int(v.get("emcy", -1)), int(v.get("emcy_reg", 0))))
         e = Enum(key=key, c=_need(d, "c", key), prefix=prefix, doc=_need(d, "doc", key), values=tuple(vals),
                  count=d.get("count", ""), count_doc=d.get("count_doc", ""), str_fn=d.get("str", ""),
                  str_doc=d.get("str_doc", ""), unknown=d.get("unknown", ""))

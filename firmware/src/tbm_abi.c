@@ -32,6 +32,7 @@ size_t tbm_abi_sizeof(tbm_abi_struct_t which)
     case TBM_ABI_CAN_FRAME: return sizeof(tbm_can_frame_t);
     case TBM_ABI_PROTO_STATUS: return sizeof(tbm_status_t);
     case TBM_ABI_PROTO_MSG: return sizeof(tbm_msg_t);
+    case TBM_ABI_IDPLAN: return sizeof(tbm_idplan_t);
     case TBM_ABI_PROTO_TX: return sizeof(tbm_proto_tx_t);
     case TBM_ABI_PROTO_RX: return sizeof(tbm_proto_rx_t);
     case TBM_ABI_MEAS_ASM: return sizeof(tbm_meas_asm_t);
@@ -81,6 +82,9 @@ long tbm_abi_limit(tbm_abi_limit_t which)
     case TBM_ABI_BUS_STATE_COUNT: return TBM_BUS_STATE_COUNT_;
     case TBM_ABI_BUS_STOP_COUNT: return TBM_BUS_STOP_COUNT_;
     case TBM_ABI_BUS_CONFIG_COUNT: return TBM_BUS_CONFIG_COUNT_;
+    case TBM_ABI_NMT_STATE_COUNT: return TBM_NMT_STATE_COUNT_;
+    case TBM_ABI_CAN_PROFILE_COUNT: return TBM_CAN_PROFILE_COUNT_;
+    case TBM_ABI_CO_FRAME_COUNT: return TBM_CO_FRAME_COUNT_;
     case TBM_ABI_SETTING_TYPE_COUNT: return TBM_SETTING_TYPE_COUNT_;
     case TBM_ABI_LIMIT_COUNT_:
     default: return -1;
@@ -205,6 +209,19 @@ static const abi_field_t agent_settings_fields[] = {
     ABI_FIELD(tbm_agent_settings_t, plaus_rate_factor),
     ABI_FIELD(tbm_agent_settings_t, plaus_load_rise_s),
     ABI_FIELD(tbm_agent_settings_t, plaus_cross_tol_rad_s),
+    ABI_FIELD(tbm_agent_settings_t, can_profile),
+    ABI_FIELD(tbm_agent_settings_t, can_node_id),
+    ABI_FIELD(tbm_agent_settings_t, can_supervisor_node_id),
+    ABI_FIELD(tbm_agent_settings_t, can_heartbeat_ms),
+    ABI_FIELD(tbm_agent_settings_t, can_base_trip),
+    ABI_FIELD(tbm_agent_settings_t, can_base_sync),
+    ABI_FIELD(tbm_agent_settings_t, can_base_meas),
+    ABI_FIELD(tbm_agent_settings_t, can_base_config),
+    ABI_FIELD(tbm_agent_settings_t, can_base_reset),
+    ABI_FIELD(tbm_agent_settings_t, can_base_seq),
+    ABI_FIELD(tbm_agent_settings_t, can_base_setpoint),
+    ABI_FIELD(tbm_agent_settings_t, can_base_status),
+    ABI_FIELD(tbm_agent_settings_t, can_base_fault),
 };
 
 static const abi_field_t meas_fields[] = {
@@ -342,12 +359,25 @@ static const abi_field_t proto_msg_fields[] = {
     ABI_FIELD(tbm_msg_t, status),
 };
 
+static const abi_field_t idplan_fields[] = {
+    ABI_FIELD(tbm_idplan_t, base),
+    ABI_FIELD(tbm_idplan_t, fd_offset),
+    ABI_FIELD(tbm_idplan_t, profile),
+    ABI_FIELD(tbm_idplan_t, kind),
+    ABI_FIELD(tbm_idplan_t, node_id),
+    ABI_FIELD(tbm_idplan_t, supervisor_node_id),
+    ABI_FIELD(tbm_idplan_t, n_agents),
+    ABI_FIELD(tbm_idplan_t, heartbeat_ms),
+};
+
 static const abi_field_t proto_tx_fields[] = {
+    ABI_FIELD(tbm_proto_tx_t, plan),
     ABI_FIELD(tbm_proto_tx_t, counter),
     ABI_FIELD(tbm_proto_tx_t, saturated),
 };
 
 static const abi_field_t proto_rx_fields[] = {
+    ABI_FIELD(tbm_proto_rx_t, plan),
     ABI_FIELD(tbm_proto_rx_t, last_counter),
     ABI_FIELD(tbm_proto_rx_t, rejects),
     ABI_FIELD(tbm_proto_rx_t, sync_any),
@@ -400,6 +430,7 @@ static const struct {
     {can_frame_fields, (int)(sizeof(can_frame_fields) / sizeof(can_frame_fields[0]))},
     {proto_status_fields, (int)(sizeof(proto_status_fields) / sizeof(proto_status_fields[0]))},
     {proto_msg_fields, (int)(sizeof(proto_msg_fields) / sizeof(proto_msg_fields[0]))},
+    {idplan_fields, (int)(sizeof(idplan_fields) / sizeof(idplan_fields[0]))},
     {proto_tx_fields, (int)(sizeof(proto_tx_fields) / sizeof(proto_tx_fields[0]))},
     {proto_rx_fields, (int)(sizeof(proto_rx_fields) / sizeof(proto_rx_fields[0]))},
     {meas_asm_fields, (int)(sizeof(meas_asm_fields) / sizeof(meas_asm_fields[0]))},

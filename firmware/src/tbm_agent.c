@@ -627,6 +627,19 @@ tbm_err_t tbm_agent_config_hash(const tbm_params_t *p, const tbm_agent_settings_
     h = fnv_int(h, s->qp_max_iterations);
     h = fnv_int(h, s->max_iterations);
     h = fnv_double(h, s->conv_tol_Nm);
+    /* the identifier plan: nodes on different plans would not hear each other */
+    h = fnv_int(h, s->can_profile);
+    h = fnv_int(h, s->can_node_id);
+    h = fnv_int(h, s->can_supervisor_node_id);
+    h = fnv_int(h, s->can_base_trip);
+    h = fnv_int(h, s->can_base_sync);
+    h = fnv_int(h, s->can_base_meas);
+    h = fnv_int(h, s->can_base_config);
+    h = fnv_int(h, s->can_base_reset);
+    h = fnv_int(h, s->can_base_seq);
+    h = fnv_int(h, s->can_base_setpoint);
+    h = fnv_int(h, s->can_base_status);
+    h = fnv_int(h, s->can_base_fault);
     *hash = h;
     return TBM_OK;
 }

@@ -40,7 +40,7 @@ static int slice_len(const tbm_bus_node_t *n, int j)
     return n->info.agent_offset[j + 1] - n->info.agent_offset[j];
 }
 
-static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
+static void put_out(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
 {
     int i;
     for (i = 0; i < count; ++i) {
@@ -54,6 +54,30 @@ static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
     }
 }
 
+static int operational(const tbm_bus_node_t *n)
+{
+    return n->nmt.state == (uint8_t)TBM_NMT_OPERATIONAL;
+}
+
+/* The protocol's frames are PDOs: sent only while operational (CiA 301), else not at all (they
+ * are not counted as dropped: nothing was meant to go out). */
+static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
+{
+    if (operational(n)) {
+        put_out(n, frames, count);
+    }
+}
+
+/* EMCY of a fault or trip (CANopen, pre-operational and operational). */
+static void send_emcy(tbm_bus_node_t *n, tbm_fault_t code, int trip, uint16_t detail)
+{
+    tbm_can_frame_t f;
+    if (n->canopen && (n->nmt.state == (uint8_t)TBM_NMT_OPERATIONAL || n->nmt.state == (uint8_t)TBM_NMT_PRE_OPERATIONAL) &&
+        tbm_canopen_pack_emcy((int)n->nmt.node_id, code, trip, detail, &f) == 1) {
+        put_out(n, &f, 1);
+    }
+}
+
 static void send_fault(tbm_bus_node_t *n, tbm_fault_t code, uint16_t detail)
 {
     tbm_can_frame_t f;
@@ -61,6 +85,23 @@ static void send_fault(tbm_bus_node_t *n, tbm_fault_t code, uint16_t detail)
         queue(n, &f, 1);
         inc8(&n->status.faults);
     }
+    send_emcy(n, code, 0, detail);
+}
+
+/* Boot-up (CANopen): initialising -> pre-operational, the boot-up message queued. LEGACY: always
+ * operational. */
+static void boot(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    if (!n->canopen) {
+        n->nmt.state = (uint8_t)TBM_NMT_OPERATIONAL;
+        return;
+    }
+    tbm_nmt_init(&n->nmt, tbm_canopen_node_id(&n->tx.plan, own_id(n)));
+    if (tbm_canopen_pack_bootup((int)n->nmt.node_id, &f) == 1) {
+        put_out(n, &f, 1);
+    }
+    tbm_nmt_booted(&n->nmt);
 }
 
 void tbm_bus_settings_default(tbm_bus_settings_t *s)
@@ -117,6 +158,7 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
 {
     tbm_agent_info_t info;
     tbm_bus_settings_t set;
+    tbm_idplan_t plan;
     tbm_err_t err;
     if (node == NULL || agent == NULL || s == NULL) {
         return TBM_ERR_NULL;
@@ -139,6 +181,10 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     err = resolve_timing(agent, &info, s, &set);
     if (err != TBM_OK) {
         return err;
+    }
+    err = tbm_idplan_init(&plan, &agent->settings, s->kind, info.n_agents);
+    if (err != TBM_OK) {
+        return err == TBM_ERR_SIZE ? TBM_ERR_SIZE : TBM_ERR_SETTING;
     }
     {
         /* every agent's sequence must fit the SEQ chunks of this bus kind */
@@ -171,9 +217,91 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     node->watchdog_us = set.sync_watchdog * set.sync_period_us;
     tbm_proto_tx_init(&node->tx);
     tbm_proto_rx_init(&node->rx);
+    tbm_proto_tx_set_plan(&node->tx, &plan);
+    tbm_proto_rx_set_plan(&node->rx, &plan);
+    node->canopen = (uint8_t)(plan.profile == (uint8_t)TBM_CAN_PROFILE_CANOPEN);
     node->state = TBM_BUS_IDLE;
     node->status.mode = (uint8_t)agent->settings.mode;
+    boot(node);
     return TBM_OK;
+}
+
+/* Leaving operational: no sample in progress, no numbering (the next SYNC joins bumplessly). */
+static void leave_operational(tbm_bus_node_t *n)
+{
+    if (n->state != TBM_BUS_IDLE) {
+        n->state = TBM_BUS_IDLE;
+        n->ev.sample_dropped = 1;
+        if (tbm_agent_state(n->agent) == TBM_AGENT_IN_SAMPLE) {
+            (void)tbm_agent_skip(n->agent, n->applied_Nm);
+        }
+    }
+    n->have_sync = 0;
+    n->listen = 0u;
+}
+
+/* An NMT command for this node (CANopen). */
+static void on_nmt(tbm_bus_node_t *n, const tbm_can_frame_t *f)
+{
+    const int was_op = operational(n);
+    const int cs = tbm_nmt_on_frame(&n->nmt, f);
+    if (cs == (int)TBM_CO_NMT_RESET_NODE) {
+        /* the node as tbm_bus_init left it; the agent object keeps its state and the node joins */
+        tbm_bus_node_t *keep = n;
+        tbm_agent_t *agent = keep->agent;
+        const tbm_agent_info_t info = keep->info;
+        const tbm_bus_settings_t set = keep->set;
+        const tbm_idplan_t plan = keep->tx.plan;
+        const uint32_t hash = keep->config_hash;
+        memset(n, 0, sizeof(*n));
+        n->agent = agent;
+        n->info = info;
+        n->set = set;
+        n->config_hash = hash;
+        n->config = TBM_BUS_CONFIG_UNKNOWN;
+        n->watchdog_us = set.sync_watchdog * set.sync_period_us;
+        tbm_proto_tx_init(&n->tx);
+        tbm_proto_rx_init(&n->rx);
+        tbm_proto_tx_set_plan(&n->tx, &plan);
+        tbm_proto_rx_set_plan(&n->rx, &plan);
+        n->canopen = 1u;
+        n->state = TBM_BUS_IDLE;
+        n->status.mode = (uint8_t)agent->settings.mode;
+        boot(n);
+    } else if (cs == (int)TBM_CO_NMT_RESET_COMM) {
+        const tbm_idplan_t plan = n->tx.plan;
+        leave_operational(n);
+        tbm_proto_tx_init(&n->tx);
+        tbm_proto_rx_init(&n->rx);
+        tbm_proto_tx_set_plan(&n->tx, &plan);
+        tbm_proto_rx_set_plan(&n->rx, &plan);
+        n->config = TBM_BUS_CONFIG_UNKNOWN;
+        boot(n);
+    } else if (was_op && !operational(n)) {
+        leave_operational(n);
+    } else {
+        /* entered operational, or no change */
+    }
+}
+
+/* The heartbeat (CANopen): every heartbeat_ms from the first call with a time on. */
+static void heartbeat(tbm_bus_node_t *n, uint32_t now_us)
+{
+    const uint32_t period_us = (uint32_t)n->tx.plan.heartbeat_ms * 1000u;
+    tbm_can_frame_t f;
+    if (!n->canopen || period_us == 0u) {
+        return;
+    }
+    if (!n->hb_armed) {
+        n->hb_armed = 1u;
+        n->hb_last_us = now_us;
+        return;
+    }
+    if (elapsed(now_us, n->hb_last_us) >= period_us &&
+        tbm_canopen_pack_heartbeat((int)n->nmt.node_id, (tbm_nmt_state_t)n->nmt.state, &f) == 1) {
+        put_out(n, &f, 1);
+        n->hb_last_us = now_us;
+    }
 }
 
 /* Sequences the agent needs before solving iteration p. */
@@ -743,6 +871,17 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         return TBM_ERR_NULL;
     }
     memset(&node->ev, 0, sizeof(node->ev));
+    if (node->canopen) {
+        const tbm_co_frame_t svc = tbm_canopen_classify(f->id, NULL);
+        heartbeat(node, now_us);
+        if (svc == TBM_CO_FRAME_NMT) {
+            on_nmt(node, f);
+            return TBM_OK;
+        }
+        if (svc != TBM_CO_FRAME_NONE || !operational(node)) {
+            return TBM_OK; /* SYNC, EMCY, heartbeats: not the node's business; no PDO unless operational */
+        }
+    }
     /* Before the first SYNC every sample number is new. */
     current = node->have_sync ? node->sample : (uint16_t)0xFFFFu;
     if (!node->have_sync) {
@@ -829,6 +968,10 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
         return TBM_ERR_NULL;
     }
     memset(&node->ev, 0, sizeof(node->ev));
+    heartbeat(node, now_us);
+    if (!operational(node)) {
+        return TBM_OK; /* no PDO, no sample: nothing to time */
+    }
     if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
         /* stopping: a stop setpoint every SYNC period, whether SYNCs come or not */
         if (elapsed(now_us, node->stop_sent_us) >= node->set.sync_period_us) {
@@ -903,11 +1046,22 @@ uint32_t tbm_bus_next_deadline(const tbm_bus_node_t *node, uint32_t now_us)
     if (node == NULL) {
         return next;
     }
+    if (node->canopen && node->tx.plan.heartbeat_ms != 0u) {
+        /* unarmed: the first poll arms it */
+        next = node->hb_armed ? left_of(now_us, node->hb_last_us, (uint32_t)node->tx.plan.heartbeat_ms * 1000u) : 0u;
+    }
+    if (!operational(node)) {
+        return next;
+    }
     if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
-        return left_of(now_us, node->stop_sent_us, node->set.sync_period_us);
+        const uint32_t left = left_of(now_us, node->stop_sent_us, node->set.sync_period_us);
+        return left < next ? left : next;
     }
     if (node->have_sync && node->config == TBM_BUS_CONFIG_OK) {
-        next = left_of(now_us, node->last_sync_us, node->watchdog_us);
+        const uint32_t left = left_of(now_us, node->last_sync_us, node->watchdog_us);
+        if (left < next) {
+            next = left;
+        }
     }
     if (node->state != TBM_BUS_IDLE) {
         const uint32_t limit = node->state == TBM_BUS_MEAS ? node->set.meas_timeout_us : node->set.step_timeout_us;
@@ -970,6 +1124,7 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
         queue(node, &f, 1);
         inc8(&node->status.faults);
     }
+    send_emcy(node, code, 1, detail);
     node->trip_code = (uint16_t)code;
     enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
     return TBM_OK;
@@ -1019,18 +1174,21 @@ int tbm_bus_rx_ids(const tbm_bus_node_t *node, uint32_t *ids, int max)
         }                      \
         ++count;               \
     } while (0)
-    ADD_ID(tbm_proto_id(TBM_MSG_CONFIG, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_RESET, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_SYNC, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_MEAS, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_TRIP, node->set.kind, 0xFF));
+    if (node->canopen) {
+        ADD_ID(TBM_CO_NMT_ID);
+    }
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_CONFIG, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_RESET, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_SYNC, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_MEAS, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_TRIP, node->set.kind, 0xFF));
     for (j = 0; j < n_agents(node); ++j) {
         if (j == own_id(node)) {
             continue;
         }
-        ADD_ID(tbm_proto_id(TBM_MSG_TRIP, node->set.kind, j));
+        ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_TRIP, node->set.kind, j));
         if (exchanges(node)) {
-            ADD_ID(tbm_proto_id(TBM_MSG_SEQ, node->set.kind, j));
+            ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_SEQ, node->set.kind, j));
         }
     }
 #undef ADD_ID

@@ -73,6 +73,10 @@ tbm_err_t tbm_coord_init(tbm_coord_t *c, tbm_agent_t *const *agents, int n_agent
         return TBM_ERR_PARTITION;
     }
     memset(c, 0, sizeof(*c));
+    err = tbm_idplan_init(&c->plan, &agents[0]->settings, kind, n_agents);
+    if (err != TBM_OK) {
+        return err == TBM_ERR_SIZE ? TBM_ERR_SIZE : TBM_ERR_SETTING;
+    }
     tbm_bus_settings_default(&bs);
     bs.kind = kind;
     for (i = 0; i < n_agents; ++i) {
@@ -106,6 +110,8 @@ tbm_err_t tbm_coord_init(tbm_coord_t *c, tbm_agent_t *const *agents, int n_agent
     c->reset = 1;
     tbm_proto_tx_init(&c->tx);
     tbm_proto_rx_init(&c->rx);
+    tbm_proto_tx_set_plan(&c->tx, &c->plan);
+    tbm_proto_rx_set_plan(&c->rx, &c->plan);
     return TBM_OK;
 }
 
@@ -178,9 +184,18 @@ tbm_err_t tbm_coord_step(tbm_coord_t *c, const tbm_meas_t *m, tbm_real_t *torque
     now_us = (uint32_t)c->sample * c->Ts_us;
 
     if (c->reset || c->sample % TBM_PROTO_CONFIG_PERIOD == 0u) {
+        /* CANopen: the nodes take part once started (a restarted node with the next CONFIG) */
+        if (c->plan.profile == (uint8_t)TBM_CAN_PROFILE_CANOPEN &&
+            tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &frames[0]) == 1) {
+            (void)put(c, &frames[0], SUPERVISOR);
+        }
         if (tbm_proto_pack_config(&c->tx, c->sample, c->config_hash, &frames[0]) == 1) {
             (void)put(c, &frames[0], SUPERVISOR);
         }
+    }
+    if (c->plan.profile == (uint8_t)TBM_CAN_PROFILE_CANOPEN &&
+        tbm_canopen_pack_sync(tbm_canopen_sync_counter(c->sample), &frames[0]) == 1) {
+        (void)put(c, &frames[0], SUPERVISOR); /* the CiA 301 SYNC, for CANopen devices */
     }
     if (tbm_proto_pack_sync(&c->tx, c->sample, c->reset ? (uint8_t)TBM_SYNC_FLAG_RESET : 0u, &frames[0]) == 1) {
         (void)put(c, &frames[0], SUPERVISOR);
@@ -216,8 +231,8 @@ tbm_err_t tbm_coord_step(tbm_coord_t *c, const tbm_meas_t *m, tbm_real_t *torque
             }
         }
         /* the supervisor listens to the setpoints and the faults only */
-        if (from != SUPERVISOR && (f.id == tbm_proto_id(TBM_MSG_SETPOINT, c->kind, from) ||
-                                   f.id == tbm_proto_id(TBM_MSG_FAULT, c->kind, from))) {
+        if (from != SUPERVISOR && (f.id == tbm_proto_id(&c->tx, TBM_MSG_SETPOINT, c->kind, from) ||
+                                   f.id == tbm_proto_id(&c->tx, TBM_MSG_FAULT, c->kind, from))) {
             config_fault |= supervise(c, &f, &out);
         }
     }

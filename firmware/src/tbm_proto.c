@@ -101,16 +101,67 @@ static void frame_end(tbm_can_frame_t *f)
 
 /* ---- state, identifiers, sizes ----------------------------------------------------------------- */
 
+/* Profile defaults of the bases (docs/protocol.md, section 1). CANOPEN: the CiA 301 PDO function
+ * codes, added to the sender's node-ID; RESET on 0x200 + the supervisor's node-ID, the RPDO1
+ * COB-ID of its own node (the supervisor has five classes and a node four TPDOs). LEGACY: the
+ * plan of protocol version 2. Index: tbm_msg_type_t. */
+static const uint16_t canopen_base[TBM_MSG_TYPE_COUNT_] = {
+    0u, 0x180u, 0x480u, 0x280u, 0x380u, 0x180u, 0x280u, 0x380u, 0x480u, 0x200u,
+};
+static const uint16_t legacy_base[TBM_MSG_TYPE_COUNT_] = {
+    0u, 0x010u, 0x011u, 0x080u, 0x180u, 0x200u, 0x100u, 0x600u, 0x07Fu, 0x021u,
+};
+/* The tables follow tbm_msg_type_t (a compile-time check: the array size turns negative). */
+typedef char tbm_proto_base_order_check[(TBM_MSG_NONE == 0 && TBM_MSG_TRIP == 1 && TBM_MSG_FAULT == 2 &&
+                                          TBM_MSG_SYNC == 3 && TBM_MSG_MEAS == 4 && TBM_MSG_SEQ == 5 &&
+                                          TBM_MSG_SETPOINT == 6 && TBM_MSG_STATUS == 7 && TBM_MSG_CONFIG == 8 &&
+                                          TBM_MSG_RESET == 9 && TBM_MSG_TYPE_COUNT_ == 10) ? 1 : -1];
+#define LEGACY_FD_OFFSET 0x40u
+#define CANOPEN_NODE_DEFAULT 2u
+#define CANOPEN_SUPERVISOR_DEFAULT 1u
+#define CANOPEN_HEARTBEAT_DEFAULT_MS 100u
+
+void tbm_proto_plan_default(tbm_idplan_t *plan, tbm_can_profile_t profile, tbm_bus_kind_t kind)
+{
+    const int legacy = (int)profile == (int)TBM_CAN_PROFILE_LEGACY;
+    int t;
+    if (plan == NULL) {
+        return;
+    }
+    memset(plan, 0, sizeof(*plan));
+    for (t = 0; t < (int)TBM_MSG_TYPE_COUNT_; ++t) {
+        plan->base[t] = legacy ? legacy_base[t] : canopen_base[t];
+    }
+    plan->profile = (uint8_t)(legacy ? TBM_CAN_PROFILE_LEGACY : TBM_CAN_PROFILE_CANOPEN);
+    plan->kind = (uint8_t)(kind_ok(kind) ? kind : TBM_BUS_CLASSIC);
+    plan->fd_offset = legacy ? (uint16_t)LEGACY_FD_OFFSET : 0u;
+    plan->node_id = (uint8_t)CANOPEN_NODE_DEFAULT;
+    plan->supervisor_node_id = (uint8_t)CANOPEN_SUPERVISOR_DEFAULT;
+    plan->n_agents = (uint8_t)TBM_BUS_MAX_AGENTS;
+    plan->heartbeat_ms = legacy ? 0u : (uint16_t)CANOPEN_HEARTBEAT_DEFAULT_MS;
+}
+
+static const tbm_idplan_t *plan_or_default(const tbm_idplan_t *plan, tbm_idplan_t *scratch)
+{
+    if (plan != NULL) {
+        return plan;
+    }
+    tbm_proto_plan_default(scratch, TBM_CAN_PROFILE_CANOPEN, TBM_BUS_CLASSIC);
+    return scratch;
+}
+
 void tbm_proto_tx_init(tbm_proto_tx_t *tx)
 {
     if (tx != NULL) {
         memset(tx, 0, sizeof(*tx));
+        tbm_proto_plan_default(&tx->plan, TBM_CAN_PROFILE_CANOPEN, TBM_BUS_CLASSIC);
     }
 }
 
 void tbm_proto_rx_init(tbm_proto_rx_t *rx)
 {
     if (rx != NULL) {
+        tbm_proto_plan_default(&rx->plan, TBM_CAN_PROFILE_CANOPEN, TBM_BUS_CLASSIC);
         memset(rx->last_counter, NO_COUNTER, sizeof(rx->last_counter));
         memset(rx->rejects, 0, sizeof(rx->rejects));
         rx->sync_any = 0u;
@@ -119,47 +170,123 @@ void tbm_proto_rx_init(tbm_proto_rx_t *rx)
     }
 }
 
+void tbm_proto_tx_set_plan(tbm_proto_tx_t *tx, const tbm_idplan_t *plan)
+{
+    if (tx != NULL && plan != NULL) {
+        tx->plan = *plan;
+    }
+}
+
+void tbm_proto_rx_set_plan(tbm_proto_rx_t *rx, const tbm_idplan_t *plan)
+{
+    if (rx != NULL && plan != NULL) {
+        rx->plan = *plan;
+    }
+}
+
 static int agent_ok(int agent)
 {
     return agent >= 0 && agent < TBM_BUS_MAX_AGENTS;
 }
 
-uint32_t tbm_proto_id(tbm_msg_type_t type, tbm_bus_kind_t kind, int source)
+static int has_fd_variant(int type)
 {
-    const int fd = (int)kind == (int)TBM_BUS_FD;
+    return type == (int)TBM_MSG_MEAS || type == (int)TBM_MSG_SEQ || type == (int)TBM_MSG_SETPOINT;
+}
+
+static int per_agent(int type)
+{
+    return type == (int)TBM_MSG_FAULT || type == (int)TBM_MSG_SEQ || type == (int)TBM_MSG_SETPOINT ||
+           type == (int)TBM_MSG_STATUS;
+}
+
+/* Offset of a source under the plan; -1 for none. */
+static int source_offset(const tbm_idplan_t *p, int source)
+{
+    const int co = (int)p->profile != (int)TBM_CAN_PROFILE_LEGACY;
+    if (source == (int)SUPERVISOR_SOURCE) {
+        return co ? (int)p->supervisor_node_id : 0;
+    }
+    if (!agent_ok(source) || source >= (int)p->n_agents) {
+        return -1;
+    }
+    return co ? (int)p->node_id + source : source;
+}
+
+/* The identifier of (type, variant fd, source); 0 for none. */
+static uint32_t plan_id(const tbm_idplan_t *p, int type, int fd, int source)
+{
+    int off;
+    uint32_t id;
+    if (type <= (int)TBM_MSG_NONE || type >= (int)TBM_MSG_TYPE_COUNT_ || (fd && !has_fd_variant(type))) {
+        return 0u;
+    }
+    if (type == (int)TBM_MSG_TRIP || type == (int)TBM_MSG_FAULT) {
+        type = source == (int)SUPERVISOR_SOURCE ? (int)TBM_MSG_TRIP : (int)TBM_MSG_FAULT;
+    } else if (!per_agent(type)) {
+        source = (int)SUPERVISOR_SOURCE;
+    } else if (source == (int)SUPERVISOR_SOURCE) {
+        return 0u;
+    }
+    off = source_offset(p, source);
+    if (off < 0) {
+        return 0u;
+    }
+    id = (uint32_t)p->base[type] + (uint32_t)off + (fd ? (uint32_t)p->fd_offset : 0u);
+    return id <= 0x7FFu ? id : 0u;
+}
+
+uint32_t tbm_proto_plan_id(const tbm_idplan_t *plan, tbm_msg_type_t type, tbm_bus_kind_t kind, int source)
+{
+    tbm_idplan_t scratch;
     if (!kind_ok(kind)) {
         return 0u;
     }
-    switch ((int)type) {
-    case TBM_MSG_TRIP:
-    case TBM_MSG_FAULT:
-        if (source == (int)SUPERVISOR_SOURCE) {
-            return TBM_CODEC_TRIP_ID;
-        }
-        return agent_ok(source) ? TBM_CODEC_FAULT_ID_BASE + (uint32_t)source : 0u;
-    case TBM_MSG_SYNC:
-        return TBM_CODEC_SYNC_ID;
-    case TBM_MSG_CONFIG:
-        return TBM_CODEC_CONFIG_ID;
-    case TBM_MSG_RESET:
-        return TBM_CODEC_RESET_ID;
-    case TBM_MSG_MEAS:
-        return fd ? TBM_CODEC_MEAS_FD_ID : TBM_CODEC_MEAS_ID;
-    case TBM_MSG_SEQ:
-        if (!agent_ok(source)) {
-            return 0u;
-        }
-        return (fd ? TBM_CODEC_SEQ_FD_ID_BASE : TBM_CODEC_SEQ_ID_BASE) + (uint32_t)source;
-    case TBM_MSG_SETPOINT:
-        if (!agent_ok(source)) {
-            return 0u;
-        }
-        return (fd ? TBM_CODEC_SETPOINT_FD_ID_BASE : TBM_CODEC_SETPOINT_ID_BASE) + (uint32_t)source;
-    case TBM_MSG_STATUS:
-        return agent_ok(source) ? TBM_CODEC_STATUS_ID_BASE + (uint32_t)source : 0u;
-    default:
-        return 0u;
+    return plan_id(plan_or_default(plan, &scratch), (int)type,
+                   (int)kind == (int)TBM_BUS_FD && has_fd_variant((int)type), source);
+}
+
+tbm_msg_type_t tbm_proto_plan_find(const tbm_idplan_t *plan, uint32_t id, int prefer_fd, int *source, int *fd)
+{
+    tbm_idplan_t scratch;
+    const tbm_idplan_t *p = plan_or_default(plan, &scratch);
+    int t, v;
+    if (id > 0x7FFu || id == 0u) {
+        return TBM_MSG_NONE;
     }
+    for (t = (int)TBM_MSG_TRIP; t < (int)TBM_MSG_TYPE_COUNT_; ++t) {
+        for (v = 0; v < 2; ++v) {
+            /* the preferred variant first: where both share the identifier it wins */
+            const int vfd = prefer_fd ? 1 - v : v;
+            int src = (int)SUPERVISOR_SOURCE;
+            if (vfd && !has_fd_variant(t)) {
+                continue;
+            }
+            if (per_agent(t)) {
+                const int off0 = source_offset(p, 0);
+                const int d = (int)id - (int)p->base[t] - (vfd ? (int)p->fd_offset : 0) - off0;
+                if (d < 0 || d >= (int)p->n_agents) {
+                    continue;
+                }
+                src = d;
+            }
+            if (plan_id(p, t, vfd, src) == id) {
+                if (source != NULL) {
+                    *source = src;
+                }
+                if (fd != NULL) {
+                    *fd = vfd;
+                }
+                return (tbm_msg_type_t)t;
+            }
+        }
+    }
+    return TBM_MSG_NONE;
+}
+
+uint32_t tbm_proto_id(const tbm_proto_tx_t *tx, tbm_msg_type_t type, tbm_bus_kind_t kind, int source)
+{
+    return tbm_proto_plan_id(tx != NULL ? &tx->plan : NULL, type, kind, source);
 }
 
 static int meas_frames(tbm_bus_kind_t kind, int n_motors)
@@ -229,7 +356,7 @@ int tbm_proto_pack_sync(tbm_proto_tx_t *tx, uint16_t sample, uint8_t flags, tbm_
     if (tx == NULL || out == NULL || (flags & ~TBM_SYNC_FLAG_RESET) != 0u) {
         return -1;
     }
-    frame_begin(tx, TBM_CODEC_LAYOUT_SYNC, TBM_CODEC_SYNC_ID, sample, out);
+    frame_begin(tx, TBM_CODEC_LAYOUT_SYNC, tbm_proto_id(tx, TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0), sample, out);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_SYNC, TBM_CODEC_SYNC_SIG_RESET),
                       (flags & TBM_SYNC_FLAG_RESET) != 0u ? 1u : 0u);
     frame_end(out);
@@ -254,7 +381,7 @@ int tbm_proto_pack_config(tbm_proto_tx_t *tx, uint16_t sample, uint32_t hash, tb
     if (tx == NULL || out == NULL) {
         return -1;
     }
-    frame_begin(tx, TBM_CODEC_LAYOUT_CONFIG, TBM_CODEC_CONFIG_ID, sample, out);
+    frame_begin(tx, TBM_CODEC_LAYOUT_CONFIG, tbm_proto_id(tx, TBM_MSG_CONFIG, TBM_BUS_CLASSIC, 0), sample, out);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_CONFIG, TBM_CODEC_CONFIG_SIG_VERSION),
                       (uint32_t)TBM_PROTO_VERSION);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_CONFIG, TBM_CODEC_CONFIG_SIG_HASH), hash);
@@ -270,7 +397,7 @@ int tbm_proto_pack_reset(tbm_proto_tx_t *tx, uint16_t sample, tbm_reset_reason_t
         (unsigned)reason >= (unsigned)TBM_RESET_REASON_COUNT_) {
         return -1;
     }
-    frame_begin(tx, TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_ID, sample, out);
+    frame_begin(tx, TBM_CODEC_LAYOUT_RESET, tbm_proto_id(tx, TBM_MSG_RESET, TBM_BUS_CLASSIC, 0), sample, out);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_SIG_REASON), (uint32_t)reason);
     tbm_codec_put_raw(out->data, sig(TBM_CODEC_LAYOUT_RESET, TBM_CODEC_RESET_SIG_DETAIL), (uint32_t)detail);
     frame_end(out);
@@ -297,11 +424,11 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
 {
     const int fd = (int)kind == (int)TBM_BUS_FD;
     const tbm_codec_layout_id_t lid = fd ? TBM_CODEC_LAYOUT_MEAS_FD : TBM_CODEC_LAYOUT_MEAS;
-    const uint32_t id = fd ? TBM_CODEC_MEAS_FD_ID : TBM_CODEC_MEAS_ID;
+    const uint32_t id = tbm_proto_id(tx, TBM_MSG_MEAS, kind, 0);
     const int frames = kind_ok(kind) ? meas_frames(kind, n_motors) : -1;
     const int n_values = n_motors + MEAS_FD_HEAD_VALUES;
     int c, j;
-    if (tx == NULL || m == NULL || out == NULL || frames < 0 || max < frames) {
+    if (tx == NULL || m == NULL || out == NULL || frames < 0 || max < frames || id == 0u) {
         return -1;
     }
     for (c = 0; c < frames; ++c) {
@@ -355,7 +482,10 @@ int tbm_proto_pack_seq(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, uint1
         (flags & ~SEQ_FLAGS) != 0u || frames < 0 || max < frames) {
         return -1;
     }
-    id = tbm_proto_id(TBM_MSG_SEQ, kind, agent);
+    id = tbm_proto_id(tx, TBM_MSG_SEQ, kind, agent);
+    if (id == 0u) {
+        return -1;
+    }
     for (c = 0; c < frames; ++c) {
         tbm_can_frame_t *f = &out[c];
         frame_begin(tx, lid, id, sample, f);
@@ -383,7 +513,10 @@ int tbm_proto_pack_setpoint(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, int agent, 
     if (tx == NULL || torque_Nm == NULL || out == NULL || !agent_ok(agent) || frames < 0 || max < frames) {
         return -1;
     }
-    id = tbm_proto_id(TBM_MSG_SETPOINT, kind, agent);
+    id = tbm_proto_id(tx, TBM_MSG_SETPOINT, kind, agent);
+    if (id == 0u) {
+        return -1;
+    }
     for (c = 0; c < frames; ++c) {
         tbm_can_frame_t *f = &out[c];
         frame_begin(tx, lid, id, sample, f);
@@ -400,10 +533,11 @@ int tbm_proto_pack_status_page(tbm_proto_tx_t *tx, int agent, uint16_t sample, i
                                tbm_can_frame_t *out)
 {
     uint8_t *d;
-    if (tx == NULL || st == NULL || out == NULL || !agent_ok(agent) || page < 0 || page >= TBM_PROTO_STATUS_PAGES) {
+    if (tx == NULL || st == NULL || out == NULL || !agent_ok(agent) || page < 0 || page >= TBM_PROTO_STATUS_PAGES ||
+        tbm_proto_id(tx, TBM_MSG_STATUS, TBM_BUS_CLASSIC, agent) == 0u) {
         return -1;
     }
-    frame_begin(tx, TBM_CODEC_LAYOUT_STATUS, TBM_CODEC_STATUS_ID_BASE + (uint32_t)agent, sample, out);
+    frame_begin(tx, TBM_CODEC_LAYOUT_STATUS, tbm_proto_id(tx, TBM_MSG_STATUS, TBM_BUS_CLASSIC, agent), sample, out);
     d = out->data;
     tbm_codec_put_raw(d, STATUS_SIG(PAGE), (uint32_t)page);
     switch (page) {
@@ -465,7 +599,10 @@ int tbm_proto_pack_fault(tbm_proto_tx_t *tx, int source, uint16_t sample, int tr
     if (tx == NULL || out == NULL || (!supervisor && !agent_ok(source)) || (unsigned)code >= (unsigned)TBM_FAULT_CODE_COUNT_) {
         return -1;
     }
-    id = supervisor ? TBM_CODEC_TRIP_ID : TBM_CODEC_FAULT_ID_BASE + (uint32_t)source;
+    id = tbm_proto_id(tx, TBM_MSG_FAULT, TBM_BUS_CLASSIC, source);
+    if (id == 0u) {
+        return -1;
+    }
     frame_begin(tx, lid, id, sample, out);
     tbm_codec_put_raw(out->data, sig(lid, TBM_CODEC_FAULT_SIG_SEVERITY), trip != 0 ? 1u : 0u);
     tbm_codec_put_raw(out->data, sig(lid, TBM_CODEC_FAULT_SIG_CODE), (uint32_t)code);
@@ -547,15 +684,14 @@ static void get_values(const uint8_t *d, const tbm_codec_signal_t *s, int count,
     msg->n_values = (uint8_t)j;
 }
 
-static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, uint32_t mux, tbm_msg_t *msg)
+static void decode_into(const tbm_can_frame_t *f, tbm_codec_layout_id_t lid, int source, uint32_t mux, tbm_msg_t *msg)
 {
-    const tbm_codec_layout_id_t lid = (tbm_codec_layout_id_t)fr->layout;
     const tbm_codec_layout_t *l = layout(lid);
     const uint8_t *d = f->data;
     int count = 0;
     const tbm_codec_signal_t *s;
     memset(msg, 0, sizeof(*msg));
-    msg->source = fr->source;
+    msg->source = (uint8_t)source;
     msg->fd = l->fd;
     msg->sample = (uint16_t)tbm_codec_get_raw(d, &l->signals[l->sample]);
     switch (lid) {
@@ -627,6 +763,33 @@ static void decode_into(const tbm_can_frame_t *f, const tbm_codec_frame_t *fr, u
     }
 }
 
+/* The codec layout of a message type and variant; TBM_CODEC_LAYOUT_COUNT_ for none. */
+static tbm_codec_layout_id_t layout_of(tbm_msg_type_t type, int fd)
+{
+    switch ((int)type) {
+    case TBM_MSG_TRIP:
+        return TBM_CODEC_LAYOUT_TRIP;
+    case TBM_MSG_FAULT:
+        return TBM_CODEC_LAYOUT_FAULT;
+    case TBM_MSG_SYNC:
+        return TBM_CODEC_LAYOUT_SYNC;
+    case TBM_MSG_CONFIG:
+        return TBM_CODEC_LAYOUT_CONFIG;
+    case TBM_MSG_RESET:
+        return TBM_CODEC_LAYOUT_RESET;
+    case TBM_MSG_MEAS:
+        return fd ? TBM_CODEC_LAYOUT_MEAS_FD : TBM_CODEC_LAYOUT_MEAS;
+    case TBM_MSG_SEQ:
+        return fd ? TBM_CODEC_LAYOUT_SEQ_FD : TBM_CODEC_LAYOUT_SEQ;
+    case TBM_MSG_SETPOINT:
+        return fd ? TBM_CODEC_LAYOUT_SETPOINT_FD : TBM_CODEC_LAYOUT_SETPOINT;
+    case TBM_MSG_STATUS:
+        return TBM_CODEC_LAYOUT_STATUS;
+    default:
+        return TBM_CODEC_LAYOUT_COUNT_;
+    }
+}
+
 /* The SYNC window and the confirmation of a jump (rule 7 of tbm_proto.h). */
 static tbm_rx_class_t check_sync(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, uint16_t current_sample)
 {
@@ -662,19 +825,21 @@ static tbm_rx_class_t check_sync(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, u
 tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, uint16_t current_sample,
                                 tbm_msg_t *msg)
 {
-    const tbm_codec_frame_t *fr;
     const tbm_codec_layout_t *l;
     tbm_codec_layout_id_t lid;
     uint32_t mux = 0u;
     tbm_rx_class_t c;
+    tbm_msg_type_t type;
+    int source = 0;
+    int fd = 0;
     if (rx == NULL || f == NULL) {
         return TBM_RX_UNKNOWN_ID;
     }
-    fr = f->id <= 0x7FFu ? tbm_codec_find(f->id) : NULL;
-    if (fr == NULL) {
+    type = tbm_proto_plan_find(&rx->plan, f->id, f->fd != 0u, &source, &fd);
+    lid = layout_of(type, fd);
+    if (lid == TBM_CODEC_LAYOUT_COUNT_) {
         return verdict(rx, TBM_RX_UNKNOWN_ID);
     }
-    lid = (tbm_codec_layout_id_t)fr->layout;
     l = layout(lid);
     if ((f->fd != 0u) != (l->fd != 0u)) {
         return verdict(rx, TBM_RX_BAD_FD);
@@ -709,7 +874,7 @@ tbm_rx_class_t tbm_proto_decode(tbm_proto_rx_t *rx, const tbm_can_frame_t *f, ui
         }
     }
     if (msg != NULL) {
-        decode_into(f, fr, mux, msg);
+        decode_into(f, lid, source, mux, msg);
     }
     return verdict(rx, TBM_RX_OK);
 }

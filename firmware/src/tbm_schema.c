@@ -198,6 +198,83 @@ const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause)
     return trip_cause_msg[trip_cause];
 }
 
+static const char msg_nmt_state_0[] = "initialising";
+static const char msg_nmt_state_1[] = "pre-operational";
+static const char msg_nmt_state_2[] = "operational";
+static const char msg_nmt_state_3[] = "stopped";
+static const char msg_nmt_state_unknown[] = "unknown NMT state";
+static const char *const nmt_state_msg[TBM_NMT_STATE_COUNT_] = {
+    msg_nmt_state_0,
+    msg_nmt_state_1,
+    msg_nmt_state_2,
+    msg_nmt_state_3,
+};
+
+const char *tbm_nmt_state_str(tbm_nmt_state_t nmt_state)
+{
+    if ((unsigned)nmt_state >= (unsigned)TBM_NMT_STATE_COUNT_) {
+        return msg_nmt_state_unknown;
+    }
+    return nmt_state_msg[nmt_state];
+}
+
+static const char msg_can_profile_0[] = "canopen";
+static const char msg_can_profile_1[] = "legacy";
+static const char msg_can_profile_unknown[] = "unknown profile";
+static const char *const can_profile_msg[TBM_CAN_PROFILE_COUNT_] = {
+    msg_can_profile_0,
+    msg_can_profile_1,
+};
+
+const char *tbm_can_profile_str(tbm_can_profile_t can_profile)
+{
+    if ((unsigned)can_profile >= (unsigned)TBM_CAN_PROFILE_COUNT_) {
+        return msg_can_profile_unknown;
+    }
+    return can_profile_msg[can_profile];
+}
+
+/* CiA 301 EMCY error code and error register of each fault code (the schema's emcy, emcy_reg). */
+static const uint16_t fault_emcy[TBM_FAULT_CODE_COUNT_] = {
+    0x0000u,  /* NONE */
+    0x8250u,  /* MEAS_TIMEOUT */
+    0x8250u,  /* UPSTREAM_TIMEOUT */
+    0x6100u,  /* QP_NONFINITE */
+    0x8100u,  /* BUS_ERROR */
+    0x8200u,  /* REJECTS */
+    0x6300u,  /* CONFIG */
+    0x9000u,  /* SUPERVISOR */
+    0x8100u,  /* SYNC_TIMEOUT */
+    0x8130u,  /* AGENT_SILENT */
+    0x9000u,  /* TRIP_LATCHED */
+    0x6000u,  /* NODE_ERROR */
+    0xFF00u,  /* PLAUSIBILITY */
+};
+static const uint8_t fault_emcy_reg[TBM_FAULT_CODE_COUNT_] = {
+    0x00u,  /* NONE */
+    0x11u,  /* MEAS_TIMEOUT */
+    0x11u,  /* UPSTREAM_TIMEOUT */
+    0x01u,  /* QP_NONFINITE */
+    0x11u,  /* BUS_ERROR */
+    0x11u,  /* REJECTS */
+    0x01u,  /* CONFIG */
+    0x01u,  /* SUPERVISOR */
+    0x11u,  /* SYNC_TIMEOUT */
+    0x11u,  /* AGENT_SILENT */
+    0x01u,  /* TRIP_LATCHED */
+    0x01u,  /* NODE_ERROR */
+    0x81u,  /* PLAUSIBILITY */
+};
+
+uint16_t tbm_fault_emcy(tbm_fault_t fault, uint8_t *error_register)
+{
+    const int ok = (unsigned)fault < (unsigned)TBM_FAULT_CODE_COUNT_;
+    if (error_register != NULL) {
+        *error_register = ok ? fault_emcy_reg[fault] : (uint8_t)0x01u;
+    }
+    return ok ? fault_emcy[fault] : (uint16_t)0x1000u;
+}
+
 static const char name_Ts_s[] = "Ts_s";
 static const char unit_Ts_s[] = "s";
 static const char help_Ts_s[] = "sample time, s";
@@ -264,6 +341,45 @@ static const char help_plaus_load_rise_s[] = "the fastest a load can sweep its w
 static const char name_plaus_cross_tol_rad_s[] = "plaus_cross_tol_rad_s";
 static const char unit_plaus_cross_tol_rad_s[] = "rad/s";
 static const char help_plaus_cross_tol_rad_s[] = "|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple";
+static const char name_can_profile[] = "can_profile";
+static const char unit_can_profile[] = "";
+static const char help_can_profile[] = "identifier plan: 0 canopen (CiA 301 nodes, the default), 1 legacy (protocol v2 plan)";
+static const char name_can_node_id[] = "can_node_id";
+static const char unit_can_node_id[] = "";
+static const char help_can_node_id[] = "CANopen node-ID of agent 0; agent a is can_node_id + a (<= 127)";
+static const char name_can_supervisor_node_id[] = "can_supervisor_node_id";
+static const char unit_can_supervisor_node_id[] = "";
+static const char help_can_supervisor_node_id[] = "CANopen node-ID whose PDOs the supervisor (harness) sends on";
+static const char name_can_heartbeat_ms[] = "can_heartbeat_ms";
+static const char unit_can_heartbeat_ms[] = "ms";
+static const char help_can_heartbeat_ms[] = "CANopen heartbeat producer time, ms (0: no heartbeat); not in the configuration hash";
+static const char name_can_base_trip[] = "can_base_trip";
+static const char unit_can_base_trip[] = "";
+static const char help_can_base_trip[] = "identifier base of TRIP of the supervisor; 0: the profile's (canopen 0x180 + supervisor node (TPDO1); legacy 0x010)";
+static const char name_can_base_sync[] = "can_base_sync";
+static const char unit_can_base_sync[] = "";
+static const char help_can_base_sync[] = "identifier base of sample message (SYNC of the protocol: sample number, reset flag); 0: the profile's (canopen 0x280 + supervisor node (TPDO2); legacy 0x080)";
+static const char name_can_base_meas[] = "can_base_meas";
+static const char unit_can_base_meas[] = "";
+static const char help_can_base_meas[] = "identifier base of MEAS; 0: the profile's (canopen 0x380 + supervisor node (TPDO3; FD too); legacy 0x180 (FD 0x1C0))";
+static const char name_can_base_config[] = "can_base_config";
+static const char unit_can_base_config[] = "";
+static const char help_can_base_config[] = "identifier base of CONFIG; 0: the profile's (canopen 0x480 + supervisor node (TPDO4); legacy 0x07F)";
+static const char name_can_base_reset[] = "can_base_reset";
+static const char unit_can_base_reset[] = "";
+static const char help_can_base_reset[] = "identifier base of RESET; 0: the profile's (canopen 0x200 + supervisor node; legacy 0x021)";
+static const char name_can_base_seq[] = "can_base_seq";
+static const char unit_can_base_seq[] = "";
+static const char help_can_base_seq[] = "identifier base of SEQ of an agent; 0: the profile's (canopen 0x180 + node-ID (TPDO1; FD too); legacy 0x200 + a (FD 0x240 + a))";
+static const char name_can_base_setpoint[] = "can_base_setpoint";
+static const char unit_can_base_setpoint[] = "";
+static const char help_can_base_setpoint[] = "identifier base of SETPOINT of an agent; 0: the profile's (canopen 0x280 + node-ID (TPDO2; FD too); legacy 0x100 + a (FD 0x140 + a))";
+static const char name_can_base_status[] = "can_base_status";
+static const char unit_can_base_status[] = "";
+static const char help_can_base_status[] = "identifier base of STATUS of an agent; 0: the profile's (canopen 0x380 + node-ID (TPDO3); legacy 0x600 + a)";
+static const char name_can_base_fault[] = "can_base_fault";
+static const char unit_can_base_fault[] = "";
+static const char help_can_base_fault[] = "identifier base of FAULT/TRIP of an agent; 0: the profile's (canopen 0x480 + node-ID (TPDO4); legacy 0x011 + a)";
 static const int block_len_default[] = {1, 2, 4, 8, 16, 32, 48, 64, 64, 61};
 
 #if TBM_MAX_HORIZON < 300
@@ -629,6 +745,214 @@ static const tbm_setting_t settings[TBM_SETTING_COUNT] = {
         .def_count = 0,
         .error = TBM_ERR_SETTING,
     },
+    {
+        .name = name_can_profile,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_profile),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 1.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 1.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_node_id,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_node_id),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = 127.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 127.0,
+        .def = 2.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_supervisor_node_id,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_supervisor_node_id),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 1.0,
+        .max = 127.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 127.0,
+        .def = 1.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_heartbeat_ms,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_heartbeat_ms),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 65535.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 65535.0,
+        .def = 100.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_trip,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_trip),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_sync,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_sync),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_meas,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_meas),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_config,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_config),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_reset,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_reset),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_seq,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_seq),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_setpoint,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_setpoint),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_status,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_status),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
+    {
+        .name = name_can_base_fault,
+        .type = TBM_SETTING_INT,
+        .offset = offsetof(tbm_agent_settings_t, can_base_fault),
+        .count_offset = 0u,
+        .max_count = 0,
+        .min = 0.0,
+        .max = 2047.0,
+        .min_open = 0,
+        .max_open = 0,
+        .bus_max = 2047.0,
+        .def = 0.0,
+        .def_list = NULL,
+        .def_count = 0,
+        .error = TBM_ERR_SETTING,
+    },
 };
 
 static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
@@ -654,6 +978,19 @@ static const tbm_setting_text_t setting_text[TBM_SETTING_COUNT] = {
     {unit_plaus_rate_factor, help_plaus_rate_factor},
     {unit_plaus_load_rise_s, help_plaus_load_rise_s},
     {unit_plaus_cross_tol_rad_s, help_plaus_cross_tol_rad_s},
+    {unit_can_profile, help_can_profile},
+    {unit_can_node_id, help_can_node_id},
+    {unit_can_supervisor_node_id, help_can_supervisor_node_id},
+    {unit_can_heartbeat_ms, help_can_heartbeat_ms},
+    {unit_can_base_trip, help_can_base_trip},
+    {unit_can_base_sync, help_can_base_sync},
+    {unit_can_base_meas, help_can_base_meas},
+    {unit_can_base_config, help_can_base_config},
+    {unit_can_base_reset, help_can_base_reset},
+    {unit_can_base_seq, help_can_base_seq},
+    {unit_can_base_setpoint, help_can_base_setpoint},
+    {unit_can_base_status, help_can_base_status},
+    {unit_can_base_fault, help_can_base_fault},
 };
 
 const tbm_setting_t *tbm_schema_setting(int index)

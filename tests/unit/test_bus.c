@@ -60,6 +60,17 @@ static const faults_t NO_FAULTS = {-1, -1, -1, -1};
 static int M;
 static uint32_t now_us;
 
+/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
+static void nmt_start(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    while (tbm_bus_pop(n, &f)) {
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
+    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
+}
+
 void setUp(void)
 {
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
@@ -81,6 +92,7 @@ static void make_controller(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[i], &bus_caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&ref_agents[i], &ref_caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &bus_agents[i], &bs));
+        nmt_start(&nodes[i]);
         ptrs[i] = &ref_agents[i];
     }
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_init(&coord, ptrs, M, kind));
@@ -117,16 +129,21 @@ static void observe(const tbm_can_frame_t *f, uint16_t k, sample_out_t *out)
     }
 }
 
+static int is_seq(uint32_t id)
+{
+    return tbm_proto_plan_find(&sup_tx.plan, id, 0, NULL, NULL) == TBM_MSG_SEQ;
+}
+
 /* Deliver f to every node but `from` (-1: the supervisor sent it). */
 static void broadcast(const tbm_can_frame_t *f, int from, const faults_t *fl, int *corrupted)
 {
     int i;
     for (i = 0; i < M; ++i) {
         tbm_can_frame_t g = *f;
-        if (i == from || (from < 0 && fl->meas_late_to == i && f->id == 0x180u)) {
+        if (i == from || (from < 0 && fl->meas_late_to == i && f->id == tbm_proto_id(&sup_tx, TBM_MSG_MEAS, TBM_BUS_CLASSIC, 0))) {
             continue;
         }
-        if (fl->corrupt_first_to == i && !*corrupted && f->id >= 0x200u && f->id < 0x280u) {
+        if (fl->corrupt_first_to == i && !*corrupted && is_seq(f->id)) {
             g.data[4] ^= 0x01u;
             *corrupted = 1;
         }
@@ -184,7 +201,7 @@ static tbm_meas_t bus_sample(uint16_t k, const tbm_meas_t *m, const faults_t *fl
             while (tbm_bus_pop(&nodes[i], &f)) {
                 busy = 1;
                 observe(&f, k, out);
-                if (fl->drop_seq_of == i && f.id >= 0x200u && f.id < 0x280u) {
+                if (fl->drop_seq_of == i && is_seq(f.id)) {
                     continue; /* lost on the way */
                 }
                 broadcast(&f, i, fl, &corrupted);
@@ -387,7 +404,10 @@ static void test_frames_from_a_past_sample_are_ignored(void)
     (void)bus_sample(2, &m, &NO_FAULTS, &out);
     /* a SEQ of sample 1 replayed by a third party with its own counters */
     tbm_proto_tx_init(&other);
-    other.counter[0x200] = nodes[0].tx.counter[0x200]; /* the counter node 0 would send next */
+    {
+        const uint32_t id0 = tbm_proto_id(&other, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 0);
+        other.counter[id0] = nodes[0].tx.counter[id0]; /* the counter node 0 would send next */
+    }
     count = tbm_proto_pack_seq(&other, TBM_BUS_CLASSIC, 0, 1, 1, 0u, bus_agents[0].sol.z, nodes[0].info.n_z,
                                old, TBM_PROTO_MAX_FRAMES);
     TEST_ASSERT_TRUE(count > 0);
@@ -475,13 +495,14 @@ static void test_node_settings_and_ids(void)
     n = tbm_bus_rx_ids(&nodes[1], ids, 32);
     TEST_ASSERT_TRUE(n >= 4);
     for (i = 0; i < n; ++i) {
-        TEST_ASSERT_TRUE(ids[i] != tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, 1)); /* not its own */
-        if (ids[i] == tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, 0)) {
+        TEST_ASSERT_TRUE(ids[i] != tbm_proto_id(&nodes[1].tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 1)); /* not its own */
+        if (ids[i] == tbm_proto_id(&nodes[1].tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 0)) {
             have_seq = 1;
         }
     }
     TEST_ASSERT_TRUE(have_seq);
-    TEST_ASSERT_EQUAL_UINT32(0xFFFFFFFFu, tbm_bus_next_deadline(&nodes[1], 0u));
+    /* nothing to wait for but the next heartbeat (the node was started at 0 us) */
+    TEST_ASSERT_EQUAL_UINT32((uint32_t)nodes[1].tx.plan.heartbeat_ms * 1000u, tbm_bus_next_deadline(&nodes[1], 0u));
 }
 
 /* One SYNC + MEAS of sample k straight to node 0 (no CONFIG); the frames it queued are counted. */
@@ -541,11 +562,16 @@ static void test_node_stays_off_until_the_configuration_is_confirmed(void)
         TEST_ASSERT_EQUAL_INT(TBM_FAULT_CONFIG, msg.code);
         TEST_ASSERT_EQUAL_INT((int)(bus_hash & 0xFFFFu), msg.detail);
     }
+    /* and its EMCY (CANopen node 2): CiA 301 code of CONFIG, the project's code in byte 3 */
+    TEST_ASSERT_EQUAL_INT(1, tbm_bus_pop(&nodes[0], &f));
+    TEST_ASSERT_EQUAL_UINT32(TBM_CO_EMCY_BASE + 2u, f.id);
+    TEST_ASSERT_EQUAL_UINT8(TBM_FAULT_CONFIG, f.data[3]);
     TEST_ASSERT_EQUAL_INT(0, sync_and_meas_to_node0(1, &m, &code, &detail));
     /* the right hash from a supervisor of another protocol version does not match either */
     config_to_node0(2, bus_hash, TBM_PROTO_VERSION + 1);
     TEST_ASSERT_EQUAL_INT(TBM_BUS_CONFIG_MISMATCH, tbm_bus_config_state(&nodes[0]));
-    TEST_ASSERT_EQUAL_INT(1, tbm_bus_pop(&nodes[0], &f));
+    TEST_ASSERT_EQUAL_INT(1, tbm_bus_pop(&nodes[0], &f));   /* FAULT */
+    TEST_ASSERT_EQUAL_INT(1, tbm_bus_pop(&nodes[0], &f));   /* EMCY */
     TEST_ASSERT_EQUAL_INT(0, sync_and_meas_to_node0(2, &m, &code, &detail));
     /* the node's own configuration: it runs. Its first SYNC has no Reset (a running controller):
      * it joins (holds its drives' torques and says so), then solves at once at the next SYNC */

@@ -39,7 +39,19 @@ typedef struct {
     int frames, setpoints, seqs, faults;
     int fault_code[8], fault_detail[8];
     int seq_iteration, seq_flags;
+    int service;   /* CANopen service frames (EMCY, heartbeat) */
 } sent_t;
+
+/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
+static void nmt_start(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    while (tbm_bus_pop(n, &f)) {
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
+    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
+}
 
 void setUp(void)
 {
@@ -59,6 +71,7 @@ static void make_nodes(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
     for (i = 0; i < M; ++i) {
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &settings, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bus_settings));
+        nmt_start(&nodes[i]);
         tbm_proto_tx_init(&forge_tx[i]);
         tbm_proto_rx_init(&obs_rx[i]);
     }
@@ -107,6 +120,10 @@ static sent_t collect(int i)
     tbm_msg_t msg;
     memset(&s, 0, sizeof(s));
     while (tbm_bus_pop(&nodes[i], &f)) {
+        if (tbm_canopen_classify(f.id, NULL) != TBM_CO_FRAME_NONE) {
+            s.service++;   /* EMCY, heartbeat: CANopen's view, not the protocol's */
+            continue;
+        }
         s.frames++;
         TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&obs_rx[i], &f, nodes[i].sample, &msg));
         if (msg.type == TBM_MSG_SETPOINT) {

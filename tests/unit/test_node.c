@@ -200,6 +200,17 @@ static tbm_node_pass_t last[N_NODES];
 static int solving_passes[N_NODES];   /* passes of run_until() in which a node call solved */
 static tbm_proto_tx_t sup_tx;
 
+/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
+static void nmt_start(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    while (tbm_bus_pop(n, &f)) {
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
+    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
+}
+
 void setUp(void)
 {
     tbm_agent_settings_t s;
@@ -223,6 +234,7 @@ void setUp(void)
     for (i = 0; i < N_NODES; ++i) {
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bs));
+        nmt_start(&nodes[i]);
         TEST_ASSERT_EQUAL_INT(TBM_PORT_OK, tbm_node_open(&ports[i], &nodes[i], "vcan0", &stats[i]));
     }
 }
@@ -332,8 +344,8 @@ static void test_a_sample_over_the_loop(void)
         /* and the instruction count likewise (one step between its two readings) */
         TEST_ASSERT_EQUAL_UINT32(INSTR_STEP * (uint32_t)solving_passes[a], stats[a].last_compute_count);
         TEST_ASSERT_EQUAL_UINT32(stats[a].last_compute_count, nodes[a].compute_count);
-        TEST_ASSERT_TRUE(count_sent(tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, a)) > 0);
-        TEST_ASSERT_EQUAL_INT(1, count_sent(tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, a)));
+        TEST_ASSERT_TRUE(count_sent(tbm_proto_id(&nodes[0].tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, a)) > 0);
+        TEST_ASSERT_EQUAL_INT(1, count_sent(tbm_proto_id(&nodes[0].tx, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, a)));
         /* the filters let through no frame a node does not need (its own or the setpoints) */
         TEST_ASSERT_EQUAL_UINT32(0u, nodes[a].rx.rejects[TBM_RX_UNKNOWN_ID]);
         TEST_ASSERT_EQUAL_INT(0, fake[a].count);
@@ -382,7 +394,7 @@ static void test_full_transmit_queue_drops_and_the_loop_goes_on(void)
         }
     }
     TEST_ASSERT_EQUAL_INT(1, dropped);
-    TEST_ASSERT_EQUAL_HEX32(tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, 0), dropped_id);
+    TEST_ASSERT_EQUAL_HEX32(tbm_proto_id(&nodes[0].tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 0), dropped_id);
     TEST_ASSERT_EQUAL_UINT32(1u, ports[0].tx_dropped);
     TEST_ASSERT_EQUAL_UINT32(1u, stats[0].samples_done);
     TEST_ASSERT_EQUAL_UINT32(1u, stats[1].samples_done);
@@ -396,8 +408,8 @@ static void test_measurement_timeout_drops_the_sample(void)
     TEST_ASSERT_EQUAL_UINT32(0u, stats[0].samples_done);
     TEST_ASSERT_EQUAL_UINT32(1u, stats[0].samples_dropped);
     TEST_ASSERT_EQUAL_UINT32(1u, stats[1].samples_dropped);
-    TEST_ASSERT_EQUAL_INT(1, count_sent(tbm_proto_id(TBM_MSG_FAULT, TBM_BUS_CLASSIC, 0)));
-    TEST_ASSERT_EQUAL_INT(0, count_sent(tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 0)));
+    TEST_ASSERT_EQUAL_INT(1, count_sent(tbm_proto_id(&nodes[0].tx, TBM_MSG_FAULT, TBM_BUS_CLASSIC, 0)));
+    TEST_ASSERT_EQUAL_INT(0, count_sent(tbm_proto_id(&nodes[0].tx, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 0)));
 }
 
 static void test_port_failures_end_the_pass(void)

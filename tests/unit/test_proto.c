@@ -116,23 +116,53 @@ static void test_codec_tables_match_the_api(void)
     }
     TEST_ASSERT_NULL(tbm_codec_find(0x7FFu));
     TEST_ASSERT_NULL(tbm_codec_find(0x000u));
-    TEST_ASSERT_EQUAL_UINT32(0x010u, tbm_proto_id(TBM_MSG_TRIP, TBM_BUS_CLASSIC, 0xFF));
-    TEST_ASSERT_EQUAL_UINT32(0x011u + 7u, tbm_proto_id(TBM_MSG_FAULT, TBM_BUS_FD, 7));
-    TEST_ASSERT_EQUAL_UINT32(0x080u, tbm_proto_id(TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x180u, tbm_proto_id(TBM_MSG_MEAS, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x1C0u, tbm_proto_id(TBM_MSG_MEAS, TBM_BUS_FD, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x100u + 15u, tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 15));
-    TEST_ASSERT_EQUAL_UINT32(0x140u + 3u, tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_FD, 3));
-    TEST_ASSERT_EQUAL_UINT32(0x200u + 1u, tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, 1));
-    TEST_ASSERT_EQUAL_UINT32(0x240u + 2u, tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_FD, 2));
-    TEST_ASSERT_EQUAL_UINT32(0x600u + 9u, tbm_proto_id(TBM_MSG_STATUS, TBM_BUS_FD, 9));
-    TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_CLASSIC, 16));
-    TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_id(TBM_MSG_NONE, TBM_BUS_CLASSIC, 0));
+    {
+        /* the legacy plan is the DBC's: every identifier tbm_proto_plan_id gives is the DBC's frame */
+        tbm_idplan_t lg;
+        tbm_proto_plan_default(&lg, TBM_CAN_PROFILE_LEGACY, TBM_BUS_CLASSIC);
+        TEST_ASSERT_EQUAL_UINT32(0x010u, tbm_proto_plan_id(&lg, TBM_MSG_TRIP, TBM_BUS_CLASSIC, 0xFF));
+        TEST_ASSERT_EQUAL_UINT32(0x011u + 7u, tbm_proto_plan_id(&lg, TBM_MSG_FAULT, TBM_BUS_FD, 7));
+        TEST_ASSERT_EQUAL_UINT32(0x080u, tbm_proto_plan_id(&lg, TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0));
+        TEST_ASSERT_EQUAL_UINT32(0x180u, tbm_proto_plan_id(&lg, TBM_MSG_MEAS, TBM_BUS_CLASSIC, 0));
+        TEST_ASSERT_EQUAL_UINT32(0x1C0u, tbm_proto_plan_id(&lg, TBM_MSG_MEAS, TBM_BUS_FD, 0));
+        TEST_ASSERT_EQUAL_UINT32(0x100u + 15u, tbm_proto_plan_id(&lg, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 15));
+        TEST_ASSERT_EQUAL_UINT32(0x140u + 3u, tbm_proto_plan_id(&lg, TBM_MSG_SETPOINT, TBM_BUS_FD, 3));
+        TEST_ASSERT_EQUAL_UINT32(0x200u + 1u, tbm_proto_plan_id(&lg, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 1));
+        TEST_ASSERT_EQUAL_UINT32(0x240u + 2u, tbm_proto_plan_id(&lg, TBM_MSG_SEQ, TBM_BUS_FD, 2));
+        TEST_ASSERT_EQUAL_UINT32(0x600u + 9u, tbm_proto_plan_id(&lg, TBM_MSG_STATUS, TBM_BUS_FD, 9));
+        TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_plan_id(&lg, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 16));
+        TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_plan_id(&lg, TBM_MSG_NONE, TBM_BUS_CLASSIC, 0));
+        for (i = 0; i < TBM_CODEC_FRAME_COUNT; ++i) {
+            int src = -1, fd = -1;
+            const tbm_codec_frame_t *f = &tbm_codec_frames[i];
+            const tbm_msg_type_t t = tbm_proto_plan_find(&lg, f->id, tbm_codec_layouts[f->layout].fd, &src, &fd);
+            TEST_ASSERT_TRUE(t != TBM_MSG_NONE);
+            TEST_ASSERT_EQUAL_INT(f->source == 0xFFu ? 0xFF : (int)f->source, src);
+            TEST_ASSERT_EQUAL_INT(tbm_codec_layouts[f->layout].fd, fd);
+            TEST_ASSERT_EQUAL_UINT32(f->id, tbm_proto_plan_id(&lg, t, fd ? TBM_BUS_FD : TBM_BUS_CLASSIC, src));
+        }
+    }
+    /* the CANopen default plan: agents are nodes 2.., the supervisor node 1 (docs/protocol.md) */
+    TEST_ASSERT_EQUAL_UINT32(0x181u, tbm_proto_id(&tx, TBM_MSG_TRIP, TBM_BUS_CLASSIC, 0xFF));
+    TEST_ASSERT_EQUAL_UINT32(0x281u, tbm_proto_id(&tx, TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x381u, tbm_proto_id(&tx, TBM_MSG_MEAS, TBM_BUS_FD, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x481u, tbm_proto_id(&tx, TBM_MSG_CONFIG, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x201u, tbm_proto_id(&tx, TBM_MSG_RESET, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x180u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, 3));
+    TEST_ASSERT_EQUAL_UINT32(0x180u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 3));
+    TEST_ASSERT_EQUAL_UINT32(0x280u + 2u + 15u, tbm_proto_id(&tx, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 15));
+    TEST_ASSERT_EQUAL_UINT32(0x380u + 2u, tbm_proto_id(&tx, TBM_MSG_STATUS, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x480u + 2u + 7u, tbm_proto_id(&tx, TBM_MSG_FAULT, TBM_BUS_CLASSIC, 7));
+    TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 16));
     for (i = 0; i < TBM_BUS_MAX_AGENTS; ++i) {
-        const tbm_codec_frame_t *f = tbm_codec_find(tbm_proto_id(TBM_MSG_SEQ, TBM_BUS_FD, i));
-        TEST_ASSERT_NOT_NULL(f);
-        TEST_ASSERT_EQUAL_UINT8(TBM_CODEC_LAYOUT_SEQ_FD, f->layout);
-        TEST_ASSERT_EQUAL_UINT8(i, f->source);
+        int src = -1, fd = -1;
+        TEST_ASSERT_EQUAL_INT(TBM_MSG_SEQ, tbm_proto_plan_find(&tx.plan, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, i),
+                                                                1, &src, &fd));
+        TEST_ASSERT_EQUAL_INT(i, src);
+        TEST_ASSERT_EQUAL_INT(1, fd);
+        TEST_ASSERT_EQUAL_INT(TBM_MSG_SEQ, tbm_proto_plan_find(&tx.plan, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, i),
+                                                                0, &src, &fd));
+        TEST_ASSERT_EQUAL_INT(0, fd);
     }
     /* frames needed */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_SYNC, 0));
@@ -166,7 +196,7 @@ static void test_roundtrip_sync_and_fault(void)
     TEST_ASSERT_EQUAL_INT(-1, tbm_proto_pack_sync(&tx, 1, 0x2, &frames[0]));
 
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_fault(&tx, 0xFF, 77, 1, TBM_FAULT_SUPERVISOR, 0xBEEF, &frames[0]));
-    TEST_ASSERT_EQUAL_UINT32(0x010u, frames[0].id);
+    TEST_ASSERT_EQUAL_UINT32(tbm_proto_id(&tx, TBM_MSG_TRIP, TBM_BUS_CLASSIC, 0xFF), frames[0].id);
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 77));
     TEST_ASSERT_EQUAL_INT(TBM_MSG_TRIP, msg.type);
     TEST_ASSERT_EQUAL_UINT8(1, msg.flags);
@@ -272,8 +302,11 @@ static void test_meas_assembly_ignores_others(void)
     /* a chunk of the other bus kind restarts the collection */
     tbm_proto_meas_begin(&a, 52, 4);
     nf = tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 52, &m, 4, frames, 64);
-    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 52));
-    TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &msg));
+    for (k = 0; k < nf - 1; ++k) {   /* all but the last: incomplete (and the shared alive counter in step) */
+        TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[k], 52));
+        TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &msg));
+    }
+    (void)decode(&frames[nf - 1], 52);   /* received, not added */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_meas(&tx, TBM_BUS_FD, 52, &m, 4, frames, 64));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 52));
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_meas_add(&a, &msg));
@@ -290,7 +323,7 @@ static void seq_roundtrip(tbm_bus_kind_t kind, int agent, int n_z)
     nf = tbm_proto_pack_seq(&tx, kind, agent, 513, 3, TBM_SEQ_FLAG_CONVERGED | TBM_SEQ_FLAG_FINAL, z, n_z, frames, 64);
     TEST_ASSERT_EQUAL_INT((n_z + slots - 1) / slots, nf);
     for (k = 0; k < nf; ++k) {
-        TEST_ASSERT_EQUAL_UINT32(tbm_proto_id(TBM_MSG_SEQ, kind, agent), frames[k].id);
+        TEST_ASSERT_EQUAL_UINT32(tbm_proto_id(&tx, TBM_MSG_SEQ, kind, agent), frames[k].id);
         TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[k], 513));
         TEST_ASSERT_EQUAL_INT(TBM_MSG_SEQ, msg.type);
         TEST_ASSERT_EQUAL_UINT8(agent, msg.source);
@@ -597,12 +630,18 @@ static void test_every_rejection_class_counted_separately(void)
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_LENGTH, decode(&f, 10));
     want[TBM_RX_BAD_LENGTH] += 2;
     expect_counts(want);
-    /* wrong FD flag: a classic identifier as FD frame, an FD identifier as classic frame */
-    f = frames[0];
+    /* wrong FD flag: a classic-only message (STATUS, CONFIG) as FD frame. (Under the CANOPEN plan
+     * SEQ, SETPOINT and MEAS share one identifier between their variants and the FD flag picks the
+     * layout: a wrong flag there fails the length check; test_canopen.c checks the LEGACY case.) */
+    {
+        tbm_status_t st;
+        memset(&st, 0, sizeof(st));
+        TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_status_page(&tx, 2, 10, 0, &st, &f));
+    }
     f.fd = 1;
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_FD, decode(&f, 10));
-    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_seq(&tx, TBM_BUS_FD, 2, 10, 1, 0, z, 2, &f, 1));
-    f.fd = 0;
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_config(&tx, 10, 0x1234u, &f));
+    f.fd = 1;
     TEST_ASSERT_EQUAL_INT(TBM_RX_BAD_FD, decode(&f, 10));
     want[TBM_RX_BAD_FD] += 2;
     expect_counts(want);

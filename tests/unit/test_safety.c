@@ -61,10 +61,22 @@ void setUp(void)
 }
 void tearDown(void) {}
 
+/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
+static void nmt_start(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    while (tbm_bus_pop(n, &f)) {
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
+    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
+}
+
 static void make_node(int i)
 {
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &settings, &build));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bus_settings));
+    nmt_start(&nodes[i]);
     live[i] = 1;
 }
 
@@ -72,6 +84,7 @@ static void make_nodes(int n_agents, tbm_mode_t mode)
 {
     int i;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&settings, N_MOT, n_agents, mode));
+    settings.can_heartbeat_ms = 0; /* the timing tests count every frame and deadline (test_canopen.c: the heartbeat) */
     M = settings.n_agents;
     tbm_bus_settings_default(&bus_settings);
     for (i = 0; i < M; ++i) {

@@ -84,6 +84,21 @@ typedef struct {
     double plaus_rate_factor;              /**< margin on the speeds' rigid-body rate bound */
     double plaus_load_rise_s;              /**< fastest sweep of the load's whole range, s */
     double plaus_cross_tol_rad_s;          /**< |omega_m - mean omega_p,i / i_m,i| allowed, rad/s */
+    /* The bus's identifier plan and CANopen node (tbm_canopen.h, tbm_idplan_init): not used by the
+     * agent itself, but part of its configuration (hash) so that all nodes agree on the plan. */
+    int can_profile;                       /**< tbm_can_profile_t */
+    int can_node_id;                       /**< CANopen node-ID of agent 0 (agent a: + a) */
+    int can_supervisor_node_id;            /**< node-ID of the supervisor's PDOs */
+    int can_heartbeat_ms;                  /**< heartbeat producer time, ms; 0: none (not hashed) */
+    int can_base_trip;                     /**< identifier bases per message class; 0: the profile's */
+    int can_base_sync;
+    int can_base_meas;
+    int can_base_config;
+    int can_base_reset;
+    int can_base_seq;
+    int can_base_setpoint;
+    int can_base_status;
+    int can_base_fault;
 } tbm_agent_settings_t;
 
 /** One sample's measurements and reference. */

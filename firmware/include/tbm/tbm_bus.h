@@ -68,12 +68,25 @@
  * CONFIG (detail: the low 16 bits of the node's own hash), drops the sample in progress and keeps
  * the node off until a CONFIG with its hash arrives.
  *
+ * CANopen (the can_profile setting TBM_CAN_PROFILE_CANOPEN, tbm_canopen.h): the node is the
+ * CANopen node tbm_canopen_node_id(plan, agent). tbm_bus_init queues its boot-up message and leaves
+ * it pre-operational: it takes part (takes and sends the frames of tbm_proto.h, its PDOs) only
+ * while operational, after an NMT start (the supervisor sends one before every CONFIG). Leaving
+ * operational (NMT stop or enter pre-operational) drops the sample in progress and forgets the
+ * sample numbering (the next SYNC joins bumplessly; the SYNC watchdog waits for it). NMT reset
+ * node restarts the node as tbm_bus_init left it (the agent keeps its state and joins), reset
+ * communication the protocol state (counters, plan, numbering); both send the boot-up again.
+ * It sends its heartbeat every can_heartbeat_ms (from tbm_bus_poll; tbm_bus_next_deadline counts
+ * it) and an EMCY with every FAULT or TRIP it sends (not while stopped). LEGACY: none of this; the
+ * node is always operational.
+ *
  * The node never reads a clock: every entry point takes the time (us, any epoch, wrapping) as an
  * argument, and frames to send are queued for the caller (the port) to transmit.
  */
 #ifndef TBM_BUS_H
 #define TBM_BUS_H
 
+#include "tbm/tbm_canopen.h"
 #include "tbm/tbm_proto.h"
 
 #ifdef __cplusplus
@@ -180,6 +193,10 @@ typedef struct {
     uint32_t rejects_reported;               /**< rejected frames at the last FAULT REJECTS */
     uint8_t bus_error_reported;              /**< 1: FAULT BUS_ERROR sent in this sample */
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
+    tbm_nmt_t nmt;                           /**< CANopen NMT state (LEGACY: always operational) */
+    uint8_t canopen;                         /**< 1: the CANOPEN profile */
+    uint8_t hb_armed;                        /**< 1 once the heartbeat timer runs (first call with a time) */
+    uint32_t hb_last_us;                     /**< time of the last heartbeat */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
 
@@ -187,7 +204,8 @@ typedef struct {
  *  TBM_BUS_SYNC_WATCHDOG_DEFAULT periods, stop ramp TBM_BUS_STOP_TIME_DEFAULT_US. */
 void tbm_bus_settings_default(tbm_bus_settings_t *s);
 
-/** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if its p_max
+/** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if the
+ *  identifier plan of its settings is not usable (tbm_idplan_init), if its p_max
  *  exceeds TBM_PROTO_MAX_ITERATIONS or a setting is out of its range (a timeout or the SYNC period
  *  above TBM_BUS_TIMEOUT_MAX_US, the watchdog outside 1..TBM_BUS_SYNC_WATCHDOG_MAX, the stop time
  *  outside 1..TBM_BUS_TIMEOUT_MAX_US), TBM_ERR_TIMING if the timeouts do not fit in the SYNC

@@ -58,6 +58,7 @@ typedef struct {
     int n_rx_ids[TBM_BUS_MAX_AGENTS];
     int own_motor[TBM_BUS_MAX_AGENTS][TBM_MAX_MOTORS];  /**< each agent's motors, ascending */
     int n_own[TBM_BUS_MAX_AGENTS];
+    tbm_idplan_t plan;                            /**< the identifier plan (the agents' settings) */
     tbm_proto_tx_t tx;                            /**< the supervisor's transmit state */
     tbm_proto_rx_t rx;                            /**< the supervisor's receive state */
     tbm_can_frame_t queue[TBM_COORD_QUEUE];       /**< frames on the bus, oldest first */

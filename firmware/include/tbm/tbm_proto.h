@@ -18,12 +18,18 @@
  * - Classic CAN (8-byte frames) or CAN FD (64-byte frames), chosen at run time: the data-heavy
  *   messages (MEAS, SEQ, SETPOINT) have an FD variant with its own identifier.
  *
- * Identifiers (11 bit; lower = higher priority = more critical):
+ * Identifiers (11 bit; lower = higher priority = more critical) come from an identifier plan
+ * (tbm_idplan_t, held by tx and rx; tbm_canopen.h builds it from the settings): per message class a
+ * base, plus the sender's offset. Profile CANOPEN (the default): the offset is the sender's CANopen
+ * node-ID and every identifier lies in the sender's own PDO range, e.g. SEQ of agent a at
+ * 0x180 + node-ID (TPDO1), the FD variant on the same identifier (the bus kind decides). Profile
+ * LEGACY (protocol version 2): the offset is the agent index (0 for the supervisor) and
  *   0x010 TRIP (supervisor), 0x011 + a TRIP/FAULT of agent a, 0x021 RESET (supervisor: clears a
  *   latched trip), 0x07F CONFIG, 0x080 SYNC,
  *   0x100 + a SETPOINT of agent a (0x140 + a FD), 0x180 MEAS (0x1C0 FD),
  *   0x200 + a SEQ of agent a (0x240 + a FD), 0x600 + a STATUS of agent a.
- * Lengths are fixed per identifier (the DBC's): SYNC 4, TRIP/FAULT/RESET 6, other classic frames 8,
+ * (The DBC firmware/proto/tbm.dbc holds the layouts under the legacy identifiers.)
+ * Lengths are fixed per message (the DBC's): SYNC 4, TRIP/FAULT/RESET 6, other classic frames 8,
  * FD frames 64 bytes. CONFIG, SYNC, TRIP/FAULT, RESET and STATUS are classic frames on either bus kind.
  *
  * Configuration: the supervisor sends CONFIG (the protocol version and tbm_proto_config_hash() of
@@ -32,7 +38,7 @@
  * arbitration when both are pending.
  *
  * Receiver checks of tbm_proto_decode(), in this order (the first failing one is the verdict):
- *   1. identifier in the DBC, else TBM_RX_UNKNOWN_ID;  2. FD flag as in the DBC, else TBM_RX_BAD_FD;
+ *   1. identifier in the plan, else TBM_RX_UNKNOWN_ID;  2. FD flag as in the DBC, else TBM_RX_BAD_FD;
  *   3. length as in the DBC, else TBM_RX_BAD_LENGTH;  4. CRC, else TBM_RX_BAD_CRC;
  *   5. multiplexer value (MEAS chunk, STATUS page) defined in the DBC, else TBM_RX_UNKNOWN_ID;
  *   6. alive counter: delta = (counter - last) mod 16 of this identifier; the first frame of an
@@ -135,8 +141,40 @@ typedef struct {
     tbm_status_t status;     /**< STATUS: the fields of this page (others zero) */
 } tbm_msg_t;
 
+/** Identifier plan (docs/protocol.md, section 1): the identifier of message class `type` from a
+ *  source is base[type] + the source's offset (+ fd_offset for the FD variant of MEAS, SEQ and
+ *  SETPOINT). Offsets: CANOPEN agent a node_id + a, supervisor supervisor_node_id; LEGACY agent a
+ *  a, supervisor 0. base[TBM_MSG_TRIP] is the supervisor's TRIP/FAULT, base[TBM_MSG_FAULT] the
+ *  agents'. Build it with tbm_proto_plan_default() or tbm_idplan_init() (tbm_canopen.h, which
+ *  checks it); a plain value, copied into tx and rx. */
+typedef struct {
+    uint16_t base[TBM_MSG_TYPE_COUNT_];   /**< per tbm_msg_type_t (NONE unused) */
+    uint16_t fd_offset;                   /**< FD variant: + this (LEGACY 0x40, CANOPEN 0) */
+    uint8_t profile;                      /**< tbm_can_profile_t */
+    uint8_t kind;                         /**< tbm_bus_kind_t: the variant a shared identifier carries on receive */
+    uint8_t node_id;                      /**< CANopen node-ID of agent 0 */
+    uint8_t supervisor_node_id;           /**< CANopen node-ID of the supervisor */
+    uint8_t n_agents;                     /**< agents on the bus (1..TBM_BUS_MAX_AGENTS) */
+    uint16_t heartbeat_ms;                /**< CANopen heartbeat producer time, ms (0: none) */
+} tbm_idplan_t;
+
+/** The plan of a profile with its default bases and node-IDs (CANOPEN: supervisor node 1, agents
+ *  2.., heartbeat 100 ms) for TBM_BUS_MAX_AGENTS agents on bus kind `kind`. An unknown profile
+ *  gives CANOPEN. */
+void tbm_proto_plan_default(tbm_idplan_t *plan, tbm_can_profile_t profile, tbm_bus_kind_t kind);
+
+/** The identifier of a message type from a source (agent 0..n_agents-1, TBM_PROTO_SUPERVISOR) on a
+ *  bus kind under a plan (NULL: the CANOPEN default plan); 0 if there is no such identifier. */
+uint32_t tbm_proto_plan_id(const tbm_idplan_t *plan, tbm_msg_type_t type, tbm_bus_kind_t kind, int source);
+
+/** The message type, source and variant (*fd) of identifier `id` under a plan; where both variants
+ *  share the identifier (CANOPEN), prefer_fd chooses. TBM_MSG_NONE if the plan has no such
+ *  identifier (the CANopen service frames of tbm_canopen.h are not in the plan). */
+tbm_msg_type_t tbm_proto_plan_find(const tbm_idplan_t *plan, uint32_t id, int prefer_fd, int *source, int *fd);
+
 /** Transmit state: alive counters per identifier, and what the packing had to clamp. */
 typedef struct {
+    tbm_idplan_t plan;              /**< the identifiers it packs (tbm_proto_tx_init: CANOPEN default) */
     uint8_t counter[0x800];
     /** Values of MEAS, SEQ and SETPOINT frames packed since tbm_proto_tx_init that lay outside their
      *  DBC range (sent saturated) or were NaN (sent as 0). STATUS values saturate by design (a huge
@@ -146,6 +184,7 @@ typedef struct {
 
 /** Receive state: last alive counter per identifier and the rejection counters. */
 typedef struct {
+    tbm_idplan_t plan;             /**< the identifiers it accepts (tbm_proto_rx_init: CANOPEN default, classic) */
     uint8_t last_counter[0x800];   /**< 0xFF: nothing received yet */
     uint32_t rejects[TBM_RX_CLASS_COUNT_];  /**< index TBM_RX_OK counts accepted frames */
     uint8_t sync_any;              /**< 1: accept the next SYNC whatever its sample (no numbering
@@ -165,10 +204,13 @@ typedef struct {
     tbm_meas_t meas;
 } tbm_meas_asm_t;
 
-/** Reset tx state (all counters 0). */
+/** Reset tx state (all counters 0, the CANOPEN default plan). */
 void tbm_proto_tx_init(tbm_proto_tx_t *tx);
-/** Reset rx state (nothing received, counters 0). */
+/** Reset rx state (nothing received, counters 0, the CANOPEN default plan on classic CAN). */
 void tbm_proto_rx_init(tbm_proto_rx_t *rx);
+/** Use `plan` (copied) for the identifiers of tx / rx (keeps the counters). */
+void tbm_proto_tx_set_plan(tbm_proto_tx_t *tx, const tbm_idplan_t *plan);
+void tbm_proto_rx_set_plan(tbm_proto_rx_t *rx, const tbm_idplan_t *plan);
 
 /** CRC-8 of the E2E protection over the identifier's two low bytes (little endian) and data[1..len-1]. */
 uint8_t tbm_proto_crc8(uint32_t id, const uint8_t *data, uint8_t len);
@@ -238,9 +280,9 @@ void tbm_proto_meas_begin(tbm_meas_asm_t *a, uint8_t sample_lo, int n_motors);
  *  kind restarts the collection. */
 int tbm_proto_meas_add(tbm_meas_asm_t *a, const tbm_msg_t *msg);
 
-/** Identifier of a message type from a source on a bus kind (agent id 0..15; TRIP/FAULT 0xFF = the
- *  supervisor; ignored for SYNC, MEAS); 0 if there is no such identifier. */
-uint32_t tbm_proto_id(tbm_msg_type_t type, tbm_bus_kind_t kind, int source);
+/** Identifier of a message type from a source on a bus kind under tx's plan (agent id 0..15;
+ *  TRIP/FAULT 0xFF = the supervisor; ignored for SYNC, MEAS); 0 if there is no such identifier. */
+uint32_t tbm_proto_id(const tbm_proto_tx_t *tx, tbm_msg_type_t type, tbm_bus_kind_t kind, int source);
 
 #ifdef __cplusplus
 }

@@ -11,6 +11,7 @@
 #define TBM_SCHEMA_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -39,7 +40,7 @@ extern "C" {
 #define TBM_MAX_HORIZON 1000
 #endif
 /** Version of the protocol (the DBC's VERSION line); part of the configuration hash. */
-#define TBM_PROTO_VERSION 2
+#define TBM_PROTO_VERSION 3
 /** The supervisor repeats CONFIG before every SYNC whose sample number is a multiple of this. */
 #define TBM_PROTO_CONFIG_PERIOD 100u
 /** Agents addressable on one bus (the per-agent identifier ranges of tbm_proto.h). */
@@ -224,6 +225,35 @@ typedef enum {
     TBM_BUS_CONFIG_COUNT_       /**< number of views (not a view) */
 } tbm_bus_config_t;
 
+/**
+ * CiA 301 NMT state of a CANopen node (tbm_canopen.h); the heartbeat carries its CiA code
+ * (tbm_canopen_nmt_code: 0x00 boot-up, 0x04 stopped, 0x05 operational, 0x7F pre-operational).
+ */
+typedef enum {
+    TBM_NMT_INITIALISING = 0, /**< after power-on or a reset: sends the boot-up message, then pre-operational */
+    TBM_NMT_PRE_OPERATIONAL,  /**< NMT, heartbeat and EMCY only: no PDO (no protocol frame) is sent or taken */
+    TBM_NMT_OPERATIONAL,      /**< PDOs too: the node takes part in the control */
+    TBM_NMT_STOPPED,          /**< NMT and heartbeat only */
+    TBM_NMT_STATE_COUNT_      /**< number of states (not a state) */
+} tbm_nmt_state_t;
+
+/** Identifier plan and node profile on the bus (the can_profile setting; tbm_canopen.h). */
+typedef enum {
+    TBM_CAN_PROFILE_CANOPEN = 0, /**< CiA 301: every node a CANopen node (NMT, heartbeat, EMCY), its data in the PDOs of its node-ID */
+    TBM_CAN_PROFILE_LEGACY,      /**< the identifier plan of protocol version 2 (fixed per-class bases + agent index, no NMT) */
+    TBM_CAN_PROFILE_COUNT_       /**< number of profiles (not a profile) */
+} tbm_can_profile_t;
+
+/** CiA 301 service frames a CANopen node sends or takes besides the PDOs (tbm_canopen_classify()). */
+typedef enum {
+    TBM_CO_FRAME_NONE = 0,  /**< not a service frame (a PDO, or another identifier) */
+    TBM_CO_FRAME_NMT,       /**< NMT node control, COB-ID 0x000 */
+    TBM_CO_FRAME_SYNC,      /**< CiA 301 SYNC, COB-ID 0x080, 0 or 1 byte (the counter) */
+    TBM_CO_FRAME_EMCY,      /**< emergency of node n, COB-ID 0x080 + n */
+    TBM_CO_FRAME_HEARTBEAT, /**< heartbeat or boot-up of node n, COB-ID 0x700 + n */
+    TBM_CO_FRAME_COUNT_     /**< number of kinds (not a kind) */
+} tbm_co_frame_t;
+
 /** C type of a setting (tbm_setting_t.type). */
 typedef enum {
     TBM_SETTING_INT = 0,    /**< an int field; integral values within [min, max] */
@@ -258,6 +288,7 @@ typedef enum {
     TBM_ABI_CAN_FRAME,        /**< tbm_can_frame_t */
     TBM_ABI_PROTO_STATUS,     /**< tbm_status_t */
     TBM_ABI_PROTO_MSG,        /**< tbm_msg_t */
+    TBM_ABI_IDPLAN,           /**< tbm_idplan_t */
     TBM_ABI_PROTO_TX,         /**< tbm_proto_tx_t */
     TBM_ABI_PROTO_RX,         /**< tbm_proto_rx_t */
     TBM_ABI_MEAS_ASM,         /**< tbm_meas_asm_t */
@@ -304,6 +335,9 @@ typedef enum {
     TBM_ABI_BUS_STATE_COUNT,      /**< values of tbm_bus_state_t */
     TBM_ABI_BUS_STOP_COUNT,       /**< values of tbm_bus_stop_t */
     TBM_ABI_BUS_CONFIG_COUNT,     /**< values of tbm_bus_config_t */
+    TBM_ABI_NMT_STATE_COUNT,      /**< values of tbm_nmt_state_t */
+    TBM_ABI_CAN_PROFILE_COUNT,    /**< values of tbm_can_profile_t */
+    TBM_ABI_CO_FRAME_COUNT,       /**< values of tbm_co_frame_t */
     TBM_ABI_SETTING_TYPE_COUNT,   /**< values of tbm_setting_type_t */
     TBM_ABI_LIMIT_COUNT_          /**< number of values (not a value) */
 } tbm_abi_limit_t;
@@ -321,7 +355,7 @@ typedef enum {
 /* ---- settings table (tbm_settings.h) ------------------------------------------------------ */
 
 /** Settings of tbm_agent_settings_t settable by name (tbm_schema_setting()). */
-#define TBM_SETTING_COUNT 22
+#define TBM_SETTING_COUNT 35
 
 /** One setting of tbm_agent_settings_t: where it is, its range, its default and its text. */
 typedef struct {
@@ -375,6 +409,15 @@ const char *tbm_reset_reason_str(tbm_reset_reason_t reset_reason);
 
 /** Message for a trip cause; never NULL. */
 const char *tbm_trip_cause_str(tbm_trip_cause_t trip_cause);
+
+/** Name of an NMT state; never NULL. */
+const char *tbm_nmt_state_str(tbm_nmt_state_t nmt_state);
+
+/** Name of a profile; never NULL. */
+const char *tbm_can_profile_str(tbm_can_profile_t can_profile);
+
+/** The CiA 301 EMCY error code of a fault code (the schema's emcy) and, in *error_register (may be NULL), its error register; 0x1000 (generic error) and 0x01 for a code out of range. */
+uint16_t tbm_fault_emcy(tbm_fault_t fault, uint8_t *error_register);
 
 #ifdef __cplusplus
 }

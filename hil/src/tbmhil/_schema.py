@@ -174,6 +174,26 @@ BUS_CONFIG_NAMES: tuple[str, ...] = (
     'ok',
     'mismatch',
 )
+# tbm_nmt_state_t
+NMT_STATE_NAMES: tuple[str, ...] = (
+    'initialising',
+    'pre_operational',
+    'operational',
+    'stopped',
+)
+# tbm_can_profile_t
+CAN_PROFILE_NAMES: tuple[str, ...] = (
+    'canopen',
+    'legacy',
+)
+# tbm_co_frame_t
+CO_FRAME_NAMES: tuple[str, ...] = (
+    'none',
+    'nmt',
+    'sync',
+    'emcy',
+    'heartbeat',
+)
 # tbm_setting_type_t
 SETTING_TYPE_NAMES: tuple[str, ...] = (
     'int',
@@ -182,13 +202,30 @@ SETTING_TYPE_NAMES: tuple[str, ...] = (
     'list',
 )
 
+# CiA 301 EMCY (error code, error register) of each fault code, in the C order
+FAULT_EMCY: tuple[tuple[int, int], ...] = (
+    (0x0000, 0x00),  # NONE
+    (0x8250, 0x11),  # MEAS_TIMEOUT
+    (0x8250, 0x11),  # UPSTREAM_TIMEOUT
+    (0x6100, 0x01),  # QP_NONFINITE
+    (0x8100, 0x11),  # BUS_ERROR
+    (0x8200, 0x11),  # REJECTS
+    (0x6300, 0x01),  # CONFIG
+    (0x9000, 0x01),  # SUPERVISOR
+    (0x8100, 0x11),  # SYNC_TIMEOUT
+    (0x8130, 0x11),  # AGENT_SILENT
+    (0x9000, 0x01),  # TRIP_LATCHED
+    (0x6000, 0x01),  # NODE_ERROR
+    (0xFF00, 0x81),  # PLAUSIBILITY
+)
+
 # ---- limits (the overridable maxima: defaults) ----
 MAX_MOTORS_DEFAULT = 32
 MAX_AGENTS_DEFAULT = 32
 MAX_BLOCKS_DEFAULT = 16
 MAX_NZ_DEFAULT = 64
 MAX_HORIZON_DEFAULT = 1000
-PROTO_VERSION = 2
+PROTO_VERSION = 3
 PROTO_CONFIG_PERIOD = 100
 BUS_MAX_AGENTS = 16
 PROTO_SUPERVISOR = 255
@@ -239,6 +276,7 @@ ABI_STRUCTS: tuple[str, ...] = (
     'can_frame',
     'proto_status',
     'proto_msg',
+    'idplan',
     'proto_tx',
     'proto_rx',
     'meas_asm',
@@ -282,6 +320,9 @@ ABI_LIMITS: tuple[str, ...] = (
     'bus_state_count',
     'bus_stop_count',
     'bus_config_count',
+    'nmt_state_count',
+    'can_profile_count',
+    'co_frame_count',
     'setting_type_count',
 )
 
@@ -375,6 +416,58 @@ SETTINGS: tuple[Setting, ...] = (
             min=0.0, max=float("inf"), min_open=True, max_open=False, bus_max=float("inf"), max_limit='',
             unit='rad/s', range='> 0',
             help="|omega_m - mean omega_p,i / i_m,i| allowed (and omega_m's ripple per sample): the gear-mesh ripple"),
+    Setting('can_profile', 'int', default=0.0,
+            min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
+            unit='', range='0..1',
+            help='identifier plan: 0 canopen (CiA 301 nodes, the default), 1 legacy (protocol v2 plan)'),
+    Setting('can_node_id', 'int', default=2.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help='CANopen node-ID of agent 0; agent a is can_node_id + a (<= 127)'),
+    Setting('can_supervisor_node_id', 'int', default=1.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help='CANopen node-ID whose PDOs the supervisor (harness) sends on'),
+    Setting('can_heartbeat_ms', 'int', default=100.0,
+            min=0.0, max=65535.0, min_open=False, max_open=False, bus_max=65535.0, max_limit='',
+            unit='ms', range='0..65535',
+            help='CANopen heartbeat producer time, ms (0: no heartbeat); not in the configuration hash'),
+    Setting('can_base_trip', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of TRIP of the supervisor; 0: the profile's (canopen 0x180 + supervisor node (TPDO1); legacy 0x010)"),
+    Setting('can_base_sync', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of sample message (SYNC of the protocol: sample number, reset flag); 0: the profile's (canopen 0x280 + supervisor node (TPDO2); legacy 0x080)"),
+    Setting('can_base_meas', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of MEAS; 0: the profile's (canopen 0x380 + supervisor node (TPDO3; FD too); legacy 0x180 (FD 0x1C0))"),
+    Setting('can_base_config', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of CONFIG; 0: the profile's (canopen 0x480 + supervisor node (TPDO4); legacy 0x07F)"),
+    Setting('can_base_reset', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of RESET; 0: the profile's (canopen 0x200 + supervisor node; legacy 0x021)"),
+    Setting('can_base_seq', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of SEQ of an agent; 0: the profile's (canopen 0x180 + node-ID (TPDO1; FD too); legacy 0x200 + a (FD 0x240 + a))"),
+    Setting('can_base_setpoint', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of SETPOINT of an agent; 0: the profile's (canopen 0x280 + node-ID (TPDO2; FD too); legacy 0x100 + a (FD 0x140 + a))"),
+    Setting('can_base_status', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of STATUS of an agent; 0: the profile's (canopen 0x380 + node-ID (TPDO3); legacy 0x600 + a)"),
+    Setting('can_base_fault', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="identifier base of FAULT/TRIP of an agent; 0: the profile's (canopen 0x480 + node-ID (TPDO4); legacy 0x011 + a)"),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----
@@ -383,13 +476,13 @@ ABI_FIXED: dict[str, int] = {
     'proto_values_fd': 30,
     'proto_status_pages': 6,
     'bus_max_agents': 16,
-    'proto_version': 2,
+    'proto_version': 3,
     'proto_config_period': 100,
     'proto_max_iterations': 15,
     'can_max_len': 64,
     'bus_timeout_min_us': 1,
     'bus_timeout_max_us': 60000000,
-    'setting_count': 22,
+    'setting_count': 35,
     'err_count': 16,
     'mode_count': 4,
     'agent_state_count': 4,
@@ -402,6 +495,9 @@ ABI_FIXED: dict[str, int] = {
     'bus_state_count': 4,
     'bus_stop_count': 3,
     'bus_config_count': 3,
+    'nmt_state_count': 4,
+    'can_profile_count': 2,
+    'co_frame_count': 5,
     'setting_type_count': 4,
 }
 
@@ -531,6 +627,19 @@ STRUCTS: dict[str, Struct] = {
         Field('plaus_rate_factor', 'double', '', ()),
         Field('plaus_load_rise_s', 'double', '', ()),
         Field('plaus_cross_tol_rad_s', 'double', '', ()),
+        Field('can_profile', 'int', '', ()),
+        Field('can_node_id', 'int', '', ()),
+        Field('can_supervisor_node_id', 'int', '', ()),
+        Field('can_heartbeat_ms', 'int', '', ()),
+        Field('can_base_trip', 'int', '', ()),
+        Field('can_base_sync', 'int', '', ()),
+        Field('can_base_meas', 'int', '', ()),
+        Field('can_base_config', 'int', '', ()),
+        Field('can_base_reset', 'int', '', ()),
+        Field('can_base_seq', 'int', '', ()),
+        Field('can_base_setpoint', 'int', '', ()),
+        Field('can_base_status', 'int', '', ()),
+        Field('can_base_fault', 'int', '', ()),
     )),
     'meas': Struct('tbm_meas_t', 'Meas', False, (
         Field('omega_p_rad_s', 'real', '', (lambda L: L["max_motors"],)),
@@ -662,11 +771,23 @@ STRUCTS: dict[str, Struct] = {
         Field('hash', 'uint32', '', ()),
         Field('status', 'struct', 'proto_status', ()),
     )),
+    'idplan': Struct('tbm_idplan_t', 'IdPlan', False, (
+        Field('base', 'uint16', '', (lambda L: L["msg_type_count"],)),
+        Field('fd_offset', 'uint16', '', ()),
+        Field('profile', 'uint8', '', ()),
+        Field('kind', 'uint8', '', ()),
+        Field('node_id', 'uint8', '', ()),
+        Field('supervisor_node_id', 'uint8', '', ()),
+        Field('n_agents', 'uint8', '', ()),
+        Field('heartbeat_ms', 'uint16', '', ()),
+    )),
     'proto_tx': Struct('tbm_proto_tx_t', 'ProtoTx', False, (
+        Field('plan', 'struct', 'idplan', ()),
         Field('counter', 'uint8', '', (lambda L: 0x800,)),
         Field('saturated', 'uint32', '', ()),
     )),
     'proto_rx': Struct('tbm_proto_rx_t', 'ProtoRx', False, (
+        Field('plan', 'struct', 'idplan', ()),
         Field('last_counter', 'uint8', '', (lambda L: 0x800,)),
         Field('rejects', 'uint32', '', (lambda L: L["rx_class_count"],)),
         Field('sync_any', 'uint8', '', ()),
