@@ -5,6 +5,8 @@ with it) against the DBC read by cantools, an independent decoder and encoder
 
 from __future__ import annotations
 
+import functools
+
 import random
 import subprocess
 import sys
@@ -21,6 +23,19 @@ from tbmhil.control import native
 
 REPO = Path(__file__).resolve().parents[1]
 DB = protocol.database()
+
+
+@functools.lru_cache(maxsize=None)
+def legacy() -> Any:
+    """The legacy identifier plan: the DBC's identifiers (this file checks the C frames against the
+    DBC bit for bit; tests/test_canopen.py checks the CANopen plan)."""
+    return native.default_plan("legacy")
+
+
+def decode(frame: protocol.Frame) -> protocol.Message:
+    return protocol.decode(frame, legacy())
+
+
 MESSAGES = sorted(DB.messages, key=lambda m: m.frame_id)
 STATUS = {"mode": 2, "iterations_used": 3, "converged": 1, "conv_residual_Nm": 0.1234, "qp_residual": 2.5e-5,
           "compute_us": 1234, "rejects": [0, 11, 22, 33, 44, 55, 66, 77], "timeouts": 4, "substituted": 5,
@@ -99,7 +114,7 @@ def test_dbc_loads_strictly_and_follows_the_identifier_plan() -> None:
     fault = names["TRIP"].get_signal_by_name("Code").choices
     assert fault is not None
     assert [str(fault[i]) for i in sorted(fault)] == [c.upper() for c in native.FAULT_CODES]
-    p = native.Proto()
+    p = native.Proto(plan=legacy())
     assert p.fault_str(len(fault)) == "unknown fault" and p.fault_str(len(fault) - 1) != "unknown fault"
     mode = names["STATUS_0"].get_signal_by_name("Mode").choices
     assert mode is not None
@@ -117,7 +132,7 @@ def test_priority_follows_criticality() -> None:
 def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
     """Frames packed by C decode with cantools (and the harness decoder) to the C decoder's values."""
     rng = np.random.default_rng(m.frame_id)
-    p = native.Proto(clib)
+    p = native.Proto(clib, plan=native.default_plan("legacy", lib=clib))
     frames, inp = c_frames(p, m, 1000 + m.frame_id, rng)
     rel = 1e-6 if not clib.double else 1e-12
     muxes = set()
@@ -126,7 +141,7 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
         sig = m.decode(f.data, decode_choices=False)          # cantools, strict length
         verdict, c = p.decode(f, 1000 + m.frame_id)
         assert verdict == "ok" and c is not None
-        py = protocol.decode(protocol.Frame(f.id, f.data, f.fd))
+        py = decode(protocol.Frame(f.id, f.data, f.fd))
         assert py.signals == {k: float(v) for k, v in sig.items()}
         assert_same_logical(py, c, rel)
         if m.is_multiplexed():
@@ -136,29 +151,29 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
     # and the input within one quantisation step (half a step after rounding)
     layout, _ = protocol._layout(m.name)
     if layout.startswith("SEQ"):
-        got = protocol.join_chunks([protocol.decode(protocol.Frame(*f)) for f in frames], len(inp))
+        got = protocol.join_chunks([decode(protocol.Frame(*f)) for f in frames], len(inp))
         assert got is not None
         np.testing.assert_allclose(got, inp, atol=0.5 / 65535 + 1e-7)
     elif layout.startswith("SETPOINT"):
-        got = protocol.join_chunks([protocol.decode(protocol.Frame(*f)) for f in frames], len(inp))
+        got = protocol.join_chunks([decode(protocol.Frame(*f)) for f in frames], len(inp))
         assert got is not None
         np.testing.assert_allclose(got, inp, atol=0.025 + 1e-4)
     elif layout.startswith("MEAS"):
         chunks: dict[str, float] = {}
         for f in frames:   # the chunks' signals as cantools names them in the DBC
-            chunks.update(protocol.decode(protocol.Frame(*f)).signals)
+            chunks.update(decode(protocol.Frame(*f)).signals)
         assert chunks["OmegaM"] == pytest.approx(inp[0], abs=0.0005 + 1e-5)
         assert chunks["OmegaRef"] == pytest.approx(inp[1], abs=0.0005 + 1e-5)
         assert chunks["LoadTorque"] == pytest.approx(inp[2], abs=250 + 2.0)
         np.testing.assert_allclose([chunks[f"OmegaP{i}"] for i in range(32)], inp[3], atol=0.001 + 1e-4)
     elif layout in ("TRIP", "FAULT"):
-        py = protocol.decode(protocol.Frame(*frames[0]))
+        py = decode(protocol.Frame(*frames[0]))
         assert (py.code, py.detail, py.type) == (inp[0], inp[1], "trip" if inp[2] else "fault")
     elif layout == "RESET":
-        py = protocol.decode(protocol.Frame(*frames[0]))
+        py = decode(protocol.Frame(*frames[0]))
         assert (py.type, py.code, py.detail) == ("reset", inp[0], inp[1])
     elif layout == "CONFIG":
-        py = protocol.decode(protocol.Frame(*frames[0]))
+        py = decode(protocol.Frame(*frames[0]))
         assert py.hash == int(clib.dll.tbm_proto_config_hash(inp))
         assert py.version == clib.limits["proto_version"]
 
@@ -187,14 +202,14 @@ def test_cantools_frames_decode_in_c(clib: native.Lib, m: Any) -> None:
         frames = enc.setpoint(kind, source, k, list(rng.uniform(0, 1500, 5)))
     else:
         frames = [enc.status(source, k, page, STATUS) for page in range(protocol.STATUS_PAGES)]
-    p = native.Proto(clib)
+    p = native.Proto(clib, plan=native.default_plan("legacy", lib=clib))
     rel = 1e-6 if not clib.double else 1e-12
     for f in frames:
         assert f.id == m.frame_id
         verdict, c = p.decode(f.raw(), k - 1)
         assert verdict == "ok", (m.name, verdict)
         assert c is not None
-        assert_same_logical(protocol.decode(f), c, rel)
+        assert_same_logical(decode(f), c, rel)
     assert enc.saturated == {}, "values inside the DBC ranges are never counted as clamped"
 
 
@@ -202,7 +217,7 @@ def test_cantools_frames_decode_in_c(clib: native.Lib, m: Any) -> None:
 def test_out_of_range_values_are_clamped_and_counted_alike(clib: native.Lib, kind: str) -> None:
     """C and cantools clamp the same values to the same frames, and both count what they clamped."""
     omega_p = [20.0, 100.0, float("nan"), -70.0]          # 100 and -70 beyond +-65.534 rad/s, NaN sent as 0
-    p, enc = native.Proto(clib), CantoolsEncoder()
+    p, enc = native.Proto(clib, plan=native.default_plan("legacy", lib=clib)), CantoolsEncoder()
     c_frames_ = p.pack_meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)   # omega_m > 32.767 rad/s, load > 16.38 MN m
     py_frames = enc.meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)
     assert [f.data for f in c_frames_] == [f.data for f in py_frames]
@@ -221,7 +236,7 @@ def test_out_of_range_values_are_clamped_and_counted_alike(clib: native.Lib, kin
 
 def _all_frames() -> list[protocol.Frame]:
     rng = np.random.default_rng(3)
-    p = native.Proto()
+    p = native.Proto(plan=legacy())
     out = []
     for m in MESSAGES:
         out += [protocol.Frame(*f) for f in c_frames(p, m, 17, rng)[0]]
@@ -256,7 +271,7 @@ def test_candump_log_decodes_completely(tmp_path: Path) -> None:
 
 
 def test_python_can_and_socketcan_conversion() -> None:
-    for f in (protocol.Encoder().sync(5), *protocol.Encoder().seq("fd", 2, 5, 1, [0.5] * 3)):
+    for f in (protocol.Encoder(legacy()).sync(5), *protocol.Encoder(legacy()).seq("fd", 2, 5, 1, [0.5] * 3)):
         msg = f.to_can(timestamp=1.5, channel="vcan0")
         assert isinstance(msg, can.Message)
         assert msg.arbitration_id == f.id and bytes(msg.data) == f.data and msg.is_fd == f.fd
@@ -267,7 +282,7 @@ def test_python_can_and_socketcan_conversion() -> None:
         assert protocol.Frame.from_socketcan(b) == f
     ext = protocol.Frame(0x80, b"\0" * 4, extended=True)
     assert protocol.Frame.from_can(ext.to_can()) == ext
-    assert native.Proto().decode(ext.raw(), 0)[0] == "unknown_id"
+    assert native.Proto(plan=legacy()).decode(ext.raw(), 0)[0] == "unknown_id"
 
 
 def test_receiver_matches_c_on_a_corrupted_stream(clib: native.Lib) -> None:
@@ -275,8 +290,8 @@ def test_receiver_matches_c_on_a_corrupted_stream(clib: native.Lib) -> None:
     and old samples, the harness's Receiver gives tbm_proto_decode's verdicts and, for every accepted
     frame, the content cantools decodes from the DBC; every verdict class occurs."""
     rnd = random.Random(11)
-    encs = [protocol.Encoder(), protocol.Encoder()]
-    py, c = protocol.Receiver(), native.Proto(clib)
+    encs = [protocol.Encoder(legacy()), protocol.Encoder(legacy())]
+    py, c = protocol.Receiver(legacy()), native.Proto(clib, plan=native.default_plan("legacy", lib=clib))
     current = 1
     seen = set()
     for step in range(3000):
@@ -323,11 +338,11 @@ def test_receiver_matches_c_on_a_corrupted_stream(clib: native.Lib) -> None:
                 if vp == "ok":
                     assert mp is not None and mc is not None
                     assert_same_logical(mp, mc, 1e-6)   # the harness: float build; mc: this build
-                    assert_same_logical(protocol.decode(frame), mc, 1e-6)   # cantools: the independent view
+                    assert_same_logical(decode(frame), mc, 1e-6)   # cantools: the independent view
                     if mp.type == "sync":
                         current = mp.sample
         if rnd.random() < 0.01:   # a sender restarts (its alive counters from 0)
-            encs[which] = protocol.Encoder()
+            encs[which] = protocol.Encoder(legacy())
         current = (current + (1 if rnd.random() < 0.3 else 0)) & 0xFFFF
     assert py.counts == c.rejects
     assert seen == set(protocol.RX_CLASSES)   # every verdict class occurred
@@ -335,7 +350,7 @@ def test_receiver_matches_c_on_a_corrupted_stream(clib: native.Lib) -> None:
 
 @pytest.mark.parametrize("n", [1, 4, 32])
 def test_c_meas_assembly_through_binding(n: int) -> None:
-    p = native.Proto()
+    p = native.Proto(plan=legacy())
     for kind in protocol.KINDS:
         wp = [20.0 + 0.01 * i for i in range(n)]
         frames = p.pack_meas(kind, 77, 4.0, 4.2, 90e3, wp)
@@ -347,7 +362,7 @@ def test_c_meas_assembly_through_binding(n: int) -> None:
         np.testing.assert_allclose(got["omega_p"], wp, atol=1e-3 + 1e-5)
         sig: dict[str, float] = {}
         for f in frames:   # cantools reads the same values from the same frames
-            sig.update(protocol.decode(protocol.Frame(*f)).signals)
+            sig.update(decode(protocol.Frame(*f)).signals)
         np.testing.assert_allclose([sig[f"OmegaP{i}"] for i in range(n)], got["omega_p"], rtol=1e-6)
 
 
@@ -469,7 +484,7 @@ def test_frames_per_sample_and_load() -> None:
     assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 2, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
     # the load of the frames the encoder actually produces for one sample equals the model
     for kind, bus in (("classic", busload.CLASSIC_1M), ("fd", busload.FD_1M_5M)):
-        enc = protocol.Encoder()
+        enc = protocol.Encoder(legacy())
         frames = [enc.config(100, 0), enc.sync(100), *enc.meas(kind, 100, 4, 4, 9e4, [20.0] * 4)]
         for p in range(3):
             for a in range(2):

@@ -1150,6 +1150,11 @@ int tbm_bus_agent_absent(const tbm_bus_node_t *node, int j)
     return node->absent[j] != 0u;
 }
 
+tbm_nmt_state_t tbm_bus_nmt_state(const tbm_bus_node_t *node)
+{
+    return node == NULL ? TBM_NMT_INITIALISING : (tbm_nmt_state_t)node->nmt.state;
+}
+
 tbm_bus_config_t tbm_bus_config_state(const tbm_bus_node_t *node)
 {
     return node == NULL ? TBM_BUS_CONFIG_UNKNOWN : (tbm_bus_config_t)node->config;

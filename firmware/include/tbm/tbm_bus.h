@@ -214,6 +214,10 @@ void tbm_bus_settings_default(tbm_bus_settings_t *s);
  *  motor's torque limits leave the range a SETPOINT frame carries (tbm_proto_setpoint_range()). */
 tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_settings_t *s);
 
+/** The node's CANopen NMT state (tbm_nmt_state_t; TBM_NMT_OPERATIONAL under the LEGACY plan,
+ *  TBM_NMT_INITIALISING for NULL). */
+tbm_nmt_state_t tbm_bus_nmt_state(const tbm_bus_node_t *node);
+
 /** Feed one received frame at time now_us. Frames not for this node are ignored. */
 tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint32_t now_us);
 

@@ -62,7 +62,7 @@ LOCKSTEP_AGENT_TIMEOUT_MS = 1500.0
 # any p_max (tbm_bus.h: measurement + 2 p_max step <= period).
 LOCKSTEP_SYNC_PERIOD_MS = 60000.0
 SEND_TIMEOUT_S = 2.0         # a full transmit queue for this long is a bus failure, not a wait
-FRAME_TYPES = ("config", "sync", "meas", "seq", "setpoint", "status", "fault")
+FRAME_TYPES = ("config", "sync", "meas", "seq", "setpoint", "status", "fault", "canopen")
 #: bus faults the harness injects itself (its own SYNC frames): on SocketCAN too
 HARNESS_FAULTS = ("sync-loss", "sync-jump")
 
@@ -189,12 +189,20 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
         raise ValueError(f"the controller settings are rejected by the library: {e}") from None
 
 
-def _type_by_id() -> dict[int, str]:
-    """Frame type of every identifier of the DBC (TRIP and RESET count as fault frames: the safety traffic)."""
+def plan_of(cfg: SimConfig, kind: str) -> Any:
+    """The identifier plan of the run's settings (the can_* settings; native.id_plan)."""
+    M = n_agents(cfg)
+    s = native.default_settings(cfg.motors, M, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
+                                **cfg.overrides())
+    return native.id_plan(s, kind, M)
+
+
+def _type_by_id(plan: Any) -> dict[int, str]:
+    """Frame type of every identifier of the plan (TRIP and RESET count as fault frames: the safety
+    traffic); the CiA 301 service frames (NMT, SYNC, EMCY, heartbeat) are "canopen"."""
     out = {}
-    for m in protocol.database().messages:
-        t = protocol.message_type(m.name)
-        out[m.frame_id] = "fault" if t in ("trip", "reset") else t
+    for ident, (t, _src) in native.frame_classes(plan=plan).items():
+        out[ident] = "fault" if t in ("trip", "reset") else t
     return out
 
 
@@ -232,9 +240,15 @@ class BusController:
         u0 = np.asarray(initial_torque_Nm, dtype=np.float64)
         self.agents = [_Agent(a, list(m), last_setpoint=u0[list(m)].copy()) for a, m in enumerate(owners)]
         self.M = len(self.agents)
-        self.enc = protocol.Encoder()
-        self.rx = protocol.Receiver()
-        self.types = _type_by_id()
+        self.plan = plan_of(cfg, self.kind)
+        self.enc = protocol.Encoder(self.plan)
+        self.rx = protocol.Receiver(self.plan)
+        self.types = _type_by_id(self.plan)
+        # CANopen: what the nodes said as CANopen nodes (heartbeats, EMCY), by node-ID
+        self.co_nmt: dict[int, str] = {}
+        self.co_heartbeats = 0
+        self.co_bootups = 0
+        self.co_emcy: list[dict[str, Any]] = []
         self._ftime: dict[tuple[int, bool], float] = {}
         self.period = -1                  # the sample whose SYNC went out last (-1: before the first)
         self.open = False                 # setpoints of `period` still accepted (before its deadline)
@@ -297,7 +311,7 @@ class BusController:
         return t
 
     def _account(self, f: protocol.Frame) -> str:
-        typ = self.types.get(f.id, "")
+        typ = self.types.get(f.id, "") or ("canopen" if protocol.service(f)[0] != "none" else "")
         self.shapes.append((len(f.data), f.fd))
         if 0 <= self.period < self.K and not self._priming:
             if typ:
@@ -358,10 +372,32 @@ class BusController:
             late = not (self._full_sample(f.data[2], self.period) == self.period and in_time)
             if late:
                 self.late[typ] += 1
+        if typ == "canopen":
+            self._on_service(f)
+            return
         if self.realtime and typ != "setpoint":
             self._deferred.append((f, ts, self.period, late, self._priming))
             return
         self._process(f, ts, self.period, late, self._priming)
+
+    def _on_service(self, f: protocol.Frame) -> None:
+        """A CiA 301 frame of a node (CANopen plan): its heartbeat's NMT state, its EMCY (decoded: the
+        CiA 301 code, the error register and the project's fault code in the manufacturer bytes)."""
+        kind, node = protocol.service(f)
+        if kind == "heartbeat" and len(f.data) == 1:
+            states = {0x00: "initialising", 0x04: "stopped", 0x05: "operational", 0x7F: "pre_operational"}
+            state = states.get(f.data[0], f"0x{f.data[0]:02X}")
+            if f.data[0] == 0:
+                self.co_bootups += 1
+            else:
+                self.co_heartbeats += 1
+            self.co_nmt[node] = state
+        elif kind == "emcy" and len(f.data) == 8:
+            code = f.data[3]
+            self.co_emcy.append({"node": node, "error_code": f"0x{int.from_bytes(f.data[0:2], 'little'):04X}",
+                                 "error_register": f.data[2],
+                                 "fault": protocol.FAULT_CODES[code] if code < len(protocol.FAULT_CODES) else code,
+                                 "trip": bool(f.data[4]), "detail": int.from_bytes(f.data[5:7], "little")})
 
     def _process_deferred(self) -> None:
         todo, self._deferred = self._deferred, []
@@ -473,6 +509,9 @@ class BusController:
         """CONFIG (first sample and every CONFIG_PERIOD), SYNC and MEAS of sample k, packed by the C library."""
         frames = []
         if k == 0 or k % self.config_period == 0:
+            if self.enc.canopen:
+                # NMT start of all nodes before every CONFIG: a node that (re)booted joins with it
+                frames.append(self.enc.nmt(native.NMT_START, 0))
             frames.append(self.enc.config(k, self.config_hash))
         t = k * self.Ts
         lost = False
@@ -481,6 +520,8 @@ class BusController:
                 self.fault_injected.setdefault(j, t)
                 lost = True
         if not lost:
+            if self.enc.canopen:
+                frames.append(self.enc.co_sync(k))   # CiA 301 SYNC (counter), for CANopen devices
             frames.append(self.enc.sync(k, reset=(k == 0)))
         before = self.enc.saturated
         frames += self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
@@ -728,6 +769,13 @@ class BusController:
             "faults": len(self.faults), "fault_list": self.faults[:50],
             "agent_status": agent_status,
             "meas_saturated": self.enc.saturated,
+            "canopen": {"profile": native.CAN_PROFILES[int(self.plan.profile)],
+                        "supervisor_node_id": int(self.plan.supervisor_node_id),
+                        "node_ids": {str(a.index + 1): native.canopen_node_id(self.plan, a.index)
+                                     for a in self.agents},
+                        "nmt": {str(k): v for k, v in sorted(self.co_nmt.items())},
+                        "heartbeats": self.co_heartbeats, "bootups": self.co_bootups,
+                        "emcy": len(self.co_emcy), "emcy_list": self.co_emcy[:50]},
             "wall_time_s": wall,
             "realtime_factor": duration / wall,
         }

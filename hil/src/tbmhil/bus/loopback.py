@@ -69,13 +69,14 @@ class LoopbackBus:
         self.timers: list[tuple[float, int, str, Fault]] = []
         self.faults = list(faults or [])
         self.rng = np.random.default_rng(seed)
-        self.classes = native.frame_classes(lib)
+        self.plan = native.id_plan(settings, kind, self.M, lib)
+        self.classes = native.frame_classes(lib, self.plan)
         self.injected: dict[int, float] = {}   # fault index -> first time it acted
         self.counts = {k: 0 for k in ("dropped", "delayed", "corrupted", "replayed", "babbled", "spoofed",
                                       "killed", "restarted", "node_errors", "frames")}
         self.node_errors: list[str] = []
         self.babbling: set[int] = set()
-        self.spoof_enc = protocol.Encoder()
+        self.spoof_enc = protocol.Encoder(self.plan)
         self._ftime: dict[tuple[int, bool], float] = {}
         for j, f in enumerate(self.faults):
             if f.kind in ("kill-agent", "restart-agent", "babble", "spoof"):

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """CAN protocol of the controller for the HIL harness: frames of firmware/proto/tbm.dbc.
 
-The protocol exists once, in the C library (tbm_proto.h, whose codec is generated from the DBC):
+The protocol exists once, in the C library (tbm_proto.h, whose codec is generated from the DBC;
+the identifiers come from the identifier plan, tbm_canopen.h, by default the CANopen plan):
 the harness packs every frame with it (Encoder) and checks and decodes every received frame with
 it (Receiver), through the binding. cantools reads the same DBC as an independent decoder, for
 logs and for the tests (decode(); `python -m cantools decode firmware/proto/tbm.dbc < candump.log`).
@@ -197,10 +198,36 @@ class Message:
     hash: int = 0             # CONFIG
 
 
-def decode(frame: Frame) -> Message:
-    """Decode a frame with the DBC into its logical content (no E2E checks; see Receiver)."""
+@lru_cache(maxsize=None)
+def _default_plan() -> Any:
+    return native.default_plan()
+
+
+def message_of(frame: Frame, plan: Any = None) -> str:
+    """The DBC message name of a frame under an identifier plan (None: the CANopen default plan):
+    the C plan (tbm_proto_plan_find) names the message class and sender, the frame's FD flag the
+    variant where both share the identifier. The DBC holds the layouts (under the legacy
+    identifiers). KeyError for an identifier the plan does not have."""
+    hit = native.plan_find(plan if plan is not None else _default_plan(), frame.id, frame.fd)
+    if hit is None or frame.extended:
+        raise KeyError(f"identifier 0x{frame.id:03X} is not in the plan")
+    t, src, fd = hit
+    return message_name(t, "fd" if fd else "classic", src)
+
+
+def service(frame: Frame) -> tuple[str, int]:
+    """The CiA 301 service frame kind of a frame (native.CO_FRAMES: 'none' for the plan's frames)
+    and its node-ID (EMCY, heartbeat), by the C library (tbm_canopen_classify)."""
+    if frame.extended:
+        return "none", 0
+    return native.co_classify(frame.id)
+
+
+def decode(frame: Frame, plan: Any = None) -> Message:
+    """Decode a frame of the plan (None: the CANopen default plan) with the DBC into its logical
+    content (no E2E checks; see Receiver)."""
     db = database()
-    m = db.get_message_by_frame_id(frame.id)
+    m = db.get_message_by_name(message_of(frame, plan))
     sig = m.decode(frame.data, decode_choices=False)
     assert isinstance(sig, dict)   # a plain (non-container) message decodes to its signals
     vals = {k: float(v) for k, v in sig.items()}  # type: ignore[arg-type]
@@ -263,8 +290,13 @@ class Encoder:
     must be sent (the alive counter advanced for it).
     """
 
-    def __init__(self) -> None:
-        self._c = native.Proto()
+    def __init__(self, plan: Any = None) -> None:
+        self._c = native.Proto(plan=plan)
+
+    @property
+    def plan(self) -> Any:
+        """The identifier plan it packs with (native.IdPlan)."""
+        return self._c.plan
 
     @property
     def saturated(self) -> int:
@@ -283,14 +315,14 @@ class Encoder:
         return _frames(self._c.pack_meas(kind, sample, omega_m, ref, load_Nm, omega_p))
 
     def trip(self, sample: int, code: int, detail: int = 0, trip: bool = True) -> Frame:
-        """Supervisor TRIP (identifier 0x010); trip=False reports a fault without stopping."""
+        """Supervisor TRIP; trip=False reports a fault without stopping."""
         return self.fault(SUPERVISOR, sample, code, detail, trip)
 
     def fault(self, source: int, sample: int, code: int, detail: int = 0, trip: bool = False) -> Frame:
         return _frames(self._c.pack_fault(source, sample, trip, code, detail))[0]
 
     def reset(self, sample: int, reason: int, detail: int = 0) -> Frame:
-        """Supervisor RESET of a latched trip (identifier 0x021); reason 0 (none) is refused."""
+        """Supervisor RESET of a latched trip; reason 0 (none) is refused."""
         return _frames(self._c.pack_reset(sample, reason, detail))[0]
 
     def seq(self, kind: str, agent: int, sample: int, iteration: int, z: Sequence[float],
@@ -303,13 +335,27 @@ class Encoder:
     def status(self, agent: int, sample: int, page: int, status: dict[str, Any]) -> Frame:
         return _frames(self._c.pack_status(agent, sample, status, page))[0]
 
+    # CiA 301 frames of the supervisor (CANopen plan; no E2E: CANopen's own formats)
+    def nmt(self, command: int, node_id: int = 0) -> Frame:
+        """NMT command (native.NMT_*) to a node-ID (0: all nodes)."""
+        return _frames([native.pack_nmt(command, node_id)])[0]
+
+    def co_sync(self, sample: int) -> Frame:
+        """The CiA 301 SYNC of a sample: 1 byte, the counter 1..240 (tbm_canopen_sync_counter)."""
+        return _frames([native.pack_co_sync(native.co_sync_counter(sample))])[0]
+
+    @property
+    def canopen(self) -> bool:
+        """True under the CANopen plan (the supervisor then sends NMT start and the CiA 301 SYNC)."""
+        return native.CAN_PROFILES[int(self._c.plan.profile)] == "canopen"
+
 
 class Receiver:
     """The receiver of tbm_proto.h, run by the C library itself (tbm_proto_decode on this receiver's
     own rx state): the checks, with a counter per verdict, and the decoded content."""
 
-    def __init__(self) -> None:
-        self._c = native.Proto()
+    def __init__(self, plan: Any = None) -> None:
+        self._c = native.Proto(plan=plan)
         self.counts = {c: 0 for c in RX_CLASSES}
 
     def accept(self, frame: Frame, current_sample: int) -> tuple[str, Message | None]:

@@ -809,7 +809,24 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_decode": (i32, [P(lib.ProtoRx), fp, u16, P(lib.ProtoMsg)]),
         "tbm_proto_meas_begin": (None, [P(lib.MeasAsm), u8, i32]),
         "tbm_proto_meas_add": (i32, [P(lib.MeasAsm), P(lib.ProtoMsg)]),
-        "tbm_proto_id": (u32, [i32, i32, i32]),
+        "tbm_proto_id": (u32, [P(lib.ProtoTx), i32, i32, i32]),
+        "tbm_proto_tx_set_plan": (None, [P(lib.ProtoTx), P(lib.IdPlan)]),
+        "tbm_proto_rx_set_plan": (None, [P(lib.ProtoRx), P(lib.IdPlan)]),
+        "tbm_proto_plan_default": (None, [P(lib.IdPlan), i32, i32]),
+        "tbm_proto_plan_id": (u32, [P(lib.IdPlan), i32, i32, i32]),
+        "tbm_proto_plan_find": (i32, [P(lib.IdPlan), u32, i32, P(i32), P(i32)]),
+        "tbm_idplan_init": (i32, [P(lib.IdPlan), P(lib.Settings), i32, i32]),
+        "tbm_idplan_check": (i32, [P(lib.IdPlan)]),
+        "tbm_canopen_node_id": (i32, [P(lib.IdPlan), i32]),
+        "tbm_canopen_pack_bootup": (i32, [i32, fp]),
+        "tbm_canopen_pack_heartbeat": (i32, [i32, i32, fp]),
+        "tbm_canopen_pack_emcy": (i32, [i32, i32, i32, u16, fp]),
+        "tbm_canopen_pack_sync": (i32, [u8, fp]),
+        "tbm_canopen_pack_nmt": (i32, [u8, i32, fp]),
+        "tbm_canopen_sync_counter": (u8, [u16]),
+        "tbm_canopen_classify": (i32, [u32, P(i32)]),
+        "tbm_fault_emcy": (u16, [i32, P(u8)]),
+        "tbm_bus_nmt_state": (i32, [P(lib.BusNode)]),
         "tbm_rx_class_str": (C.c_char_p, [i32]),
         "tbm_fault_str": (C.c_char_p, [i32]),
         "tbm_bus_settings_default": (None, [P(lib.BusSettings)]),
@@ -853,15 +870,129 @@ def crc8(frame_id: int, data: bytes, lib: Lib | None = None) -> int:
     return int(lib.dll.tbm_proto_crc8(int(frame_id), buf, len(data)))
 
 
-class Proto:
-    """One node's protocol state (tbm_proto_tx_t, tbm_proto_rx_t) and the library's pack/decode calls."""
+CAN_PROFILES = schema.CAN_PROFILE_NAMES  # tbm_can_profile_t
+NMT_STATES = schema.NMT_STATE_NAMES      # tbm_nmt_state_t
+CO_FRAMES = schema.CO_FRAME_NAMES        # tbm_co_frame_t
+# NMT command specifiers (CiA 301; TBM_CO_NMT_* of tbm_canopen.h)
+NMT_START, NMT_STOP, NMT_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_RESET_COMM = 0x01, 0x02, 0x80, 0x81, 0x82
 
-    def __init__(self, lib: Lib | None = None) -> None:
+
+def default_plan(profile: str = "canopen", kind: str = "classic", lib: Lib | None = None) -> Any:
+    """tbm_proto_plan_default: a profile's identifier plan with its default bases and node-IDs."""
+    lib = lib or load()
+    p = lib.IdPlan()
+    lib.dll.tbm_proto_plan_default(C.byref(p), CAN_PROFILES.index(profile), _kind(kind))
+    return p
+
+
+def id_plan(settings: Any, kind: str, n_agents: int, lib: Lib | None = None) -> Any:
+    """tbm_idplan_init: the identifier plan of the settings (can_*) for n agents on a bus kind;
+    TbmError (TBM_ERR_SETTING) for a plan that is not usable (tbm_canopen.h)."""
+    lib = lib or load()
+    p = lib.IdPlan()
+    lib.check(lib.dll.tbm_idplan_init(C.byref(p), C.byref(settings), _kind(kind), int(n_agents)), "tbm_idplan_init")
+    return p
+
+
+def plan_id(plan: Any, msg_type: str, kind: str, source: int, lib: Lib | None = None) -> int:
+    """tbm_proto_plan_id: the identifier of a message type from a source (0: none)."""
+    lib = lib or load()
+    return int(lib.dll.tbm_proto_plan_id(C.byref(plan) if plan is not None else None,
+                                         PROTO_MSG_TYPES.index(msg_type), _kind(kind), int(source)))
+
+
+def plan_find(plan: Any, frame_id: int, fd: bool, lib: Lib | None = None) -> tuple[str, int, bool] | None:
+    """tbm_proto_plan_find: (message type, source, FD variant) of an identifier, None if not in the plan."""
+    lib = lib or load()
+    src, vfd = C.c_int(0), C.c_int(0)
+    t = int(lib.dll.tbm_proto_plan_find(C.byref(plan) if plan is not None else None, int(frame_id) & 0xFFFFFFFF,
+                                        1 if fd else 0, C.byref(src), C.byref(vfd)))
+    if t == 0:
+        return None
+    return PROTO_MSG_TYPES[t], int(src.value), bool(vfd.value)
+
+
+def canopen_node_id(plan: Any, source: int, lib: Lib | None = None) -> int:
+    """tbm_canopen_node_id: the CANopen node-ID of a source (0: none, or the legacy plan)."""
+    lib = lib or load()
+    return int(lib.dll.tbm_canopen_node_id(C.byref(plan), int(source)))
+
+
+def co_classify(frame_id: int, lib: Lib | None = None) -> tuple[str, int]:
+    """tbm_canopen_classify: the CiA 301 service frame kind (CO_FRAMES) and node-ID of an identifier."""
+    lib = lib or load()
+    node = C.c_int(0)
+    k = int(lib.dll.tbm_canopen_classify(int(frame_id) & 0xFFFFFFFF, C.byref(node)))
+    return CO_FRAMES[k], int(node.value)
+
+
+def fault_emcy(code: int, lib: Lib | None = None) -> tuple[int, int]:
+    """tbm_fault_emcy: (CiA 301 EMCY error code, error register) of a fault code."""
+    lib = lib or load()
+    reg = C.c_uint8(0)
+    ec = int(lib.dll.tbm_fault_emcy(int(code), C.byref(reg)))
+    return ec, int(reg.value)
+
+
+def _co_frame(lib: Lib, n: int, f: Any, call: str) -> RawFrame:
+    if n != 1:
+        raise ValueError(f"{call}: bad arguments (returned {n})")
+    return RawFrame(int(f.id), bytes(f.data[: f.len]), bool(f.fd))
+
+
+def pack_nmt(command: int, node_id: int = 0, lib: Lib | None = None) -> RawFrame:
+    """tbm_canopen_pack_nmt: an NMT command (NMT_*) to a node (0: all)."""
+    lib = lib or load()
+    f = lib.CanFrame()
+    return _co_frame(lib, lib.dll.tbm_canopen_pack_nmt(int(command), int(node_id), C.byref(f)), f,
+                     "tbm_canopen_pack_nmt")
+
+
+def pack_co_sync(counter: int, lib: Lib | None = None) -> RawFrame:
+    """tbm_canopen_pack_sync: the CiA 301 SYNC with its counter (0: without data)."""
+    lib = lib or load()
+    f = lib.CanFrame()
+    return _co_frame(lib, lib.dll.tbm_canopen_pack_sync(int(counter), C.byref(f)), f, "tbm_canopen_pack_sync")
+
+
+def co_sync_counter(sample: int, lib: Lib | None = None) -> int:
+    """tbm_canopen_sync_counter: the SYNC counter (1..240) of a sample."""
+    lib = lib or load()
+    return int(lib.dll.tbm_canopen_sync_counter(int(sample) & 0xFFFF))
+
+
+def pack_emcy(node_id: int, code: int, trip: bool = False, detail: int = 0, lib: Lib | None = None) -> RawFrame:
+    """tbm_canopen_pack_emcy: the EMCY of a node for a fault code."""
+    lib = lib or load()
+    f = lib.CanFrame()
+    return _co_frame(lib, lib.dll.tbm_canopen_pack_emcy(int(node_id), int(code), 1 if trip else 0,
+                                                         int(detail) & 0xFFFF, C.byref(f)), f,
+                     "tbm_canopen_pack_emcy")
+
+
+def pack_heartbeat(node_id: int, state: str, lib: Lib | None = None) -> RawFrame:
+    """tbm_canopen_pack_heartbeat: the heartbeat of a node in an NMT state (NMT_STATES; 'initialising':
+    the boot-up message)."""
+    lib = lib or load()
+    f = lib.CanFrame()
+    return _co_frame(lib, lib.dll.tbm_canopen_pack_heartbeat(int(node_id), NMT_STATES.index(state), C.byref(f)), f,
+                     "tbm_canopen_pack_heartbeat")
+
+
+class Proto:
+    """One node's protocol state (tbm_proto_tx_t, tbm_proto_rx_t) and the library's pack/decode calls,
+    under an identifier plan (default: the CANopen default plan)."""
+
+    def __init__(self, lib: Lib | None = None, plan: Any = None) -> None:
         self.lib = lib = lib or load()
         self.tx = lib.ProtoTx()
         self.rx = lib.ProtoRx()
         lib.dll.tbm_proto_tx_init(C.byref(self.tx))
         lib.dll.tbm_proto_rx_init(C.byref(self.rx))
+        if plan is not None:
+            lib.dll.tbm_proto_tx_set_plan(C.byref(self.tx), C.byref(plan))
+            lib.dll.tbm_proto_rx_set_plan(C.byref(self.rx), C.byref(plan))
+        self.plan = self.tx.plan
         self._buf = (lib.CanFrame * 64)()
         self._msg = lib.ProtoMsg()
 
@@ -874,7 +1005,8 @@ class Proto:
         return int(self.lib.dll.tbm_proto_frames_needed(_kind(kind), PROTO_MSG_TYPES.index(msg_type), int(values)))
 
     def frame_id(self, msg_type: str, kind: str, source: int) -> int:
-        return int(self.lib.dll.tbm_proto_id(PROTO_MSG_TYPES.index(msg_type), _kind(kind), int(source)))
+        return int(self.lib.dll.tbm_proto_id(C.byref(self.tx), PROTO_MSG_TYPES.index(msg_type), _kind(kind),
+                                             int(source)))
 
     def pack_sync(self, sample: int, reset: bool = False) -> list[RawFrame]:
         n = self.lib.dll.tbm_proto_pack_sync(C.byref(self.tx), sample & 0xFFFF, 1 if reset else 0, self._buf)
@@ -1057,6 +1189,11 @@ class BusNode:
     def count_bus_error(self) -> None:
         self.lib.dll.tbm_bus_count_bus_error(C.byref(self.c))
 
+    @property
+    def nmt_state(self) -> str:
+        """The node's CANopen NMT state (tbm_bus_nmt_state; 'operational' under the legacy plan)."""
+        return NMT_STATES[int(self.lib.dll.tbm_bus_nmt_state(C.byref(self.c)))]
+
     def rx_ids(self) -> list[int]:
         """The identifiers the node receives (what tbm_node_open sets as the port's filters)."""
         buf = (C.c_uint32 * 128)()
@@ -1066,10 +1203,12 @@ class BusNode:
         return [int(buf[i]) for i in range(n)]
 
 
-def frame_classes(lib: Lib | None = None) -> dict[int, tuple[str, int]]:
+def frame_classes(lib: Lib | None = None, plan: Any = None) -> dict[int, tuple[str, int]]:
     """The identifier plan of the C protocol: (message type, source) of every identifier that
-    tbm_proto_id gives for a type, a bus kind and a source (the supervisor or an agent)."""
+    tbm_proto_plan_id gives for a type, a bus kind and a source (the supervisor or an agent) under
+    a plan (None: the CANopen default plan)."""
     lib = lib or load()
+    pp = C.byref(plan) if plan is not None else None
     out: dict[int, tuple[str, int]] = {}
     sources = [SUPERVISOR, *range(lib.limits["bus_max_agents"])]
     for t in PROTO_MSG_TYPES:
@@ -1079,7 +1218,7 @@ def frame_classes(lib: Lib | None = None) -> dict[int, tuple[str, int]]:
             for src in sources:
                 if (t == "trip") != (src == SUPERVISOR) and t in ("trip", "fault"):
                     continue    # the supervisor's fault frame is TRIP, an agent's is FAULT
-                i = int(lib.dll.tbm_proto_id(PROTO_MSG_TYPES.index(t), _kind(kind), int(src)))
+                i = int(lib.dll.tbm_proto_plan_id(pp, PROTO_MSG_TYPES.index(t), _kind(kind), int(src)))
                 if 0 < i <= 0x7FF and i not in out:
                     out[i] = (t, src)
     return out
