@@ -117,7 +117,7 @@ def test_realtime_agent_timeouts_fit_in_Ts() -> None:
 
 
 def _one_frame_each() -> list[protocol.Frame]:
-    enc = protocol.Encoder()
+    enc = protocol.Encoder(native.default_plan("legacy"))   # the DBC's identifiers (cantools decodes by them)
     st = {"iterations_used": 2, "conv_residual_Nm": 0.5, "qp_residual": 1e-4, "compute_us": 120,
           "rejects": [0, 1, 2, 3, 4, 5, 6, 7], "timeouts": 1}
     out = [enc.sync(0, reset=True), enc.trip(1, 7), enc.fault(1, 2, 2, 1)]
@@ -245,6 +245,8 @@ class FakeBus:
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self.sent += 1
+        if protocol.service(protocol.Frame.from_can(msg))[0] != "none":
+            return   # NMT start, the CiA 301 SYNC: the fake agents are always operational
         verdict, m = self.rx.accept(protocol.Frame.from_can(msg), self.k)
         assert verdict == "ok" and m is not None, verdict
         if m.type == "config":

@@ -101,12 +101,16 @@ static void frame_end(tbm_can_frame_t *f)
 
 /* ---- state, identifiers, sizes ----------------------------------------------------------------- */
 
-/* Profile defaults of the bases (docs/protocol.md, section 1). CANOPEN: the CiA 301 PDO function
- * codes, added to the sender's node-ID; RESET on 0x200 + the supervisor's node-ID, the RPDO1
- * COB-ID of its own node (the supervisor has five classes and a node four TPDOs). LEGACY: the
- * plan of protocol version 2. Index: tbm_msg_type_t. */
+/* Profile defaults of the bases (docs/protocol.md, section 1). CANOPEN: CiA 301 PDO function codes,
+ * added to the sender's node-ID, in the priority order of the legacy plan (TRIP/FAULT, CONFIG,
+ * SYNC before SETPOINT, MEAS before SEQ, STATUS last): an agent's FAULT on its TPDO1, SETPOINT
+ * TPDO2, SEQ TPDO3, STATUS TPDO4; the supervisor (five classes) on TPDO1 TRIP, TPDO2 SYNC, TPDO3
+ * RESET and the RPDO1/RPDO2 COB-IDs of its own node-ID for CONFIG and MEAS (nobody else may send
+ * there: they are node S's). CONFIG below SYNC below MEAS matters: a node takes the first sample
+ * only after the CONFIG, and MEAS only after the SYNC. LEGACY: the plan of protocol version 2.
+ * Index: tbm_msg_type_t. */
 static const uint16_t canopen_base[TBM_MSG_TYPE_COUNT_] = {
-    0u, 0x180u, 0x480u, 0x280u, 0x380u, 0x180u, 0x280u, 0x380u, 0x480u, 0x200u,
+    0u, 0x180u, 0x180u, 0x280u, 0x300u, 0x380u, 0x280u, 0x480u, 0x200u, 0x380u,
 };
 static const uint16_t legacy_base[TBM_MSG_TYPE_COUNT_] = {
     0u, 0x010u, 0x011u, 0x080u, 0x180u, 0x200u, 0x100u, 0x600u, 0x07Fu, 0x021u,

@@ -176,10 +176,10 @@ static void test_plan_from_settings_and_its_checks(void)
         /* every agent's identifiers in its own PDO range (node-ID in the low 7 bits) */
         const uint32_t nid = (uint32_t)tbm_canopen_node_id(&p, a);
         TEST_ASSERT_EQUAL_UINT32(2u + (uint32_t)a, nid);
-        TEST_ASSERT_EQUAL_UINT32(0x180u + nid, tbm_proto_plan_id(&p, TBM_MSG_SEQ, TBM_BUS_FD, a));
+        TEST_ASSERT_EQUAL_UINT32(0x180u + nid, tbm_proto_plan_id(&p, TBM_MSG_FAULT, TBM_BUS_FD, a));
         TEST_ASSERT_EQUAL_UINT32(0x280u + nid, tbm_proto_plan_id(&p, TBM_MSG_SETPOINT, TBM_BUS_FD, a));
-        TEST_ASSERT_EQUAL_UINT32(0x380u + nid, tbm_proto_plan_id(&p, TBM_MSG_STATUS, TBM_BUS_FD, a));
-        TEST_ASSERT_EQUAL_UINT32(0x480u + nid, tbm_proto_plan_id(&p, TBM_MSG_FAULT, TBM_BUS_FD, a));
+        TEST_ASSERT_EQUAL_UINT32(0x380u + nid, tbm_proto_plan_id(&p, TBM_MSG_SEQ, TBM_BUS_FD, a));
+        TEST_ASSERT_EQUAL_UINT32(0x480u + nid, tbm_proto_plan_id(&p, TBM_MSG_STATUS, TBM_BUS_FD, a));
     }
     TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_plan_id(&p, TBM_MSG_SEQ, TBM_BUS_FD, 16));
     /* a base and the node-IDs from the settings */
@@ -189,6 +189,7 @@ static void test_plan_from_settings_and_its_checks(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));
     TEST_ASSERT_EQUAL_UINT32(0x500u + 21u, tbm_proto_plan_id(&p, TBM_MSG_STATUS, TBM_BUS_CLASSIC, 1));
     TEST_ASSERT_EQUAL_UINT32(0x280u + 10u, tbm_proto_plan_id(&p, TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x300u + 10u, tbm_proto_plan_id(&p, TBM_MSG_MEAS, TBM_BUS_FD, 0));
     /* refused: outside its own PDO range, two classes on one identifier, node-IDs */
     s = settings;
     s.can_base_status = 0x580;   /* SDO response range */
@@ -197,7 +198,7 @@ static void test_plan_from_settings_and_its_checks(void)
     s.can_base_status = 0x181;   /* not the node-ID in the low bits */
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));
     s = settings;
-    s.can_base_status = 0x180;   /* = SEQ's */
+    s.can_base_status = 0x380;   /* = SEQ's */
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));
     s = settings;
     s.can_supervisor_node_id = 3;   /* agent 1's node */
@@ -232,7 +233,7 @@ static void test_plan_from_settings_and_its_checks(void)
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_config_hash(&params, &s, &h1));
         TEST_ASSERT_TRUE(h0 != h1);
         s = settings;
-        s.can_base_seq = 0x180;   /* the default, spelled out: another configuration on paper */
+        s.can_base_seq = 0x380;   /* the default, spelled out: another configuration on paper */
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_config_hash(&params, &s, &h1));
         TEST_ASSERT_TRUE(h0 != h1);
         s = settings;

@@ -144,15 +144,19 @@ static void test_codec_tables_match_the_api(void)
     }
     /* the CANopen default plan: agents are nodes 2.., the supervisor node 1 (docs/protocol.md) */
     TEST_ASSERT_EQUAL_UINT32(0x181u, tbm_proto_id(&tx, TBM_MSG_TRIP, TBM_BUS_CLASSIC, 0xFF));
+    TEST_ASSERT_EQUAL_UINT32(0x201u, tbm_proto_id(&tx, TBM_MSG_CONFIG, TBM_BUS_CLASSIC, 0));
     TEST_ASSERT_EQUAL_UINT32(0x281u, tbm_proto_id(&tx, TBM_MSG_SYNC, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x381u, tbm_proto_id(&tx, TBM_MSG_MEAS, TBM_BUS_FD, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x481u, tbm_proto_id(&tx, TBM_MSG_CONFIG, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x201u, tbm_proto_id(&tx, TBM_MSG_RESET, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x180u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, 3));
-    TEST_ASSERT_EQUAL_UINT32(0x180u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 3));
+    TEST_ASSERT_EQUAL_UINT32(0x301u, tbm_proto_id(&tx, TBM_MSG_MEAS, TBM_BUS_FD, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x381u, tbm_proto_id(&tx, TBM_MSG_RESET, TBM_BUS_CLASSIC, 0));
+    TEST_ASSERT_EQUAL_UINT32(0x180u + 2u + 7u, tbm_proto_id(&tx, TBM_MSG_FAULT, TBM_BUS_CLASSIC, 7));
     TEST_ASSERT_EQUAL_UINT32(0x280u + 2u + 15u, tbm_proto_id(&tx, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 15));
-    TEST_ASSERT_EQUAL_UINT32(0x380u + 2u, tbm_proto_id(&tx, TBM_MSG_STATUS, TBM_BUS_CLASSIC, 0));
-    TEST_ASSERT_EQUAL_UINT32(0x480u + 2u + 7u, tbm_proto_id(&tx, TBM_MSG_FAULT, TBM_BUS_CLASSIC, 7));
+    TEST_ASSERT_EQUAL_UINT32(0x380u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, 3));
+    TEST_ASSERT_EQUAL_UINT32(0x380u + 2u + 3u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 3));
+    TEST_ASSERT_EQUAL_UINT32(0x480u + 2u, tbm_proto_id(&tx, TBM_MSG_STATUS, TBM_BUS_CLASSIC, 0));
+    /* the legacy priority order: CONFIG, SYNC, MEAS, SEQ of the supervisor and agent 0 */
+    TEST_ASSERT_TRUE(tbm_proto_id(&tx, TBM_MSG_CONFIG, TBM_BUS_FD, 0) < tbm_proto_id(&tx, TBM_MSG_SYNC, TBM_BUS_FD, 0));
+    TEST_ASSERT_TRUE(tbm_proto_id(&tx, TBM_MSG_SYNC, TBM_BUS_FD, 0) < tbm_proto_id(&tx, TBM_MSG_SETPOINT, TBM_BUS_FD, 0));
+    TEST_ASSERT_TRUE(tbm_proto_id(&tx, TBM_MSG_MEAS, TBM_BUS_FD, 0) < tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_FD, 0));
     TEST_ASSERT_EQUAL_UINT32(0u, tbm_proto_id(&tx, TBM_MSG_SEQ, TBM_BUS_CLASSIC, 16));
     for (i = 0; i < TBM_BUS_MAX_AGENTS; ++i) {
         int src = -1, fd = -1;

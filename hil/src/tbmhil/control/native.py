@@ -877,6 +877,18 @@ CO_FRAMES = schema.CO_FRAME_NAMES        # tbm_co_frame_t
 NMT_START, NMT_STOP, NMT_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_RESET_COMM = 0x01, 0x02, 0x80, 0x81, 0x82
 
 
+def _plan_for(lib: Lib, plan: Any) -> Any:
+    """The plan as this library's tbm_idplan_t (a plan of the other precision's library has the same
+    integer-only layout: copied)."""
+    if plan is None or isinstance(plan, lib.IdPlan):
+        return plan
+    p = lib.IdPlan()
+    if C.sizeof(p) != C.sizeof(plan):
+        raise TypeError("an identifier plan of another layout")
+    C.memmove(C.byref(p), C.byref(plan), C.sizeof(p))
+    return p
+
+
 def default_plan(profile: str = "canopen", kind: str = "classic", lib: Lib | None = None) -> Any:
     """tbm_proto_plan_default: a profile's identifier plan with its default bases and node-IDs."""
     lib = lib or load()
@@ -897,6 +909,7 @@ def id_plan(settings: Any, kind: str, n_agents: int, lib: Lib | None = None) -> 
 def plan_id(plan: Any, msg_type: str, kind: str, source: int, lib: Lib | None = None) -> int:
     """tbm_proto_plan_id: the identifier of a message type from a source (0: none)."""
     lib = lib or load()
+    plan = _plan_for(lib, plan)
     return int(lib.dll.tbm_proto_plan_id(C.byref(plan) if plan is not None else None,
                                          PROTO_MSG_TYPES.index(msg_type), _kind(kind), int(source)))
 
@@ -904,6 +917,7 @@ def plan_id(plan: Any, msg_type: str, kind: str, source: int, lib: Lib | None = 
 def plan_find(plan: Any, frame_id: int, fd: bool, lib: Lib | None = None) -> tuple[str, int, bool] | None:
     """tbm_proto_plan_find: (message type, source, FD variant) of an identifier, None if not in the plan."""
     lib = lib or load()
+    plan = _plan_for(lib, plan)
     src, vfd = C.c_int(0), C.c_int(0)
     t = int(lib.dll.tbm_proto_plan_find(C.byref(plan) if plan is not None else None, int(frame_id) & 0xFFFFFFFF,
                                         1 if fd else 0, C.byref(src), C.byref(vfd)))
@@ -915,7 +929,7 @@ def plan_find(plan: Any, frame_id: int, fd: bool, lib: Lib | None = None) -> tup
 def canopen_node_id(plan: Any, source: int, lib: Lib | None = None) -> int:
     """tbm_canopen_node_id: the CANopen node-ID of a source (0: none, or the legacy plan)."""
     lib = lib or load()
-    return int(lib.dll.tbm_canopen_node_id(C.byref(plan), int(source)))
+    return int(lib.dll.tbm_canopen_node_id(C.byref(_plan_for(lib, plan)), int(source)))
 
 
 def co_classify(frame_id: int, lib: Lib | None = None) -> tuple[str, int]:
@@ -989,6 +1003,7 @@ class Proto:
         self.rx = lib.ProtoRx()
         lib.dll.tbm_proto_tx_init(C.byref(self.tx))
         lib.dll.tbm_proto_rx_init(C.byref(self.rx))
+        plan = _plan_for(lib, plan)
         if plan is not None:
             lib.dll.tbm_proto_tx_set_plan(C.byref(self.tx), C.byref(plan))
             lib.dll.tbm_proto_rx_set_plan(C.byref(self.rx), C.byref(plan))
@@ -1208,6 +1223,7 @@ def frame_classes(lib: Lib | None = None, plan: Any = None) -> dict[int, tuple[s
     tbm_proto_plan_id gives for a type, a bus kind and a source (the supervisor or an agent) under
     a plan (None: the CANopen default plan)."""
     lib = lib or load()
+    plan = _plan_for(lib, plan)
     pp = C.byref(plan) if plan is not None else None
     out: dict[int, tuple[str, int]] = {}
     sources = [SUPERVISOR, *range(lib.limits["bus_max_agents"])]

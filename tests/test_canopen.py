@@ -1,0 +1,163 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The CANopen profile (docs/protocol.md, section 1) without SocketCAN: the whole frame stream of a
+loopback run against the CiA 301 identifier rules (every identifier in its sender's own ranges,
+well-formed NMT, SYNC, heartbeat and EMCY frames), a CANopen master (the `canopen` package) fed
+with that stream over python-can's virtual bus, the identifier plan from the settings (machine
+file, --set) and the legacy plan. tests/hil/test_canopen_master.py does the same on vcan."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+import pytest
+
+from tbmhil.bus import protocol
+from tbmhil.bus.canlog import read_candump
+from tbmhil.bus.harness import BusConfig, run_bus
+from tbmhil.control import native
+from tbmhil.simulation.faults import parse_fault
+from tbmhil.simulation.loop import SimConfig, run_sim
+
+PDO_FUNCTION_CODES = {0x180, 0x200, 0x280, 0x300, 0x380, 0x400, 0x480, 0x500}   # TPDO1..RPDO4
+
+
+def check_canopen_stream(frames: list[protocol.Frame], plan: Any, n_agents: int) -> dict[str, int]:
+    """Every frame of a run against the CANopen rules; returns the count per kind. The sender of a
+    PDO is the plan's (tbm_proto_plan_find): its identifier must carry the sender's own node-ID."""
+    sup = int(plan.supervisor_node_id)
+    agents = {native.canopen_node_id(plan, a) for a in range(n_agents)}
+    assert len(agents) == n_agents and sup not in agents and 0 not in agents
+    counts = {"nmt": 0, "sync": 0, "emcy": 0, "heartbeat": 0, "bootup": 0, "pdo": 0}
+    for f in frames:
+        assert not f.extended
+        kind, node = protocol.service(f)
+        if kind == "nmt":
+            assert len(f.data) == 2 and not f.fd and f.data[0] in (1, 2, 0x80, 0x81, 0x82)
+            counts["nmt"] += 1
+        elif kind == "sync":
+            assert len(f.data) in (0, 1) and not f.fd and (not f.data or 1 <= f.data[0] <= 240)
+            counts["sync"] += 1
+        elif kind == "emcy":
+            assert node in agents and len(f.data) == 8 and not f.fd
+            counts["emcy"] += 1
+        elif kind == "heartbeat":
+            assert node in agents and len(f.data) == 1 and not f.fd
+            assert f.data[0] in (0x00, 0x04, 0x05, 0x7F)
+            counts["bootup" if f.data[0] == 0 else "heartbeat"] += 1
+        else:
+            hit = native.plan_find(plan, f.id, f.fd)
+            assert hit is not None, f"0x{f.id:03X} is neither a CiA 301 service frame nor in the plan"
+            _t, src, _fd = hit
+            owner = sup if src == native.SUPERVISOR else native.canopen_node_id(plan, src)
+            assert f.id & 0x7F == owner, f"0x{f.id:03X} outside its sender's (node {owner}) range"
+            assert f.id & 0x780 in PDO_FUNCTION_CODES, f"0x{f.id:03X} is not a PDO identifier"
+            counts["pdo"] += 1
+    return counts
+
+
+def _loopback(tmp_path: Path, fd: bool, faults: list[str] | None = None, **settings: Any) -> tuple[Any, Any,
+                                                                                                     list[protocol.Frame]]:
+    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=fd,
+                    faults=[parse_fault(x) for x in faults or []], controller=dict(settings))
+    log = tmp_path / "run.log"
+    r = run_bus(cfg, BusConfig(fd=fd, loopback=True, timing="realtime", candump=str(log)))
+    frames = [f for _, _, f in read_candump(log)]
+    s = native.default_settings(cfg.motors, 2, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
+                                **cfg.overrides())
+    return r, native.id_plan(s, "fd" if fd else "classic", 2), frames
+
+
+@pytest.mark.parametrize("fd", [False, True], ids=["classic", "fd"])
+def test_loopback_stream_keeps_the_canopen_id_rules(tmp_path: Path, fd: bool) -> None:
+    r, plan, frames = _loopback(tmp_path, fd)
+    counts = check_canopen_stream(frames, plan, 2)
+    K = 50
+    assert counts["sync"] == K               # one CiA 301 SYNC per sample
+    assert counts["nmt"] >= 1                # the start before the first CONFIG
+    if fd:
+        # (the loopback's classic bus at 500 kbit/s is overloaded at n = 4, docs/protocol.md section 4:
+        # there the lowest priorities, boot-up and heartbeat, starve)
+        assert counts["bootup"] == 2         # each node once
+        assert counts["heartbeat"] >= 2 * 4  # 100 ms heartbeats over 0.5 s
+    faults = sum(1 for f in frames if (hit := native.plan_find(plan, f.id, f.fd)) and hit[0] in ("fault", "trip")
+                 and hit[1] != native.SUPERVISOR)
+    # an EMCY with every FAULT of a node (on the overloaded classic bus the FAULT PDOs, lower in
+    # priority than the EMCYs, may still be queued when the run ends)
+    assert counts["emcy"] >= faults and (counts["emcy"] > 0) == (faults > 0)
+    if fd:
+        # on the overloaded classic bus the faults are the load's. On FD: no fault, and the in-process
+        # sim's setpoints
+        assert counts["emcy"] == 0
+        ref = run_sim(SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=fd))
+        assert np.array_equal(r.trace.torque_set, ref.torque_set)
+
+
+def test_a_canopen_master_sees_well_formed_nodes(tmp_path: Path) -> None:
+    """The stream of a run with a dead agent, replayed to a `canopen` master on python-can's virtual
+    bus: both nodes' heartbeats (boot-up, then operational), the survivor's EMCY for the silent agent
+    decoded by canopen's EmcyConsumer to the schema's CiA 301 code with the project's code inside."""
+    canopen = pytest.importorskip("canopen")
+    _r, plan, frames = _loopback(tmp_path, True, ["kill-agent:2@0.2"])
+    counts = check_canopen_stream(frames, plan, 2)
+    assert counts["emcy"] >= 1
+    channel = f"tbm-canopen-{time.monotonic_ns()}"
+    net = canopen.Network()
+    net.connect(interface="virtual", channel=channel, receive_own_messages=False)
+    tx = can.Bus(interface="virtual", channel=channel)
+    try:
+        nodes = {}
+        for a in range(2):
+            nid = native.canopen_node_id(plan, a)
+            nodes[a] = net.add_node(canopen.RemoteNode(nid, canopen.ObjectDictionary()))
+        states: dict[int, list[int]] = {0: [], 1: []}    # the heartbeats' state codes
+        for a, nd in nodes.items():
+            nd.nmt.add_heartbeat_callback(lambda st, a=a: states[a].append(int(st)))
+        for f in frames:
+            tx.send(f.to_can())
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and (not nodes[0].emcy.log or len(states[1]) < 2):
+            time.sleep(0.01)
+        assert nodes[0].nmt.state == "OPERATIONAL"
+        assert states[0][0] == 0 and 0x05 in states[0]            # boot-up, then operational
+        assert states[1][0] == 0 and 0x05 in states[1]            # the dead one too, until it died
+        silent = native.FAULT_CODES.index("agent_silent")
+        want_code, want_reg = native.fault_emcy(silent)
+        got = [e for e in nodes[0].emcy.log if e.data[0] == silent]
+        assert got, [str(e) for e in nodes[0].emcy.log]
+        e = got[0]
+        assert (e.code, e.register) == (want_code, want_reg) == (0x8130, 0x11)
+        assert int.from_bytes(e.data[2:4], "little") == 1        # detail: agent index 1 (the dead one)
+        assert not nodes[1].emcy.log
+    finally:
+        tx.shutdown()
+        net.disconnect()
+
+
+def test_plan_from_the_settings_and_its_range_checks(tmp_path: Path) -> None:
+    """can_node_id / can_supervisor_node_id / bases via the settings (--set, machine [controller]):
+    the stream follows them; a plan outside the rules is refused before the run."""
+    _r, plan, frames = _loopback(tmp_path, True, can_node_id=40, can_supervisor_node_id=100)
+    assert int(plan.node_id) == 40 and int(plan.supervisor_node_id) == 100
+    check_canopen_stream(frames, plan, 2)
+    assert {f.id for f in frames} >= {0x700 + 40, 0x700 + 41, 0x380 + 40, 0x280 + 100, 0x300 + 100, 0x480 + 41}
+    s = native.default_settings(4, 2, "sequential", can_base_status=0x580)   # the SDO range
+    with pytest.raises(native.TbmError):
+        native.id_plan(s, "classic", 2)
+    with pytest.raises(native.TbmError):
+        native.default_settings(4, 2, "sequential", can_node_id=128)         # the setting's own range
+
+
+def test_legacy_profile_stays_selectable(tmp_path: Path) -> None:
+    """can_profile = 1: protocol version 2's identifiers, no NMT, heartbeat or SYNC counter frame."""
+    r, plan, frames = _loopback(tmp_path, True, can_profile=1)
+    assert native.CAN_PROFILES[int(plan.profile)] == "legacy"
+    ids = {f.id for f in frames}
+    assert 0x080 in ids and 0x1C0 in ids and 0x240 in ids and 0x141 in ids   # SYNC, MEAS_FD, SEQ_FD_0, SETPOINT_FD_1
+    assert all(protocol.service(f)[0] in ("none", "sync") for f in frames)
+    assert all(len(f.data) == 4 for f in frames if f.id == 0x080)             # the project's SYNC
+    ref = run_sim(SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True, controller={"can_profile": 1}))
+    assert np.array_equal(r.trace.torque_set, ref.torque_set)
