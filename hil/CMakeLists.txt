@@ -66,7 +66,8 @@ foreach(lib tbm tbm_double)
 endforeach()
 
 install(TARGETS tbm tbm_double LIBRARY DESTINATION tbmhil/_lib)
-install(FILES "${TBM_FIRMWARE_DIR}/proto/tbm.dbc" "${TBM_FIRMWARE_DIR}/../tools/vcan_up.sh" DESTINATION tbmhil/_data)
+install(FILES "${TBM_FIRMWARE_DIR}/proto/tbm.dbc" "${TBM_FIRMWARE_DIR}/proto/tbm_canopen.dbc"
+        "${TBM_FIRMWARE_DIR}/proto/tbm_canopen_fd.dbc" "${TBM_FIRMWARE_DIR}/../tools/vcan_up.sh" DESTINATION tbmhil/_data)
 
 # The agent daemon needs the Linux SocketCAN port; elsewhere the wheel has the libraries only.
 option(TBM_BUILD_AGENT "build the agent daemon tbm-agent (Linux only)" ON)

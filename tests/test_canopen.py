@@ -15,48 +15,13 @@ import can
 import numpy as np
 import pytest
 
+from canopen_rules import check_canopen_stream
 from tbmhil.bus import protocol
 from tbmhil.bus.canlog import read_candump
 from tbmhil.bus.harness import BusConfig, run_bus
 from tbmhil.control import native
 from tbmhil.simulation.faults import parse_fault
 from tbmhil.simulation.loop import SimConfig, run_sim
-
-PDO_FUNCTION_CODES = {0x180, 0x200, 0x280, 0x300, 0x380, 0x400, 0x480, 0x500}   # TPDO1..RPDO4
-
-
-def check_canopen_stream(frames: list[protocol.Frame], plan: Any, n_agents: int) -> dict[str, int]:
-    """Every frame of a run against the CANopen rules; returns the count per kind. The sender of a
-    PDO is the plan's (tbm_proto_plan_find): its identifier must carry the sender's own node-ID."""
-    sup = int(plan.supervisor_node_id)
-    agents = {native.canopen_node_id(plan, a) for a in range(n_agents)}
-    assert len(agents) == n_agents and sup not in agents and 0 not in agents
-    counts = {"nmt": 0, "sync": 0, "emcy": 0, "heartbeat": 0, "bootup": 0, "pdo": 0}
-    for f in frames:
-        assert not f.extended
-        kind, node = protocol.service(f)
-        if kind == "nmt":
-            assert len(f.data) == 2 and not f.fd and f.data[0] in (1, 2, 0x80, 0x81, 0x82)
-            counts["nmt"] += 1
-        elif kind == "sync":
-            assert len(f.data) in (0, 1) and not f.fd and (not f.data or 1 <= f.data[0] <= 240)
-            counts["sync"] += 1
-        elif kind == "emcy":
-            assert node in agents and len(f.data) == 8 and not f.fd
-            counts["emcy"] += 1
-        elif kind == "heartbeat":
-            assert node in agents and len(f.data) == 1 and not f.fd
-            assert f.data[0] in (0x00, 0x04, 0x05, 0x7F)
-            counts["bootup" if f.data[0] == 0 else "heartbeat"] += 1
-        else:
-            hit = native.plan_find(plan, f.id, f.fd)
-            assert hit is not None, f"0x{f.id:03X} is neither a CiA 301 service frame nor in the plan"
-            _t, src, _fd = hit
-            owner = sup if src == native.SUPERVISOR else native.canopen_node_id(plan, src)
-            assert f.id & 0x7F == owner, f"0x{f.id:03X} outside its sender's (node {owner}) range"
-            assert f.id & 0x780 in PDO_FUNCTION_CODES, f"0x{f.id:03X} is not a PDO identifier"
-            counts["pdo"] += 1
-    return counts
 
 
 def _loopback(tmp_path: Path, fd: bool, faults: list[str] | None = None, **settings: Any) -> tuple[Any, Any,
@@ -161,3 +126,46 @@ def test_legacy_profile_stays_selectable(tmp_path: Path) -> None:
     assert all(len(f.data) == 4 for f in frames if f.id == 0x080)             # the project's SYNC
     ref = run_sim(SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True, controller={"can_profile": 1}))
     assert np.array_equal(r.trace.torque_set, ref.torque_set)
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("kind", ["classic", "fd"])
+def test_canopen_dbc_is_the_c_plan_and_decodes_its_frames(kind: str) -> None:
+    """firmware/proto/tbm_canopen{,_fd}.dbc (tools/gen_dbc.py, from the schema's TBM_CANOPEN_* limits)
+    carries the identifiers of the C default plan, and decodes the C frames (strict lengths)."""
+    path = REPO / "firmware" / "proto" / ("tbm_canopen_fd.dbc" if kind == "fd" else "tbm_canopen.dbc")
+    db = protocol.database(str(path))
+    plan = native.default_plan("canopen", kind)
+    names = {m.name for m in db.messages}
+    for ident, (t, src) in native.frame_classes(plan=plan).items():
+        fd = kind == "fd" and t in ("meas", "seq", "setpoint")
+        hit = native.plan_find(plan, ident, fd)
+        if hit is None or hit[2] != fd:
+            continue
+        name = protocol.message_name(t, "fd" if fd else "classic", src)
+        assert name in names, name
+        assert db.get_message_by_name(name).frame_id == ident, name
+    enc = protocol.Encoder(plan)
+    frames = [enc.nmt(native.NMT_START), enc.co_sync(7), enc.sync(7), enc.config(7, 0x1234),
+              *enc.meas(kind, 7, 4.0, 4.1, 9e4, [20.0] * 4), *enc.seq(kind, 3, 7, 1, [0.5] * 20),
+              *enc.setpoint(kind, 15, 7, [800.0, 801.0]), enc.status(0, 7, 2, {}), enc.fault(1, 7, 9, 1),
+              enc.trip(7, 7), enc.reset(7, 1),
+              protocol.Frame(*native.pack_emcy(3, 9, False, 1)),
+              protocol.Frame(*native.pack_heartbeat(17, "operational"))]
+    for f in frames:
+        m = db.get_message_by_frame_id(f.id)
+        m.decode(f.data)
+        if protocol.service(f)[0] == "none":
+            assert m.name == protocol.message_of(f, plan)
+            assert protocol.decode(f, plan).name == m.name
+
+
+def test_generated_canopen_dbcs_are_not_stale() -> None:
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, str(REPO / "tools" / "gen_dbc.py"), "--check"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr

@@ -319,11 +319,12 @@ def test_bus_controller_lockstep_matches_sim(fd: bool, tmp_path: Path) -> None:
     # the harness announces the agents' configuration once (sample 0; the run is shorter than the period)
     assert fake.configs == [int(fake.proto.lib.dll.tbm_proto_config_hash(fake.ctrl.config_hash))]
     s = summarize(t)
-    assert s["frames_tx"] == fake.sent == t.steps * (2 if fd else 5) + 1
+    # per sample the CiA 301 SYNC, the sample's SYNC and MEAS; NMT start and CONFIG at sample 0
+    assert s["frames_tx"] == fake.sent == t.steps * (3 if fd else 6) + 2
     assert s["frames_rx"] == t.steps * 4       # per agent one SETPOINT (2 motors) and one STATUS page
     assert s["deadline_misses"] == 0 and s["frames_rejected"]["total"] == 0
     assert s["round_trip_samples"] == t.steps and s["transport"] == "vcan0"
-    assert t.extra["bus.frames_per_sample"].tolist() == [7.0 if fd else 10.0] + [6.0 if fd else 9.0] * (t.steps - 1)
+    assert t.extra["bus.frames_per_sample"].tolist() == [9.0 if fd else 12.0] + [7.0 if fd else 10.0] * (t.steps - 1)
     assert np.all(t.extra["bus.compute_us.agent2"] == 51.0)   # page 1 of sample k: compute of sample k - 1
     assert np.all(t.qp_residual >= 0) and np.all(np.isfinite(t.extra["conv_residual_Nm"]))
     bus = "FD 1/5 Mbit/s" if fd else "classic 500 kbit/s"
@@ -339,7 +340,7 @@ def test_agents_with_another_configuration_fail_the_run_at_once() -> None:
     fake = FakeBus(cfg, True, r_du=20.0)
     with pytest.raises(BusError, match=r"refuse the configuration \(FAULT CONFIG\): agent 1 has configuration hash"):
         run_bus(cfg, BusConfig(fd=True, wait_s=5.0), bus=fake)
-    assert fake.sent <= 3   # CONFIG, SYNC, MEAS of sample 0: no wait for the 5 s
+    assert fake.sent <= 5   # NMT start, CONFIG, CiA 301 SYNC, SYNC, MEAS of sample 0: no wait for the 5 s
 
 
 def test_bus_controller_lockstep_missing_setpoint_is_an_error() -> None:

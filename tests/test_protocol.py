@@ -6,7 +6,6 @@ with it) against the DBC read by cantools, an independent decoder and encoder
 from __future__ import annotations
 
 import functools
-
 import random
 import subprocess
 import sys
@@ -25,7 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 DB = protocol.database()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def legacy() -> Any:
     """The legacy identifier plan: the DBC's identifiers (this file checks the C frames against the
     DBC bit for bit; tests/test_canopen.py checks the CANopen plan)."""

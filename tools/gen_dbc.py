@@ -84,6 +84,7 @@ class Sig:
     comment: str = ""
     choices: tuple[str, ...] = ()
     raw_max: int | None = None     # narrower than the bit field (the defined chunks / pages)
+    values: tuple[tuple[int, str], ...] = ()   # a value table with gaps (raw value, name)
 
     def raw_range(self) -> tuple[int, int]:
         if self.signed:
@@ -254,21 +255,71 @@ _LAYOUTS = {"fault": lambda fd: fault_signals(), "config": lambda fd: config_sig
             "setpoint": setpoint_signals, "status": lambda fd: status_signals()}
 
 
-def messages() -> list[Msg]:
-    """The schema's [[proto.message]]s: the supervisor's, and the per-agent ones for every agent."""
+# The CANopen DBCs (one per bus kind: the classic and the FD variants share their identifiers there)
+# use the CANopen profile's default plan (the schema's TBM_CANOPEN_* limits; tbm_proto_plan_default):
+# class base + the sender's node-ID. Other node-IDs or bases (the can_* settings) need other DBCs.
+PLANS = ("legacy", "canopen-classic", "canopen-fd")
+CANOPEN_DBC = {"canopen-classic": REPO / "firmware" / "proto" / "tbm_canopen.dbc",
+               "canopen-fd": REPO / "firmware" / "proto" / "tbm_canopen_fd.dbc"}
+CO_SUPERVISOR = SCHEMA.limit("TBM_CANOPEN_SUPERVISOR_NODE_DEFAULT")
+CO_NODE0 = SCHEMA.limit("TBM_CANOPEN_NODE_DEFAULT")
+NMT_STATE_CODES = ((0x00, "BOOTUP"), (0x04, "STOPPED"), (0x05, "OPERATIONAL"), (0x7F, "PRE_OPERATIONAL"))
+NMT_COMMANDS = ((0x01, "START"), (0x02, "STOP"), (0x80, "ENTER_PRE_OPERATIONAL"), (0x81, "RESET_NODE"),
+                (0x82, "RESET_COMMUNICATION"))
+
+
+def _class(name: str) -> str:
+    """The message class (tbm_msg_type_t name) of a schema message: SEQ_FD -> SEQ."""
+    return name.removesuffix("_FD")
+
+
+def _canopen_services(agents: tuple[str, ...]) -> list[Msg]:
+    """The CiA 301 frames: NMT and SYNC of the supervisor, EMCY and heartbeat of every agent node."""
+    out = [Msg("NMT", 0x000, 2, False, SUPERVISOR, agents,
+               (Sig("Command", 0, 8, comment="NMT command specifier.", values=NMT_COMMANDS),
+                Sig("NodeId", 8, 8, comment="Addressed node-ID, 0: all nodes.")),
+               "CiA 301 NMT node control (the supervisor starts the nodes before every CONFIG)."),
+           Msg("CO_SYNC", 0x080, 1, False, SUPERVISOR, agents,
+               (Sig("Counter", 0, 8, comment="Synchronous counter 1..240 (k mod 240 + 1)."),),
+               "CiA 301 SYNC, 1 byte with the counter, before the sample's SYNC message.")]
+    for a in range(AGENTS):
+        node = CO_NODE0 + a
+        out.append(Msg(f"EMCY_{a}", 0x080 + node, 8, False, f"AGENT{a}", (SUPERVISOR,),
+                       (Sig("ErrorCode", 0, 16, comment="CiA 301 emergency error code (the schema's emcy)."),
+                        Sig("ErrorRegister", 16, 8, comment="Error register (object 0x1001)."),
+                        Sig("FaultCode", 24, 8, comment="Manufacturer-specific: the project's fault code.",
+                            choices=tuple(FAULT_CODES)),
+                        Sig("Severity", 32, 8, comment="Manufacturer-specific: 1 trip, 0 fault.",
+                            choices=tuple(SEVERITY)),
+                        Sig("Detail", 40, 16, comment="Manufacturer-specific: the fault's detail.")),
+                       f"CiA 301 EMCY of agent {a} (node-ID {node}) with each FAULT or TRIP it sends."))
+        out.append(Msg(f"HEARTBEAT_{a}", 0x700 + node, 1, False, f"AGENT{a}", (SUPERVISOR,),
+                       (Sig("State", 0, 8, comment="NMT state (0 boot-up).", values=NMT_STATE_CODES),),
+                       f"CiA 301 heartbeat / boot-up of agent {a} (node-ID {node})."))
+    return out
+
+
+def messages(plan: str = "legacy") -> list[Msg]:
+    """The schema's [[proto.message]]s: the supervisor's, and the per-agent ones for every agent, under
+    the legacy plan (the schema's identifiers) or the CANopen default plan of a bus kind."""
     others = lambda a: tuple(n for n in NODES if n != f"AGENT{a}")  # noqa: E731
     agents = tuple(AGENT_NODES)
-    out = []
+    canopen = plan != "legacy"
+    out = _canopen_services(agents) if canopen else []
     for d in PROTO["message"]:
         fd = bool(d.get("fd", False))
         sigs = tuple(_LAYOUTS[d["layout"]](fd))
+        if canopen and d["layout"] in ("meas", "seq", "setpoint") and fd != (plan == "canopen-fd"):
+            continue   # the other bus kind's variant: the same identifier
+        base = SCHEMA.limit(f"TBM_CANOPEN_BASE_{_class(d['name'])}") if canopen else int(d["id"])
         if not d.get("per_agent", False):
-            out.append(Msg(d["name"], int(d["id"]), int(d["length"]), fd, SUPERVISOR, agents, sigs, d["comment"]))
+            out.append(Msg(d["name"], base + (CO_SUPERVISOR if canopen else 0), int(d["length"]), fd, SUPERVISOR,
+                           agents, sigs, d["comment"]))
             continue
         for a in range(AGENTS):
             receivers = (SUPERVISOR,) if d["layout"] == "status" else others(a)
-            out.append(Msg(f"{d['name']}_{a}", int(d["id"]) + a, int(d["length"]), fd, f"AGENT{a}", receivers, sigs,
-                           d["comment"].format(a=a)))
+            out.append(Msg(f"{d['name']}_{a}", base + (CO_NODE0 + a if canopen else a), int(d["length"]), fd,
+                           f"AGENT{a}", receivers, sigs, d["comment"].format(a=a)))
     ids = [m.frame_id for m in out]
     if len(set(ids)) != len(ids) or max(ids) > 0x7FF:
         raise SystemExit("the schema's message identifiers overlap or exceed 11 bits")
@@ -281,10 +332,11 @@ def _q(s: str) -> str:
     return '"' + s.replace('"', "'") + '"'
 
 
-def render() -> str:
-    msgs = messages()
+def render(plan: str = "legacy") -> str:
+    msgs = messages(plan)
+    what = {"legacy": "", "canopen-classic": ", CANopen plan, classic CAN", "canopen-fd": ", CANopen plan, CAN FD"}
     lines = [
-        f'VERSION "tbm-proto {VERSION} (generated by tools/gen_dbc.py; do not edit)"',
+        f'VERSION "tbm-proto {VERSION}{what[plan]} (generated by tools/gen_dbc.py; do not edit)"',
         "",
         "",
         "NS_ :",
@@ -316,10 +368,10 @@ def render() -> str:
                  'SPDX-License-Identifier: Apache-2.0";')
     lines.append(f'CM_ BU_ {SUPERVISOR} "HIL harness / supervisor: SYNC, measurements, trips; receives '
                  'setpoints, status, faults.";')
-    bases = [int(d["id"]) for d in PROTO["message"] if d.get("per_agent", False)]
     for a in range(AGENTS):
-        ids = ", ".join(f"0x{b + a:03X}" for b in bases)
-        lines.append(f'CM_ BU_ AGENT{a} "MPC agent {a} (identifiers {ids}).";')
+        ids = ", ".join(f"0x{m.frame_id:03X}" for m in msgs if m.sender == f"AGENT{a}")
+        node = f"CANopen node-ID {CO_NODE0 + a}, " if plan != "legacy" else ""
+        lines.append(f'CM_ BU_ AGENT{a} "MPC agent {a} ({node}identifiers {ids}).";')
     for m in msgs:
         lines.append(f"CM_ BO_ {m.frame_id} {_q(m.comment)};")
         for s in m.signals:
@@ -345,29 +397,41 @@ def render() -> str:
             lines.append(f'BA_ "CANFD_BRS" BO_ {m.frame_id} 1;')
     for m in msgs:
         for s in m.signals:
-            if s.choices:
-                vals = " ".join(f"{i} {_q(c)}" for i, c in enumerate(s.choices))
+            if s.choices or s.values:
+                table = s.values or tuple(enumerate(s.choices))
+                vals = " ".join(f"{i} {_q(c)}" for i, c in table)
                 lines.append(f"VAL_ {m.frame_id} {s.name} {vals} ;")
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", type=Path, default=DBC_PATH, help="output file (default: %(default)s)")
-    ap.add_argument("--check", action="store_true", help="only compare with --out; exit 1 if it differs")
+    ap.add_argument("--out", type=Path, default=None,
+                    help=f"output file of --plan (default: {DBC_PATH}; with no --plan: all three DBCs)")
+    ap.add_argument("--plan", choices=PLANS, default=None,
+                    help="legacy (tbm.dbc, the codec's source), canopen-classic (tbm_canopen.dbc), canopen-fd "
+                         "(tbm_canopen_fd.dbc); default: all three")
+    ap.add_argument("--check", action="store_true", help="only compare with the output; exit 1 if it differs")
     args = ap.parse_args(argv)
-    text = render()
-    if args.check:
-        old = args.out.read_text(encoding="ascii") if args.out.exists() else ""
-        if old != text:
-            print(f"{args.out} is stale: run tools/gen_dbc.py", file=sys.stderr)
-            return 1
-        print(f"{args.out} is up to date")
-        return 0
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text, encoding="ascii")
-    print(f"wrote {args.out} ({len(messages())} messages)")
-    return 0
+    plans = [args.plan] if args.plan else ([] if args.out else list(PLANS))
+    if args.out and not args.plan:
+        plans = ["legacy"]
+    rc = 0
+    for plan in plans:
+        out = args.out or (DBC_PATH if plan == "legacy" else CANOPEN_DBC[plan])
+        text = render(plan)
+        if args.check:
+            old = out.read_text(encoding="ascii") if out.exists() else ""
+            if old != text:
+                print(f"{out} is stale: run tools/gen_dbc.py", file=sys.stderr)
+                rc = 1
+            else:
+                print(f"{out} is up to date")
+            continue
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text, encoding="ascii")
+        print(f"wrote {out} ({len(messages(plan))} messages)")
+    return rc
 
 
 if __name__ == "__main__":

@@ -110,20 +110,26 @@ static void frame_end(tbm_can_frame_t *f)
  * only after the CONFIG, and MEAS only after the SYNC. LEGACY: the plan of protocol version 2.
  * Index: tbm_msg_type_t. */
 static const uint16_t canopen_base[TBM_MSG_TYPE_COUNT_] = {
-    0u, 0x180u, 0x180u, 0x280u, 0x300u, 0x380u, 0x280u, 0x480u, 0x200u, 0x380u,
+    0u, TBM_CANOPEN_BASE_TRIP, TBM_CANOPEN_BASE_FAULT, TBM_CANOPEN_BASE_SYNC, TBM_CANOPEN_BASE_MEAS,
+    TBM_CANOPEN_BASE_SEQ, TBM_CANOPEN_BASE_SETPOINT, TBM_CANOPEN_BASE_STATUS, TBM_CANOPEN_BASE_CONFIG,
+    TBM_CANOPEN_BASE_RESET,
 };
+/* the DBC's identifiers (the schema's [[proto.message]]) */
 static const uint16_t legacy_base[TBM_MSG_TYPE_COUNT_] = {
-    0u, 0x010u, 0x011u, 0x080u, 0x180u, 0x200u, 0x100u, 0x600u, 0x07Fu, 0x021u,
+    0u, TBM_CODEC_TRIP_ID, TBM_CODEC_FAULT_ID_BASE, TBM_CODEC_SYNC_ID, TBM_CODEC_MEAS_ID, TBM_CODEC_SEQ_ID_BASE,
+    TBM_CODEC_SETPOINT_ID_BASE, TBM_CODEC_STATUS_ID_BASE, TBM_CODEC_CONFIG_ID, TBM_CODEC_RESET_ID,
 };
 /* The tables follow tbm_msg_type_t (a compile-time check: the array size turns negative). */
 typedef char tbm_proto_base_order_check[(TBM_MSG_NONE == 0 && TBM_MSG_TRIP == 1 && TBM_MSG_FAULT == 2 &&
                                           TBM_MSG_SYNC == 3 && TBM_MSG_MEAS == 4 && TBM_MSG_SEQ == 5 &&
                                           TBM_MSG_SETPOINT == 6 && TBM_MSG_STATUS == 7 && TBM_MSG_CONFIG == 8 &&
                                           TBM_MSG_RESET == 9 && TBM_MSG_TYPE_COUNT_ == 10) ? 1 : -1];
-#define LEGACY_FD_OFFSET 0x40u
-#define CANOPEN_NODE_DEFAULT 2u
-#define CANOPEN_SUPERVISOR_DEFAULT 1u
-#define CANOPEN_HEARTBEAT_DEFAULT_MS 100u
+/* the legacy FD variants: one offset for MEAS, SEQ and SETPOINT */
+#if TBM_CODEC_SEQ_FD_ID_BASE - TBM_CODEC_SEQ_ID_BASE != TBM_CODEC_SETPOINT_FD_ID_BASE - TBM_CODEC_SETPOINT_ID_BASE || \
+    TBM_CODEC_MEAS_FD_ID - TBM_CODEC_MEAS_ID != TBM_CODEC_SEQ_FD_ID_BASE - TBM_CODEC_SEQ_ID_BASE
+#error "the DBC's FD identifiers are not one offset from the classic ones"
+#endif
+#define LEGACY_FD_OFFSET (TBM_CODEC_SEQ_FD_ID_BASE - TBM_CODEC_SEQ_ID_BASE)
 
 void tbm_proto_plan_default(tbm_idplan_t *plan, tbm_can_profile_t profile, tbm_bus_kind_t kind)
 {
@@ -139,10 +145,10 @@ void tbm_proto_plan_default(tbm_idplan_t *plan, tbm_can_profile_t profile, tbm_b
     plan->profile = (uint8_t)(legacy ? TBM_CAN_PROFILE_LEGACY : TBM_CAN_PROFILE_CANOPEN);
     plan->kind = (uint8_t)(kind_ok(kind) ? kind : TBM_BUS_CLASSIC);
     plan->fd_offset = legacy ? (uint16_t)LEGACY_FD_OFFSET : 0u;
-    plan->node_id = (uint8_t)CANOPEN_NODE_DEFAULT;
-    plan->supervisor_node_id = (uint8_t)CANOPEN_SUPERVISOR_DEFAULT;
+    plan->node_id = (uint8_t)TBM_CANOPEN_NODE_DEFAULT;
+    plan->supervisor_node_id = (uint8_t)TBM_CANOPEN_SUPERVISOR_NODE_DEFAULT;
     plan->n_agents = (uint8_t)TBM_BUS_MAX_AGENTS;
-    plan->heartbeat_ms = legacy ? 0u : (uint16_t)CANOPEN_HEARTBEAT_DEFAULT_MS;
+    plan->heartbeat_ms = legacy ? 0u : (uint16_t)TBM_CANOPEN_HEARTBEAT_DEFAULT_MS;
 }
 
 static const tbm_idplan_t *plan_or_default(const tbm_idplan_t *plan, tbm_idplan_t *scratch)

@@ -27,7 +27,7 @@ from tbmhil.simulation.loop import SimConfig, run_sim
 pytestmark = pytest.mark.hil
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-DBC = REPO_ROOT / "firmware" / "proto" / "tbm.dbc"
+DBC = REPO_ROOT / "firmware" / "proto" / "tbm_canopen.dbc"   # the default (CANopen) plan, classic CAN
 
 # `tbm-hil sim` runs the agents' bus nodes on the library's loopback bus (tbm_coord.h), on frames packed
 # by the same codec as the harness's and the agents': in lockstep, the setpoints must be identical.
@@ -145,9 +145,10 @@ def test_candump_log_decodes_completely(hil_out: Path, report: dict[str, Any]) -
     assert len(entries) == result.trace.meta["frames_tx"] + result.trace.meta["frames_rx"]
     times = [t for t, _, _ in entries]
     assert times == sorted(times)
-    db = protocol.database()
+    db = protocol.database(str(DBC))
     names = {db.get_message_by_frame_id(f.id).name for _, _, f in entries}
-    assert {"SYNC", "MEAS", "SEQ_0", "SEQ_1", "SETPOINT_0", "SETPOINT_1", "STATUS_0", "STATUS_1"} <= names
+    assert {"SYNC", "MEAS", "SEQ_0", "SEQ_1", "SETPOINT_0", "SETPOINT_1", "STATUS_0", "STATUS_1", "NMT",
+            "CO_SYNC"} <= names
     lines = log.read_text().splitlines()
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC)], input=log.read_text(),
                        capture_output=True, text=True, timeout=900, cwd=REPO_ROOT)

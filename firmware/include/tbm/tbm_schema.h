@@ -61,6 +61,30 @@ extern "C" {
 #define TBM_PROTO_MAX_ITERATIONS 15
 /** Highest chunk index of a SEQ frame (5 bits): a sequence has at most 32 chunks. */
 #define TBM_PROTO_SEQ_MAX_CHUNKS 32
+/** CANopen default base of TRIP of the supervisor: its TPDO1. */
+#define TBM_CANOPEN_BASE_TRIP 0x180
+/** CANopen default base of FAULT/TRIP of an agent: its TPDO1. */
+#define TBM_CANOPEN_BASE_FAULT 0x180
+/** CANopen default base of CONFIG: the RPDO1 COB-ID of the supervisor's node (nobody else sends there). */
+#define TBM_CANOPEN_BASE_CONFIG 0x200
+/** CANopen default base of the sample message (SYNC of the protocol): the supervisor's TPDO2. */
+#define TBM_CANOPEN_BASE_SYNC 0x280
+/** CANopen default base of SETPOINT of an agent (classic and FD): its TPDO2. */
+#define TBM_CANOPEN_BASE_SETPOINT 0x280
+/** CANopen default base of MEAS (classic and FD): the RPDO2 COB-ID of the supervisor's node. */
+#define TBM_CANOPEN_BASE_MEAS 0x300
+/** CANopen default base of SEQ of an agent (classic and FD): its TPDO3. */
+#define TBM_CANOPEN_BASE_SEQ 0x380
+/** CANopen default base of RESET: the supervisor's TPDO3. */
+#define TBM_CANOPEN_BASE_RESET 0x380
+/** CANopen default base of STATUS of an agent: its TPDO4. */
+#define TBM_CANOPEN_BASE_STATUS 0x480
+/** CANopen default node-ID of the supervisor (tbm_proto_plan_default; the setting can_supervisor_node_id). */
+#define TBM_CANOPEN_SUPERVISOR_NODE_DEFAULT 1
+/** CANopen default node-ID of agent 0 (tbm_proto_plan_default; the setting can_node_id). */
+#define TBM_CANOPEN_NODE_DEFAULT 2
+/** CANopen default heartbeat producer time, ms (tbm_proto_plan_default; the setting can_heartbeat_ms). */
+#define TBM_CANOPEN_HEARTBEAT_DEFAULT_MS 100
 /** Shortest measurement or step timeout of a bus node, us. */
 #define TBM_BUS_TIMEOUT_MIN_US 1u
 /** Longest measurement or step timeout of a bus node, us (one minute). */

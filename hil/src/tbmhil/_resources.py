@@ -59,6 +59,14 @@ def dbc_path() -> Path:
     return _locate("TBM_DBC", PACKAGE_DIR / "_data" / "tbm.dbc", "firmware/proto/tbm.dbc")
 
 
+def canopen_dbc_path(fd: bool) -> Path:
+    """The DBC of the CANopen default plan on one bus kind (firmware/proto/tbm_canopen{,_fd}.dbc, by
+    tools/gen_dbc.py): what a log of a default run decodes with."""
+    name = "tbm_canopen_fd.dbc" if fd else "tbm_canopen.dbc"
+    return _locate("TBM_CANOPEN_FD_DBC" if fd else "TBM_CANOPEN_DBC", PACKAGE_DIR / "_data" / name,
+                   f"firmware/proto/{name}")
+
+
 def agent_path() -> Path:
     """The agent daemon tbm-agent (firmware/app/tbm-agent.c)."""
     return _locate("TBM_AGENT", PACKAGE_DIR / "_lib" / "tbm-agent", "build/host/bin/tbm-agent")

@@ -236,6 +236,18 @@ PROTO_STATUS_PAGES = 6
 PROTO_STATUS_ROTATION = 5
 PROTO_MAX_ITERATIONS = 15
 PROTO_SEQ_MAX_CHUNKS = 32
+CANOPEN_BASE_TRIP = 384
+CANOPEN_BASE_FAULT = 384
+CANOPEN_BASE_CONFIG = 512
+CANOPEN_BASE_SYNC = 640
+CANOPEN_BASE_SETPOINT = 640
+CANOPEN_BASE_MEAS = 768
+CANOPEN_BASE_SEQ = 896
+CANOPEN_BASE_RESET = 896
+CANOPEN_BASE_STATUS = 1152
+CANOPEN_SUPERVISOR_NODE_DEFAULT = 1
+CANOPEN_NODE_DEFAULT = 2
+CANOPEN_HEARTBEAT_DEFAULT_MS = 100
 BUS_TIMEOUT_MIN_US = 1
 BUS_TIMEOUT_MAX_US = 60000000
 PROTO_SYNC_MAX_GAP = 16
@@ -419,55 +431,55 @@ SETTINGS: tuple[Setting, ...] = (
     Setting('can_profile', 'int', default=0.0,
             min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
             unit='', range='0..1',
-            help='identifier plan: 0 canopen (CiA 301 nodes, the default), 1 legacy (protocol v2 plan)'),
+            help='identifier plan: 0 canopen (CiA 301 nodes), 1 legacy (protocol v2)'),
     Setting('can_node_id', 'int', default=2.0,
             min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
             unit='', range='1..127',
-            help='CANopen node-ID of agent 0; agent a is can_node_id + a (<= 127)'),
+            help='CANopen node-ID N of agent 0; agent a is N + a (<= 127)'),
     Setting('can_supervisor_node_id', 'int', default=1.0,
             min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
             unit='', range='1..127',
-            help='CANopen node-ID whose PDOs the supervisor (harness) sends on'),
+            help="CANopen node-ID S of the supervisor's PDOs"),
     Setting('can_heartbeat_ms', 'int', default=100.0,
             min=0.0, max=65535.0, min_open=False, max_open=False, bus_max=65535.0, max_limit='',
             unit='ms', range='0..65535',
-            help='CANopen heartbeat producer time, ms (0: no heartbeat); not in the configuration hash'),
+            help='CANopen heartbeat producer time, ms (0: none; not hashed)'),
     Setting('can_base_trip', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of TRIP of the supervisor; 0: the profile's (canopen 0x180 + supervisor node (TPDO1); legacy 0x010)"),
+            help="id base, 0: the profile's: TRIP of the supervisor (canopen 0x180 + S; legacy 0x010)"),
     Setting('can_base_sync', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of sample message (SYNC of the protocol: sample number, reset flag); 0: the profile's (canopen 0x280 + supervisor node (TPDO2); legacy 0x080)"),
+            help="id base, 0: the profile's: the sample message SYNC (canopen 0x280 + S; legacy 0x080)"),
     Setting('can_base_meas', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of MEAS; 0: the profile's (canopen 0x300 + supervisor node (its RPDO2 COB-ID; FD too); legacy 0x180 (FD 0x1C0))"),
+            help="id base, 0: the profile's: MEAS (canopen 0x300 + S; legacy 0x180, FD 0x1C0)"),
     Setting('can_base_config', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of CONFIG; 0: the profile's (canopen 0x200 + supervisor node (its RPDO1 COB-ID); legacy 0x07F)"),
+            help="id base, 0: the profile's: CONFIG (canopen 0x200 + S; legacy 0x07F)"),
     Setting('can_base_reset', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of RESET; 0: the profile's (canopen 0x380 + supervisor node (TPDO3); legacy 0x021)"),
+            help="id base, 0: the profile's: RESET (canopen 0x380 + S; legacy 0x021)"),
     Setting('can_base_seq', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of SEQ of an agent; 0: the profile's (canopen 0x380 + node-ID (TPDO3; FD too); legacy 0x200 + a (FD 0x240 + a))"),
+            help="id base, 0: the profile's: SEQ of agent a (canopen 0x380 + N; legacy 0x200 + a, FD 0x240 + a)"),
     Setting('can_base_setpoint', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of SETPOINT of an agent; 0: the profile's (canopen 0x280 + node-ID (TPDO2; FD too); legacy 0x100 + a (FD 0x140 + a))"),
+            help="id base, 0: the profile's: SETPOINT of agent a (canopen 0x280 + N; legacy 0x100 + a, FD 0x140 + a)"),
     Setting('can_base_status', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of STATUS of an agent; 0: the profile's (canopen 0x480 + node-ID (TPDO4); legacy 0x600 + a)"),
+            help="id base, 0: the profile's: STATUS of agent a (canopen 0x480 + N; legacy 0x600 + a)"),
     Setting('can_base_fault', 'int', default=0.0,
             min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
             unit='', range='0..2047',
-            help="identifier base of FAULT/TRIP of an agent; 0: the profile's (canopen 0x180 + node-ID (TPDO1); legacy 0x011 + a)"),
+            help="id base, 0: the profile's: FAULT of agent a (canopen 0x180 + N; legacy 0x011 + a)"),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----

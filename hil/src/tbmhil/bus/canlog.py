@@ -8,7 +8,8 @@ for received frames the kernel's receive time (python-can ``Message.timestamp``)
 harness sent the time just before ``send``. The lines are written sorted by time (stable), so the
 log reads as the bus saw the traffic even though the harness reads its receive queue in batches.
 
-The log decodes with ``python -m cantools decode firmware/proto/tbm.dbc < FILE``.
+The log of a default (CANopen) run decodes with ``python -m cantools decode firmware/proto/tbm_canopen_fd.dbc < FILE``
+(classic CAN: tbm_canopen.dbc; the legacy plan: tbm.dbc).
 """
 
 from __future__ import annotations

@@ -111,8 +111,9 @@ def run_demo(args: argparse.Namespace) -> int:
     _write(result.trace, summary, out, args.quiet)
     if not args.quiet:
         print_summary(summary)
+        dbc = "tbm_canopen_fd.dbc" if kind == "fd" else "tbm_canopen.dbc"
         print(f"wrote {out / 'demo.rrd'} (open with: rerun {out / 'demo.rrd'}), demo.log (candump; decode with "
-              f"python -m cantools decode firmware/proto/tbm.dbc < {out / 'demo.log'}), demo.json, demo.csv, "
+              f"python -m cantools decode firmware/proto/{dbc} < {out / 'demo.log'}), demo.json, demo.csv, "
               "demo.png")
     for f in result.agent_failures:
         print(f"tbm-hil: error: {f}", file=sys.stderr)
