@@ -226,15 +226,13 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     return TBM_OK;
 }
 
+static void drop_sample(tbm_bus_node_t *n);
+
 /* Leaving operational: no sample in progress, no numbering (the next SYNC joins bumplessly). */
 static void leave_operational(tbm_bus_node_t *n)
 {
     if (n->state != TBM_BUS_IDLE) {
-        n->state = TBM_BUS_IDLE;
-        n->ev.sample_dropped = 1;
-        if (tbm_agent_state(n->agent) == TBM_AGENT_IN_SAMPLE) {
-            (void)tbm_agent_skip(n->agent, n->applied_Nm);
-        }
+        drop_sample(n);
     }
     n->have_sync = 0;
     n->listen = 0u;
@@ -425,7 +423,6 @@ static void send_stop_setpoints(tbm_bus_node_t *n, uint32_t now_us)
     n->ev.stop_setpoints = 1;
 }
 
-static void drop_sample(tbm_bus_node_t *n);
 
 /* Begin a stop (or turn a safe stop into a latched trip, which keeps the ramp going). */
 static void enter_stop(tbm_bus_node_t *n, tbm_bus_stop_t why, uint32_t now_us)

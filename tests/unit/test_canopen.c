@@ -197,6 +197,8 @@ static void test_plan_from_settings_and_its_checks(void)
     s = settings;
     s.can_base_status = 0x181;   /* not the node-ID in the low bits */
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));
+    s.can_base_status = 0x490;   /* 0x492, 0x493: TPDO4 of nodes 18 and 19, unique, but not the senders' */
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));
     s = settings;
     s.can_base_status = 0x380;   /* = SEQ's */
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_idplan_init(&p, &s, TBM_BUS_CLASSIC, 2));

@@ -606,7 +606,8 @@ static void test_every_rejection_class_counted_separately(void)
     f.id = 0x210u;   /* SEQ range of agent 16 */
     reseal(&f);
     TEST_ASSERT_EQUAL_INT(TBM_RX_UNKNOWN_ID, decode(&f, 10));
-    f.id = 0x80000202u;
+    f = frames[0];
+    f.id = 0x80000000u | frames[0].id;   /* extended: never the standard identifier with these low bits */
     TEST_ASSERT_EQUAL_INT(TBM_RX_UNKNOWN_ID, decode(&f, 10));
     want[TBM_RX_UNKNOWN_ID] += 3;
     expect_counts(want);
