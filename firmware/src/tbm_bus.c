@@ -245,12 +245,14 @@ static void on_nmt(tbm_bus_node_t *n, const tbm_can_frame_t *f)
     const int cs = tbm_nmt_on_frame(&n->nmt, f);
     if (cs == (int)TBM_CO_NMT_RESET_NODE) {
         /* the node as tbm_bus_init left it; the agent object keeps its state and the node joins */
-        tbm_bus_node_t *keep = n;
-        tbm_agent_t *agent = keep->agent;
-        const tbm_agent_info_t info = keep->info;
-        const tbm_bus_settings_t set = keep->set;
-        const tbm_idplan_t plan = keep->tx.plan;
-        const uint32_t hash = keep->config_hash;
+        tbm_agent_t *agent = n->agent;
+        tbm_agent_info_t info;
+        tbm_bus_settings_t set;
+        tbm_idplan_t plan;
+        const uint32_t hash = n->config_hash;
+        info = n->info;
+        set = n->set;
+        plan = n->tx.plan;
         memset(n, 0, sizeof(*n));
         n->agent = agent;
         n->info = info;
@@ -267,7 +269,8 @@ static void on_nmt(tbm_bus_node_t *n, const tbm_can_frame_t *f)
         n->status.mode = (uint8_t)agent->settings.mode;
         boot(n);
     } else if (cs == (int)TBM_CO_NMT_RESET_COMM) {
-        const tbm_idplan_t plan = n->tx.plan;
+        tbm_idplan_t plan;
+        plan = n->tx.plan;
         leave_operational(n);
         tbm_proto_tx_init(&n->tx);
         tbm_proto_rx_init(&n->rx);

@@ -46,9 +46,12 @@ static int plan_ids(const tbm_idplan_t *p, uint32_t *ids, int *nodes, int *bad)
     for (t = (int)TBM_MSG_TRIP; t < (int)TBM_MSG_TYPE_COUNT_; ++t) {
         const int agents = t == (int)TBM_MSG_FAULT || t == (int)TBM_MSG_SEQ || t == (int)TBM_MSG_SETPOINT ||
                            t == (int)TBM_MSG_STATUS;
-        const int variants = (t == (int)TBM_MSG_MEAS || t == (int)TBM_MSG_SEQ || t == (int)TBM_MSG_SETPOINT) &&
-                                     p->fd_offset != 0u ? 2 : 1;
+        const int has_fd = t == (int)TBM_MSG_MEAS || t == (int)TBM_MSG_SEQ || t == (int)TBM_MSG_SETPOINT;
         const int senders = agents ? (int)p->n_agents : 1;
+        int variants = 1;   /* LEGACY: the FD variant on its own identifier */
+        if (has_fd && p->fd_offset != 0u) {
+            variants = 2;
+        }
         for (k = 0; k < senders; ++k) {
             const int src = agents ? k : (int)TBM_PROTO_SUPERVISOR;
             for (v = 0; v < variants; ++v) {
