@@ -78,6 +78,8 @@ tbm_err_t tbm_idplan_check(const tbm_idplan_t *plan)
     if (plan == NULL) {
         return TBM_ERR_NULL;
     }
+    memset(ids, 0, sizeof(ids));
+    memset(nodes, 0, sizeof(nodes));
     if (plan->n_agents < 1u || plan->n_agents > (uint8_t)TBM_BUS_MAX_AGENTS) {
         return TBM_ERR_SIZE;
     }
