@@ -81,6 +81,17 @@
  * silent TPDO, leaving Operation enabled) sends FAULT DRIVE (detail: motor << 8 | reason) once per
  * episode; the node sends at most TBM_CIA402_FAULT_RESETS_MAX fault resets per episode, and a RESET
  * frame with a reason (the operator's) allows them again (tbm_cia402_clear_faults).
+ * CANopen (the can_profile setting TBM_CAN_PROFILE_CANOPEN, tbm_canopen.h): the node is the
+ * CANopen node tbm_canopen_node_id(plan, agent). tbm_bus_init queues its boot-up message and leaves
+ * it pre-operational: it takes part (takes and sends the frames of tbm_proto.h, its PDOs) only
+ * while operational, after an NMT start (the supervisor sends one before every CONFIG). Leaving
+ * operational (NMT stop or enter pre-operational) drops the sample in progress and forgets the
+ * sample numbering (the next SYNC joins bumplessly; the SYNC watchdog waits for it). NMT reset
+ * node restarts the node as tbm_bus_init left it (the agent keeps its state and joins), reset
+ * communication the protocol state (counters, plan, numbering); both send the boot-up again.
+ * It sends its heartbeat every can_heartbeat_ms (from tbm_bus_poll; tbm_bus_next_deadline counts
+ * it) and an EMCY with every FAULT or TRIP it sends (not while stopped). LEGACY: none of this; the
+ * node is always operational.
  *
  * The node never reads a clock: every entry point takes the time (us, any epoch, wrapping) as an
  * argument, and frames to send are queued for the caller (the port) to transmit.
@@ -89,6 +100,7 @@
 #define TBM_BUS_H
 
 #include "tbm/tbm_cia402.h"
+#include "tbm/tbm_canopen.h"
 #include "tbm/tbm_proto.h"
 
 #ifdef __cplusplus
@@ -207,6 +219,10 @@ typedef struct {
     uint32_t faults_rx;                      /**< FAULT and TRIP frames of other nodes received */
     uint8_t cia402;                          /**< 1: setting drives = cia402 (RPDO1 per own motor, not SETPOINT) */
     tbm_cia402_drive_t drive[TBM_MAX_MOTORS]; /**< own motors' CiA 402 drives (index: own motor, 0..n_own-1) */
+    tbm_nmt_t nmt;                           /**< CANopen NMT state (LEGACY: always operational) */
+    uint8_t canopen;                         /**< 1: the CANOPEN profile */
+    uint8_t hb_armed;                        /**< 1 once the heartbeat timer runs (first call with a time) */
+    uint32_t hb_last_us;                     /**< time of the last heartbeat */
     tbm_bus_events_t ev;
 } tbm_bus_node_t;
 
@@ -214,7 +230,8 @@ typedef struct {
  *  TBM_BUS_SYNC_WATCHDOG_DEFAULT periods, stop ramp TBM_BUS_STOP_TIME_DEFAULT_US. */
 void tbm_bus_settings_default(tbm_bus_settings_t *s);
 
-/** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if its p_max
+/** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if the
+ *  identifier plan of its settings is not usable (tbm_idplan_init), if its p_max
  *  exceeds TBM_PROTO_MAX_ITERATIONS or a setting is out of its range (a timeout or the SYNC period
  *  above TBM_BUS_TIMEOUT_MAX_US, the watchdog outside 1..TBM_BUS_SYNC_WATCHDOG_MAX, the stop time
  *  outside 1..TBM_BUS_TIMEOUT_MAX_US), TBM_ERR_TIMING if the timeouts do not fit in the SYNC
@@ -222,6 +239,10 @@ void tbm_bus_settings_default(tbm_bus_settings_t *s);
  *  sequence needs more SEQ chunks than the protocol has on this bus kind, TBM_ERR_LIMITS if a
  *  motor's torque limits leave the range a SETPOINT frame carries (tbm_proto_setpoint_range()). */
 tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_settings_t *s);
+
+/** The node's CANopen NMT state (tbm_nmt_state_t; TBM_NMT_OPERATIONAL under the LEGACY plan,
+ *  TBM_NMT_INITIALISING for NULL). */
+tbm_nmt_state_t tbm_bus_nmt_state(const tbm_bus_node_t *node);
 
 /** Feed one received frame at time now_us. Frames not for this node are ignored. */
 tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint32_t now_us);

@@ -177,6 +177,26 @@ BUS_CONFIG_NAMES: tuple[str, ...] = (
     'ok',
     'mismatch',
 )
+# tbm_nmt_state_t
+NMT_STATE_NAMES: tuple[str, ...] = (
+    'initialising',
+    'pre_operational',
+    'operational',
+    'stopped',
+)
+# tbm_can_profile_t
+CAN_PROFILE_NAMES: tuple[str, ...] = (
+    'canopen',
+    'legacy',
+)
+# tbm_co_frame_t
+CO_FRAME_NAMES: tuple[str, ...] = (
+    'none',
+    'nmt',
+    'sync',
+    'emcy',
+    'heartbeat',
+)
 # tbm_setting_type_t
 SETTING_TYPE_NAMES: tuple[str, ...] = (
     'int',
@@ -209,13 +229,31 @@ CIA402_FAULT_NAMES: tuple[str, ...] = (
     'dropped',
 )
 
+# CiA 301 EMCY (error code, error register) of each fault code, in the C order
+FAULT_EMCY: tuple[tuple[int, int], ...] = (
+    (0x0000, 0x00),  # NONE
+    (0x8250, 0x11),  # MEAS_TIMEOUT
+    (0x8250, 0x11),  # UPSTREAM_TIMEOUT
+    (0x6100, 0x01),  # QP_NONFINITE
+    (0x8100, 0x11),  # BUS_ERROR
+    (0x8200, 0x11),  # REJECTS
+    (0x6300, 0x01),  # CONFIG
+    (0x9000, 0x01),  # SUPERVISOR
+    (0x8100, 0x11),  # SYNC_TIMEOUT
+    (0x8130, 0x11),  # AGENT_SILENT
+    (0x9000, 0x01),  # TRIP_LATCHED
+    (0x6000, 0x01),  # NODE_ERROR
+    (0xFF00, 0x81),  # PLAUSIBILITY
+    (0x5000, 0x01),  # DRIVE
+)
+
 # ---- limits (the overridable maxima: defaults) ----
 MAX_MOTORS_DEFAULT = 32
 MAX_AGENTS_DEFAULT = 32
 MAX_BLOCKS_DEFAULT = 16
 MAX_NZ_DEFAULT = 64
 MAX_HORIZON_DEFAULT = 1000
-PROTO_VERSION = 2
+PROTO_VERSION = 3
 PROTO_CONFIG_PERIOD = 100
 BUS_MAX_AGENTS = 16
 PROTO_SUPERVISOR = 255
@@ -226,6 +264,18 @@ PROTO_STATUS_PAGES = 6
 PROTO_STATUS_ROTATION = 5
 PROTO_MAX_ITERATIONS = 15
 PROTO_SEQ_MAX_CHUNKS = 32
+CANOPEN_BASE_TRIP = 384
+CANOPEN_BASE_FAULT = 384
+CANOPEN_BASE_CONFIG = 512
+CANOPEN_BASE_SYNC = 640
+CANOPEN_BASE_SETPOINT = 640
+CANOPEN_BASE_MEAS = 768
+CANOPEN_BASE_SEQ = 896
+CANOPEN_BASE_RESET = 896
+CANOPEN_BASE_STATUS = 1152
+CANOPEN_SUPERVISOR_NODE_DEFAULT = 1
+CANOPEN_NODE_DEFAULT = 2
+CANOPEN_HEARTBEAT_DEFAULT_MS = 100
 BUS_TIMEOUT_MIN_US = 1
 BUS_TIMEOUT_MAX_US = 60000000
 PROTO_SYNC_MAX_GAP = 16
@@ -266,6 +316,7 @@ ABI_STRUCTS: tuple[str, ...] = (
     'can_frame',
     'proto_status',
     'proto_msg',
+    'idplan',
     'proto_tx',
     'proto_rx',
     'meas_asm',
@@ -310,6 +361,9 @@ ABI_LIMITS: tuple[str, ...] = (
     'bus_state_count',
     'bus_stop_count',
     'bus_config_count',
+    'nmt_state_count',
+    'can_profile_count',
+    'co_frame_count',
     'setting_type_count',
     'drives_count',
     'cia402_state_count',
@@ -426,6 +480,58 @@ SETTINGS: tuple[Setting, ...] = (
             min=0.0, max=2147483647.0, min_open=False, max_open=False, bus_max=2147483647.0, max_limit='',
             unit='mN m', range='>= 0',
             help='rated torque T_N of every motor as CiA 402 0x6076, mN m; 0: 1875000 (T_N of the design)'),
+    Setting('can_profile', 'int', default=0.0,
+            min=0.0, max=1.0, min_open=False, max_open=False, bus_max=1.0, max_limit='',
+            unit='', range='0..1',
+            help='identifier plan: 0 canopen (CiA 301 nodes), 1 legacy (protocol v2)'),
+    Setting('can_node_id', 'int', default=2.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help='CANopen node-ID N of agent 0; agent a is N + a (<= 127)'),
+    Setting('can_supervisor_node_id', 'int', default=1.0,
+            min=1.0, max=127.0, min_open=False, max_open=False, bus_max=127.0, max_limit='',
+            unit='', range='1..127',
+            help="CANopen node-ID S of the supervisor's PDOs"),
+    Setting('can_heartbeat_ms', 'int', default=100.0,
+            min=0.0, max=65535.0, min_open=False, max_open=False, bus_max=65535.0, max_limit='',
+            unit='ms', range='0..65535',
+            help='CANopen heartbeat producer time, ms (0: none; not hashed)'),
+    Setting('can_base_trip', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: TRIP of the supervisor (canopen 0x180 + S; legacy 0x010)"),
+    Setting('can_base_sync', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: the sample message SYNC (canopen 0x280 + S; legacy 0x080)"),
+    Setting('can_base_meas', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: MEAS (canopen 0x300 + S; legacy 0x180, FD 0x1C0)"),
+    Setting('can_base_config', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: CONFIG (canopen 0x200 + S; legacy 0x07F)"),
+    Setting('can_base_reset', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: RESET (canopen 0x380 + S; legacy 0x021)"),
+    Setting('can_base_seq', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: SEQ of agent a (canopen 0x380 + N; legacy 0x200 + a, FD 0x240 + a)"),
+    Setting('can_base_setpoint', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: SETPOINT of agent a (canopen 0x280 + N; legacy 0x100 + a, FD 0x140 + a)"),
+    Setting('can_base_status', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: STATUS of agent a (canopen 0x480 + N; legacy 0x600 + a)"),
+    Setting('can_base_fault', 'int', default=0.0,
+            min=0.0, max=2047.0, min_open=False, max_open=False, bus_max=2047.0, max_limit='',
+            unit='', range='0..2047',
+            help="id base, 0: the profile's: FAULT of agent a (canopen 0x180 + N; legacy 0x011 + a)"),
 )
 
 # ---- what a build must agree on: the fixed limits and the enum counts (tbm_abi_limit) ----
@@ -434,13 +540,13 @@ ABI_FIXED: dict[str, int] = {
     'proto_values_fd': 30,
     'proto_status_pages': 6,
     'bus_max_agents': 16,
-    'proto_version': 2,
+    'proto_version': 3,
     'proto_config_period': 100,
     'proto_max_iterations': 15,
     'can_max_len': 64,
     'bus_timeout_min_us': 1,
     'bus_timeout_max_us': 60000000,
-    'setting_count': 27,
+    'setting_count': 40,
     'err_count': 16,
     'mode_count': 4,
     'agent_state_count': 4,
@@ -453,6 +559,9 @@ ABI_FIXED: dict[str, int] = {
     'bus_state_count': 4,
     'bus_stop_count': 4,
     'bus_config_count': 3,
+    'nmt_state_count': 4,
+    'can_profile_count': 2,
+    'co_frame_count': 5,
     'setting_type_count': 4,
     'drives_count': 2,
     'cia402_state_count': 9,
@@ -596,6 +705,19 @@ STRUCTS: dict[str, Struct] = {
         Field('drives', 'int', '', ()),
         Field('drive_node_id_base', 'int', '', ()),
         Field('drive_rated_torque_mNm', 'int', '', ()),
+        Field('can_profile', 'int', '', ()),
+        Field('can_node_id', 'int', '', ()),
+        Field('can_supervisor_node_id', 'int', '', ()),
+        Field('can_heartbeat_ms', 'int', '', ()),
+        Field('can_base_trip', 'int', '', ()),
+        Field('can_base_sync', 'int', '', ()),
+        Field('can_base_meas', 'int', '', ()),
+        Field('can_base_config', 'int', '', ()),
+        Field('can_base_reset', 'int', '', ()),
+        Field('can_base_seq', 'int', '', ()),
+        Field('can_base_setpoint', 'int', '', ()),
+        Field('can_base_status', 'int', '', ()),
+        Field('can_base_fault', 'int', '', ()),
     )),
     'meas': Struct('tbm_meas_t', 'Meas', False, (
         Field('omega_p_rad_s', 'real', '', (lambda L: L["max_motors"],)),
@@ -727,11 +849,25 @@ STRUCTS: dict[str, Struct] = {
         Field('hash', 'uint32', '', ()),
         Field('status', 'struct', 'proto_status', ()),
     )),
+    'idplan': Struct('tbm_idplan_t', 'IdPlan', False, (
+        Field('base', 'uint16', '', (lambda L: L["msg_type_count"],)),
+        Field('fd_offset', 'uint16', '', ()),
+        Field('profile', 'uint8', '', ()),
+        Field('kind', 'uint8', '', ()),
+        Field('node_id', 'uint8', '', ()),
+        Field('supervisor_node_id', 'uint8', '', ()),
+        Field('n_agents', 'uint8', '', ()),
+        Field('heartbeat_ms', 'uint16', '', ()),
+        Field('drive_node_id', 'uint8', '', ()),
+        Field('n_drives', 'uint8', '', ()),
+    )),
     'proto_tx': Struct('tbm_proto_tx_t', 'ProtoTx', False, (
+        Field('plan', 'struct', 'idplan', ()),
         Field('counter', 'uint8', '', (lambda L: 0x800,)),
         Field('saturated', 'uint32', '', ()),
     )),
     'proto_rx': Struct('tbm_proto_rx_t', 'ProtoRx', False, (
+        Field('plan', 'struct', 'idplan', ()),
         Field('last_counter', 'uint8', '', (lambda L: 0x800,)),
         Field('rejects', 'uint32', '', (lambda L: L["rx_class_count"],)),
         Field('sync_any', 'uint8', '', ()),

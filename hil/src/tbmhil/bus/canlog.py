@@ -15,8 +15,9 @@ time just before ``send``. The frames are written sorted by time (stable), so th
 bus saw the traffic even though the harness reads its receive queue in batches (the ASC and BLF
 writers also need non-decreasing times).
 
-The logs decode with ``python -m cantools decode firmware/proto/tbm.dbc < FILE.log``; every format
-reads back with ``can.LogReader`` (:func:`read_log`).
+The log of a default (CANopen) run decodes with
+``python -m cantools decode firmware/proto/tbm_canopen_fd.dbc < FILE.log`` (classic CAN: tbm_canopen.dbc;
+the legacy plan: tbm.dbc); every format reads back with ``can.LogReader`` (:func:`read_log`).
 """
 
 from __future__ import annotations
