@@ -18,7 +18,12 @@ def check_canopen_stream(frames: list[protocol.Frame], plan: Any, n_agents: int)
     sup = int(plan.supervisor_node_id)
     agents = {native.canopen_node_id(plan, a) for a in range(n_agents)}
     assert len(agents) == n_agents and sup not in agents and 0 not in agents
-    counts = {"nmt": 0, "sync": 0, "emcy": 0, "heartbeat": 0, "bootup": 0, "pdo": 0}
+    # the CiA 402 drives (setting drives = cia402): the agents' RPDO1 to them and their TPDO1, both in the
+    # drive's own range (CiA 301's predefined connection set of the drive's node-ID)
+    drive_pdo = {native.plan_drive_id(plan, m, tpdo): int(plan.drive_node_id) + m
+                 for m in range(int(plan.n_drives)) for tpdo in (False, True)}
+    assert not set(drive_pdo.values()) & (agents | {sup})
+    counts = {"nmt": 0, "sync": 0, "emcy": 0, "heartbeat": 0, "bootup": 0, "pdo": 0, "drive_pdo": 0}
     for f in frames:
         assert not f.extended
         kind, node = protocol.service(f)
@@ -35,6 +40,9 @@ def check_canopen_stream(frames: list[protocol.Frame], plan: Any, n_agents: int)
             assert node in agents and len(f.data) == 1 and not f.fd
             assert f.data[0] in (0x00, 0x04, 0x05, 0x7F)
             counts["bootup" if f.data[0] == 0 else "heartbeat"] += 1
+        elif f.id in drive_pdo:
+            assert f.id & 0x7F == drive_pdo[f.id] and f.id & 0x780 in (0x180, 0x200) and not f.fd
+            counts["drive_pdo"] += 1
         else:
             hit = native.plan_find(plan, f.id, f.fd)
             assert hit is not None, f"0x{f.id:03X} is neither a CiA 301 service frame nor in the plan"

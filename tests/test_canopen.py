@@ -17,7 +17,7 @@ import pytest
 
 from canopen_rules import check_canopen_stream
 from tbmhil.bus import protocol
-from tbmhil.bus.canlog import read_candump
+from tbmhil.bus.canlog import read_log
 from tbmhil.bus.harness import BusConfig, run_bus
 from tbmhil.control import native
 from tbmhil.simulation.faults import parse_fault
@@ -30,10 +30,10 @@ def _loopback(tmp_path: Path, fd: bool, faults: list[str] | None = None, **setti
                     faults=[parse_fault(x) for x in faults or []], controller=dict(settings))
     log = tmp_path / "run.log"
     r = run_bus(cfg, BusConfig(fd=fd, loopback=True, timing="realtime", candump=str(log)))
-    frames = [f for _, _, f in read_candump(log)]
+    frames = [protocol.Frame.from_can(m) for m in read_log(log)]
     s = native.default_settings(cfg.motors, 2, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
                                 **cfg.overrides())
-    return r, native.id_plan(s, "fd" if fd else "classic", 2), frames
+    return r, native.id_plan(s, "fd" if fd else "classic", 2, cfg.motors), frames
 
 
 @pytest.mark.parametrize("fd", [False, True], ids=["classic", "fd"])
@@ -59,6 +59,27 @@ def test_loopback_stream_keeps_the_canopen_id_rules(tmp_path: Path, fd: bool) ->
         assert counts["emcy"] == 0
         ref = run_sim(SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=fd))
         assert np.array_equal(r.trace.torque_set, ref.torque_set)
+
+
+def test_cia402_drives_keep_the_canopen_id_rules(tmp_path: Path) -> None:
+    """--drives cia402 under the CANopen plan: the drives (node-IDs drive_node_id_base + motor, default
+    32..35) are in the plan, apart from the supervisor's (1) and the agents' (2, 3) node-IDs; the agents'
+    RPDO1 to them and their TPDO1 lie in each drive's own range, every other frame in its sender's."""
+    r, plan, frames = _loopback(tmp_path, True, drives=1)
+    base = native.SETTINGS["drive_node_id_base"].default
+    assert (int(plan.drive_node_id), int(plan.n_drives)) == (base, 4)
+    counts = check_canopen_stream(frames, plan, 2)
+    rpdo = {native.plan_drive_id(plan, m, False) for m in range(4)}
+    tpdo = {native.plan_drive_id(plan, m, True) for m in range(4)}
+    assert rpdo == {0x200 + base + m for m in range(4)} and tpdo == {0x180 + base + m for m in range(4)}
+    ids = [f.id for f in frames]
+    assert all(ids.count(i) >= 40 for i in rpdo | tpdo)     # every motor's RPDO and TPDO, ~50 samples
+    assert counts["drive_pdo"] == sum(1 for i in ids if i in rpdo | tpdo)
+    assert r.trace.meta is not None
+    # a drive on an agent's node-ID is refused before the run
+    s = native.default_settings(4, 2, "sequential", drives=1, drive_node_id_base=2)
+    with pytest.raises(native.TbmError):
+        native.id_plan(s, "fd", 2, 4)
 
 
 def test_a_canopen_master_sees_well_formed_nodes(tmp_path: Path) -> None:
@@ -156,7 +177,7 @@ def test_canopen_dbc_is_the_c_plan_and_decodes_its_frames(kind: str) -> None:
               protocol.Frame(*native.pack_heartbeat(17, "operational"))]
     for f in frames:
         m = db.get_message_by_frame_id(f.id)
-        m.decode(f.data)
+        m.decode(protocol.padded(f.data, m))   # the right-sized FD frames padded to the DBC length
         if protocol.service(f)[0] == "none":
             assert m.name == protocol.message_of(f, plan)
             assert protocol.decode(f, plan).name == m.name

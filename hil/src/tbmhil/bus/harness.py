@@ -211,11 +211,11 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
 
 
 def plan_of(cfg: SimConfig, kind: str) -> Any:
-    """The identifier plan of the run's settings (the can_* settings; native.id_plan)."""
+    """The identifier plan of the run's settings (the can_* settings and the CiA 402 drives; native.id_plan)."""
     M = n_agents(cfg)
     s = native.default_settings(cfg.motors, M, cfg.coordination, Ts_s=cfg.Ts_s, max_iterations=cfg.iterations,
                                 **cfg.overrides())
-    return native.id_plan(s, kind, M)
+    return native.id_plan(s, kind, M, cfg.motors)
 
 
 def _type_by_id(plan: Any) -> dict[int, str]:

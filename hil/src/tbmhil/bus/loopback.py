@@ -70,7 +70,7 @@ class LoopbackBus:
         self.timers: list[tuple[float, int, str, Fault]] = []
         self.faults = list(faults or [])
         self.rng = np.random.default_rng(seed)
-        self.plan = native.id_plan(settings, kind, self.M, lib)
+        self.plan = native.id_plan(settings, kind, self.M, drive.n, lib=lib)
         self.classes = native.frame_classes(lib, self.plan)
         self.injected: dict[int, float] = {}   # fault index -> first time it acted
         self.counts = {k: 0 for k in ("dropped", "delayed", "corrupted", "replayed", "babbled", "spoofed",

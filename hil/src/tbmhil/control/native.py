@@ -831,6 +831,8 @@ def _declare_proto(lib: Lib) -> None:
         "tbm_proto_plan_find": (i32, [P(lib.IdPlan), u32, i32, P(i32), P(i32)]),
         "tbm_idplan_init": (i32, [P(lib.IdPlan), P(lib.Settings), i32, i32]),
         "tbm_idplan_check": (i32, [P(lib.IdPlan)]),
+        "tbm_idplan_set_drives": (i32, [P(lib.IdPlan), P(lib.Settings), i32]),
+        "tbm_idplan_drive_id": (u32, [P(lib.IdPlan), i32, i32]),
         "tbm_canopen_node_id": (i32, [P(lib.IdPlan), i32]),
         "tbm_canopen_pack_bootup": (i32, [i32, fp]),
         "tbm_canopen_pack_heartbeat": (i32, [i32, i32, fp]),
@@ -929,13 +931,22 @@ def default_plan(profile: str = "canopen", kind: str = "classic", lib: Lib | Non
     return p
 
 
-def id_plan(settings: Any, kind: str, n_agents: int, lib: Lib | None = None) -> Any:
-    """tbm_idplan_init: the identifier plan of the settings (can_*) for n agents on a bus kind;
+def id_plan(settings: Any, kind: str, n_agents: int, n_motors: int | None = None, lib: Lib | None = None) -> Any:
+    """tbm_idplan_init: the identifier plan of the settings (can_*) for n agents on a bus kind, with
+    n_motors the CiA 402 drives of the settings too (drives, drive_node_id_base: tbm_idplan_set_drives);
     TbmError (TBM_ERR_SETTING) for a plan that is not usable (tbm_canopen.h)."""
     lib = lib or load()
     p = lib.IdPlan()
     lib.check(lib.dll.tbm_idplan_init(C.byref(p), C.byref(settings), _kind(kind), int(n_agents)), "tbm_idplan_init")
+    if n_motors is not None:
+        lib.check(lib.dll.tbm_idplan_set_drives(C.byref(p), C.byref(settings), int(n_motors)), "tbm_idplan_set_drives")
     return p
+
+
+def plan_drive_id(plan: Any, motor: int, tpdo: bool, lib: Lib | None = None) -> int:
+    """tbm_idplan_drive_id: the RPDO1 (tpdo False) or TPDO1 identifier of motor's CiA 402 drive (0: none)."""
+    lib = lib or load()
+    return int(lib.dll.tbm_idplan_drive_id(C.byref(_plan_for(lib, plan)), int(motor), 1 if tpdo else 0))
 
 
 def plan_id(plan: Any, msg_type: str, kind: str, source: int, lib: Lib | None = None) -> int:
