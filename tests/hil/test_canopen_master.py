@@ -82,9 +82,11 @@ def test_canopen_master_sees_well_formed_nodes(tmp_path: Path, report: dict[str,
         # NMT reset communication of all nodes: boot-up, then pre-operational heartbeats
         net.nmt.state = "RESET COMMUNICATION"
         assert _wait(lambda: all(b[:1] == [0] and 0x7F in b for b in beats.values())), beats
-        # no SDO server: an SDO upload request is not answered
+        # no SDO server: an SDO upload request is not answered. One attempt: canopen's SdoClient counts
+        # MAX_RETRIES down before it tests it, so 0 would retry forever (the hang of the first VM run);
+        # with 1 it sends the request once, then an SDO abort, and raises
         nodes[0].sdo.RESPONSE_TIMEOUT = 0.5
-        nodes[0].sdo.MAX_RETRIES = 0
+        nodes[0].sdo.MAX_RETRIES = 1
         with pytest.raises(canopen.SdoCommunicationError):
             nodes[0].sdo.upload(0x1000, 0)
         # the harness attaches: NMT start, then the lockstep run, bit-identical to the in-process sim
@@ -123,9 +125,10 @@ def test_canopen_master_sees_well_formed_nodes(tmp_path: Path, report: dict[str,
     while (m := reader.get_message(timeout=0.0)) is not None:
         if not m.is_error_frame:
             frames.append(protocol.Frame.from_can(m))
-    # the master's own SDO request (0x600 + 2) aside; no SDO response (0x580 + n) from anyone
+    # the master's own SDO upload request to node 2 (0x600 + 2, command 0x40) and its abort after the
+    # timeout (0x80) aside; no SDO response (0x580 + n) from anyone
     sdo_requests = [f for f in frames if 0x601 <= f.id <= 0x67F]
-    assert [f.id for f in sdo_requests] == [0x602]
+    assert [(f.id, f.data[0]) for f in sdo_requests] == [(0x602, 0x40), (0x602, 0x80)]
     assert not [f for f in frames if 0x581 <= f.id <= 0x5FF]
     counts = check_canopen_stream([f for f in frames if f not in sdo_requests], plan, 2)
     assert counts["bootup"] >= 2 and counts["heartbeat"] >= 4 and counts["emcy"] >= 3

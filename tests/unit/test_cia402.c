@@ -562,6 +562,28 @@ static void test_native_node_keeps_setpoints_and_cia402_settings_are_checked(voi
     s.drive_node_id_base = 1;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    /* bases that keep the drives' PDOs off the plan's identifiers: the node-IDs still may not be shared
+     * (heartbeat and EMCY COB-IDs, the SDO server) */
+    s.can_base_fault = 0x500; /* the agents' FAULT on RPDO4 of their node-ID, off TPDO1 */
+    s.drive_node_id_base = 2;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.drive_node_id_base = 3; /* drives 3..6 beside agent 0 (node 2): fine */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.can_base_fault = 0;
+    s.can_base_trip = 0x480;   /* the supervisor off its TPDO1 and RPDO1 */
+    s.can_base_config = 0x400;
+    s.drive_node_id_base = 1;
+    s.can_node_id = 1 + N_MOT;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.can_supervisor_node_id = 2 + N_MOT; /* drives 1..4, agent 5, supervisor 6 */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.can_base_trip = 0;
+    s.can_base_config = 0;
+    s.can_supervisor_node_id = 1;
     s.can_node_id = 3 + N_MOT; /* the agent above the drives 3..3+N_MOT-1: fine */
     s.drive_node_id_base = 3;
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
