@@ -281,3 +281,9 @@ def test_drive_fault_needs_cia402_drives() -> None:
     with pytest.raises(ValueError, match="leave 1..127"):
         validate_run(_cfg(controller={"drives": 1, "drive_node_id_base": 125}),
                      BusConfig(fd=True, loopback=True, timing="realtime"), check_daemon=False)
+    # the drives' node-IDs 3..6 on agent 1's (node 3, the default CANopen plan): refused before the run
+    with pytest.raises(ValueError, match="identifier plan"):
+        validate_run(_cfg(controller={"drives": 1, "drive_node_id_base": 3}),
+                     BusConfig(fd=True, loopback=True, timing="realtime"), check_daemon=False)
+    validate_run(_cfg(controller={"drives": 1, "drive_node_id_base": 4}),
+                 BusConfig(fd=True, loopback=True, timing="realtime"), check_daemon=False)

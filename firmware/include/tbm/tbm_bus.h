@@ -75,7 +75,8 @@
  *
  * Drives (setting drives, tbm_cia402.h): native sends the SETPOINT group; cia402 sends instead,
  * wherever a SETPOINT group would go (end of sample, join, stop ramp), one RPDO1 per own motor to
- * its drive (node-ID drive_node_id_base + motor index), with the controlword of the drive's power
+ * its drive (node-ID drive_node_id_base + motor index, in the identifier plan: tbm_idplan_set_drives
+ * refuses a drive on the supervisor's or an agent's node-ID), with the controlword of the drive's power
  * state machine and the target torque only in Operation enabled, and reads the drives' TPDO1
  * (statusword, actual torque and speed: tbm_bus_drive). A drive fault (statusword fault bit, a
  * silent TPDO, leaving Operation enabled) sends FAULT DRIVE (detail: motor << 8 | reason) once per
@@ -231,7 +232,8 @@ typedef struct {
 void tbm_bus_settings_default(tbm_bus_settings_t *s);
 
 /** Attach an initialised agent (tbm_agent_init) with the bus settings; TBM_ERR_SETTING if the
- *  identifier plan of its settings is not usable (tbm_idplan_init), if its p_max
+ *  identifier plan of its settings, with its CiA 402 drives, is not usable (tbm_idplan_init,
+ *  tbm_idplan_set_drives), if its p_max
  *  exceeds TBM_PROTO_MAX_ITERATIONS or a setting is out of its range (a timeout or the SYNC period
  *  above TBM_BUS_TIMEOUT_MAX_US, the watchdog outside 1..TBM_BUS_SYNC_WATCHDOG_MAX, the stop time
  *  outside 1..TBM_BUS_TIMEOUT_MAX_US), TBM_ERR_TIMING if the timeouts do not fit in the SYNC

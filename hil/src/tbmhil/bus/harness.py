@@ -208,6 +208,11 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
                                 **cfg.overrides())
     except native.TbmError as e:
         raise ValueError(f"the controller settings are rejected by the library: {e}") from None
+    try:   # the identifier plan with the drives (tbm_idplan_init, tbm_idplan_set_drives)
+        plan_of(cfg, bc.kind)
+    except native.TbmError as e:
+        raise ValueError(f"the identifier plan of the settings is not usable (can_*, drives, drive_node_id_base: "
+                         f"docs/protocol.md, node-ID allocation): {e}") from None
 
 
 def plan_of(cfg: SimConfig, kind: str) -> Any:
