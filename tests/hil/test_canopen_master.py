@@ -95,8 +95,13 @@ def test_canopen_master_sees_well_formed_nodes(tmp_path: Path, report: dict[str,
         assert np.array_equal(r.trace.torque_set, ref.torque_set)
         assert _wait(lambda: all(nd.nmt.state == "OPERATIONAL" for nd in nodes)), [nd.nmt.state for nd in nodes]
         co = r.trace.meta.get("canopen", {})
-        # a CONFIG with another hash (the test plays a second supervisor): FAULT CONFIG and its EMCY
+        # a CONFIG with another hash (the test plays a second supervisor): FAULT CONFIG and its EMCY. The
+        # second supervisor takes the harness's alive counter of CONFIG over: with a fresh one its first
+        # CONFIG would be a stale counter to the nodes (tbm_proto.h check 6: rejected, resynchronised;
+        # the failure of the second VM run)
         enc = protocol.Encoder(plan)
+        for _ in range(int(r.trace.meta["frames_by_type"]["tx"]["config"])):
+            enc.config(0, 0)                 # the counter values of the harness's CONFIG frames
         sniffer.send(enc.config(0, 0x12345678).to_can())
         config = native.FAULT_CODES.index("config")
         assert _wait(lambda: all(any(e.data[0] == config for e in nd.emcy.log) for nd in nodes)), \
