@@ -109,8 +109,11 @@ def test_lockstep_eight_motors_four_agents_matches_sim(report: dict[str, Any]) -
 
 # Issue 10 item 3: 32 motors, 16 agents, CAN FD, p_max = 3, the compact encoding (aggregated sequences,
 # right-sized FD frames, one STATUS page per agent every 5 samples). The load is measured from the frames
-# seen on vcan0 (worst-case stuffing of each frame's real length), deterministic in lockstep.
-BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5}
+# seen on vcan0 (worst-case stuffing of each frame's real length), deterministic in lockstep. The CANopen
+# heartbeats are off: they follow the wall clock (can_heartbeat_ms), and in lockstep in an emulated VM a
+# 10 ms sample takes seconds, so their count per sample would measure the emulation, not the protocol
+# (on a real bus 16 heartbeats per 100 ms are 1.6 one-byte frames per sample, ~1 % at 1 Mbit/s).
+BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5, "can_heartbeat_ms": 0}
 BUSLOAD_LIMIT_PCT = 50.0
 
 
