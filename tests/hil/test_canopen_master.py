@@ -79,9 +79,13 @@ def test_canopen_master_sees_well_formed_nodes(tmp_path: Path, report: dict[str,
         beats: dict[int, list[int]] = {n: [] for n in ids}
         for nd in nodes:
             nd.nmt.add_heartbeat_callback(lambda st, n=nd.id: beats[n].append(int(st)))
-        # NMT reset communication of all nodes: boot-up, then pre-operational heartbeats
+        # NMT reset communication of all nodes: boot-up, then pre-operational heartbeats. The nodes beat
+        # since their start: a heartbeat sent before the reset may still arrive after it (the third VM
+        # run saw node 2's pre-operational beat first), so the boot-up is looked for, then a beat after it
+        for b in beats.values():
+            b.clear()
         net.nmt.state = "RESET COMMUNICATION"
-        assert _wait(lambda: all(b[:1] == [0] and 0x7F in b for b in beats.values())), beats
+        assert _wait(lambda: all(0 in b and 0x7F in b[b.index(0):] for b in beats.values())), beats
         # no SDO server: an SDO upload request is not answered. One attempt: canopen's SdoClient counts
         # MAX_RETRIES down before it tests it, so 0 would retry forever (the hang of the first VM run);
         # with 1 it sends the request once, then an SDO abort, and raises
