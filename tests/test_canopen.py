@@ -66,7 +66,7 @@ def test_cia402_drives_keep_the_canopen_id_rules(tmp_path: Path) -> None:
     32..35) are in the plan, apart from the supervisor's (1) and the agents' (2, 3) node-IDs; the agents'
     RPDO1 to them and their TPDO1 lie in each drive's own range, every other frame in its sender's."""
     r, plan, frames = _loopback(tmp_path, True, drives=1)
-    base = native.SETTINGS["drive_node_id_base"].default
+    base = int(native.SETTINGS["drive_node_id_base"].default)  # type: ignore[arg-type]
     assert (int(plan.drive_node_id), int(plan.n_drives)) == (base, 4)
     counts = check_canopen_stream(frames, plan, 2)
     rpdo = {native.plan_drive_id(plan, m, False) for m in range(4)}
