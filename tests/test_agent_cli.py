@@ -315,8 +315,10 @@ def test_fd_needs_fd_interface(tmp_path: Path) -> None:
 
 
 class _Supervisor:
-    """The supervisor's frames of one sample (CONFIG first, SYNC, MEAS), packed by the library through
-    the binding, as raw struct can_frame bytes for a SocketCAN socket."""
+    """The supervisor's frames of one sample (NMT start and CONFIG first, the CiA 301 SYNC, SYNC, MEAS),
+    packed by the library through the binding, as raw struct can_frame bytes for a SocketCAN socket. The
+    NMT start, as the harness sends it before every CONFIG: under the CANopen plan (the default) a node
+    takes part only while operational (tbm_bus.h)."""
 
     def __init__(self, n: int, agents: int) -> None:
         from tbmhil.control import native
@@ -331,7 +333,9 @@ class _Supervisor:
 
     def frames(self, sample: int, omega_p: float, omega_m: float, load: float, ref: float,
                config: bool = False) -> list[bytes]:
-        raw = self.proto.pack_config(sample, self.config_hash) if config else []
+        nat = self.native
+        raw = [nat.pack_nmt(nat.NMT_START, 0), *self.proto.pack_config(sample, self.config_hash)] if config else []
+        raw.append(nat.pack_co_sync(nat.co_sync_counter(sample)))
         raw += self.proto.pack_sync(sample, reset=config)   # the first SYNC resets (a node joins at once)
         raw += self.proto.pack_meas("classic", sample, omega_m, ref, load, [omega_p] * self.n)
         return [struct.pack("=IB3x8s", f.id, len(f.data), f.data) for f in raw]
