@@ -86,7 +86,7 @@ static int pack_own_seq(tbm_bus_node_t *n, int p, uint8_t flags, const tbm_real_
                               TBM_PROTO_MAX_FRAMES);
 }
 
-static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
+static void put_out(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
 {
     int i;
     for (i = 0; i < count; ++i) {
@@ -100,6 +100,30 @@ static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
     }
 }
 
+static int operational(const tbm_bus_node_t *n)
+{
+    return n->nmt.state == (uint8_t)TBM_NMT_OPERATIONAL;
+}
+
+/* The protocol's frames are PDOs: sent only while operational (CiA 301), else not at all (they
+ * are not counted as dropped: nothing was meant to go out). */
+static void queue(tbm_bus_node_t *n, const tbm_can_frame_t *frames, int count)
+{
+    if (operational(n)) {
+        put_out(n, frames, count);
+    }
+}
+
+/* EMCY of a fault or trip (CANopen, pre-operational and operational). */
+static void send_emcy(tbm_bus_node_t *n, tbm_fault_t code, int trip, uint16_t detail)
+{
+    tbm_can_frame_t f;
+    if (n->canopen && (n->nmt.state == (uint8_t)TBM_NMT_OPERATIONAL || n->nmt.state == (uint8_t)TBM_NMT_PRE_OPERATIONAL) &&
+        tbm_canopen_pack_emcy((int)n->nmt.node_id, code, trip, detail, &f) == 1) {
+        put_out(n, &f, 1);
+    }
+}
+
 static void send_fault(tbm_bus_node_t *n, tbm_fault_t code, uint16_t detail)
 {
     tbm_can_frame_t f;
@@ -107,6 +131,23 @@ static void send_fault(tbm_bus_node_t *n, tbm_fault_t code, uint16_t detail)
         queue(n, &f, 1);
         inc8(&n->status.faults);
     }
+    send_emcy(n, code, 0, detail);
+}
+
+/* Boot-up (CANopen): initialising -> pre-operational, the boot-up message queued. LEGACY: always
+ * operational. */
+static void boot(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    if (!n->canopen) {
+        n->nmt.state = (uint8_t)TBM_NMT_OPERATIONAL;
+        return;
+    }
+    tbm_nmt_init(&n->nmt, tbm_canopen_node_id(&n->tx.plan, own_id(n)));
+    if (tbm_canopen_pack_bootup((int)n->nmt.node_id, &f) == 1) {
+        put_out(n, &f, 1);
+    }
+    tbm_nmt_booted(&n->nmt);
 }
 
 /* A fault episode of own drive i that began: FAULT DRIVE (detail: motor << 8 | reason), once. */
@@ -158,16 +199,13 @@ static int send_setpoints(tbm_bus_node_t *n, const tbm_real_t *own)
 static tbm_err_t init_drives(tbm_bus_node_t *n)
 {
     const tbm_agent_settings_t *st = &n->agent->settings;
-    const int base = st->drive_node_id_base;
+    /* the plan's drives: tbm_idplan_set_drives checked their node-IDs against the nodes' and the PDOs */
+    const int base = (int)n->tx.plan.drive_node_id;
     const int mnm = st->drive_rated_torque_mNm > 0 ? st->drive_rated_torque_mNm : TBM_CIA402_RATED_DEFAULT_MNM;
     const tbm_real_t rated = (tbm_real_t)mnm / (tbm_real_t)1000;
     int i;
-    if (st->drives == (int)TBM_DRIVES_NATIVE) {
-        return TBM_OK;
-    }
-    if (st->drives != (int)TBM_DRIVES_CIA402 || base < TBM_CIA402_NODE_ID_MIN ||
-        base > TBM_CIA402_NODE_ID_MAX - (n->info.n_motors - 1)) {
-        return TBM_ERR_SETTING;
+    if (n->tx.plan.n_drives == 0u) {
+        return TBM_OK; /* native drives */
     }
     n->cia402 = 1u;
     for (i = 0; i < n->info.n_own; ++i) {
@@ -247,6 +285,7 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
 {
     tbm_agent_info_t info;
     tbm_bus_settings_t set;
+    tbm_idplan_t plan;
     tbm_err_t err;
     if (node == NULL || agent == NULL || s == NULL) {
         return TBM_ERR_NULL;
@@ -269,6 +308,13 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     err = resolve_timing(agent, &info, s, &set);
     if (err != TBM_OK) {
         return err;
+    }
+    err = tbm_idplan_init(&plan, &agent->settings, s->kind, info.n_agents);
+    if (err == TBM_OK) {
+        err = tbm_idplan_set_drives(&plan, &agent->settings, info.n_motors); /* the drives' node-IDs and PDOs */
+    }
+    if (err != TBM_OK) {
+        return err == TBM_ERR_SIZE ? TBM_ERR_SIZE : TBM_ERR_SETTING;
     }
     {
         /* every agent's sequence must fit the SEQ chunks of this bus kind */
@@ -307,13 +353,120 @@ tbm_err_t tbm_bus_init(tbm_bus_node_t *node, tbm_agent_t *agent, const tbm_bus_s
     node->watchdog_us = set.sync_watchdog * set.sync_period_us;
     tbm_proto_tx_init(&node->tx);
     tbm_proto_rx_init(&node->rx);
+    tbm_proto_tx_set_plan(&node->tx, &plan);
+    tbm_proto_rx_set_plan(&node->rx, &plan);
+    node->canopen = (uint8_t)(plan.profile == (uint8_t)TBM_CAN_PROFILE_CANOPEN);
     node->state = TBM_BUS_IDLE;
     node->status.mode = (uint8_t)agent->settings.mode;
     err = init_rule(node);
     if (err != TBM_OK) {
         return err;
     }
-    return init_drives(node);
+    err = init_drives(node);
+    if (err != TBM_OK) {
+        return err;
+    }
+    boot(node);
+    return TBM_OK;
+}
+
+static void drop_sample(tbm_bus_node_t *n);
+
+/* Leaving operational: no sample in progress, no numbering (the next SYNC joins bumplessly). */
+static void leave_operational(tbm_bus_node_t *n)
+{
+    if (n->state != TBM_BUS_IDLE) {
+        drop_sample(n);
+    }
+    n->have_sync = 0;
+    n->listen = 0u;
+}
+
+/* An NMT command for this node (CANopen). */
+static void on_nmt(tbm_bus_node_t *n, const tbm_can_frame_t *f)
+{
+    const int was_op = operational(n);
+    const int cs = tbm_nmt_on_frame(&n->nmt, f);
+    if (cs == (int)TBM_CO_NMT_RESET_NODE) {
+        /* the node as tbm_bus_init left it; the agent object keeps its state and the node joins */
+        tbm_agent_t *agent = n->agent;
+        tbm_agent_info_t info;
+        tbm_bus_settings_t set;
+        tbm_idplan_t plan;
+        const uint32_t hash = n->config_hash;
+        /* a latched trip survives the reset: only a RESET frame with a reason ends it (docs/safety.md);
+         * so do the trip rule's rated torques and latched causes */
+        const tbm_superv_config_t rule_cfg = n->rule_cfg;
+        const tbm_superv_t rule = n->rule;
+        const uint8_t stop = n->stop;
+        const uint16_t trip_code = n->trip_code;
+        const uint32_t stop_start_us = n->stop_start_us;
+        const uint32_t stop_sent_us = n->stop_sent_us;
+        tbm_real_t stop_from_Nm[TBM_MAX_MOTORS];
+        memcpy(stop_from_Nm, n->stop_from_Nm, sizeof(stop_from_Nm));
+        info = n->info;
+        set = n->set;
+        plan = n->tx.plan;
+        memset(n, 0, sizeof(*n));
+        n->agent = agent;
+        n->info = info;
+        n->set = set;
+        n->config_hash = hash;
+        n->config = TBM_BUS_CONFIG_UNKNOWN;
+        n->watchdog_us = set.sync_watchdog * set.sync_period_us;
+        tbm_proto_tx_init(&n->tx);
+        tbm_proto_rx_init(&n->rx);
+        tbm_proto_tx_set_plan(&n->tx, &plan);
+        tbm_proto_rx_set_plan(&n->rx, &plan);
+        n->canopen = 1u;
+        n->state = TBM_BUS_IDLE;
+        n->status.mode = (uint8_t)agent->settings.mode;
+        (void)init_drives(n); /* it succeeded in tbm_bus_init with the same plan */
+        n->rule_cfg = rule_cfg;
+        n->rule = rule;
+        if (stop == (uint8_t)TBM_BUS_STOP_TRIP) {
+            n->stop = stop;
+            n->trip_code = trip_code;
+            n->stop_start_us = stop_start_us;
+            n->stop_sent_us = stop_sent_us;
+            memcpy(n->stop_from_Nm, stop_from_Nm, sizeof(stop_from_Nm));
+        }
+        boot(n);
+    } else if (cs == (int)TBM_CO_NMT_RESET_COMM) {
+        tbm_idplan_t plan;
+        plan = n->tx.plan;
+        leave_operational(n);
+        tbm_proto_tx_init(&n->tx);
+        tbm_proto_rx_init(&n->rx);
+        tbm_proto_tx_set_plan(&n->tx, &plan);
+        tbm_proto_rx_set_plan(&n->rx, &plan);
+        n->config = TBM_BUS_CONFIG_UNKNOWN;
+        boot(n);
+    } else if (was_op && !operational(n)) {
+        leave_operational(n);
+    } else {
+        /* entered operational, or no change */
+    }
+}
+
+/* The heartbeat (CANopen): every heartbeat_ms from the first call with a time on. */
+static void heartbeat(tbm_bus_node_t *n, uint32_t now_us)
+{
+    const uint32_t period_us = (uint32_t)n->tx.plan.heartbeat_ms * 1000u;
+    tbm_can_frame_t f;
+    if (!n->canopen || period_us == 0u) {
+        return;
+    }
+    if (!n->hb_armed) {
+        n->hb_armed = 1u;
+        n->hb_last_us = now_us;
+        return;
+    }
+    if (elapsed(now_us, n->hb_last_us) >= period_us &&
+        tbm_canopen_pack_heartbeat((int)n->nmt.node_id, (tbm_nmt_state_t)n->nmt.state, &f) == 1) {
+        put_out(n, &f, 1);
+        n->hb_last_us = now_us;
+    }
 }
 
 /* Sequences the agent needs before solving iteration p. */
@@ -431,7 +584,6 @@ static void send_stop_setpoints(tbm_bus_node_t *n, uint32_t now_us)
     n->ev.stop_setpoints = 1;
 }
 
-static void drop_sample(tbm_bus_node_t *n);
 
 /* Begin a stop (or turn a safe stop into a latched trip, which keeps the ramp going). */
 static void enter_stop(tbm_bus_node_t *n, tbm_bus_stop_t why, uint32_t now_us)
@@ -974,6 +1126,17 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         return TBM_ERR_NULL;
     }
     memset(&node->ev, 0, sizeof(node->ev));
+    if (node->canopen) {
+        const tbm_co_frame_t svc = tbm_canopen_classify(f->id, NULL);
+        heartbeat(node, now_us);
+        if (svc == TBM_CO_FRAME_NMT) {
+            on_nmt(node, f);
+            return TBM_OK;
+        }
+        if (svc != TBM_CO_FRAME_NONE || !operational(node)) {
+            return TBM_OK; /* SYNC, EMCY, heartbeats: not the node's business; no PDO unless operational */
+        }
+    }
     /* Before the first SYNC every sample number is new. */
     current = node->have_sync ? node->sample : (uint16_t)0xFFFFu;
     if (!node->have_sync) {
@@ -1093,6 +1256,10 @@ tbm_err_t tbm_bus_poll(tbm_bus_node_t *node, uint32_t now_us)
         return TBM_ERR_NULL;
     }
     memset(&node->ev, 0, sizeof(node->ev));
+    heartbeat(node, now_us);
+    if (!operational(node)) {
+        return TBM_OK; /* no PDO, no sample: nothing to time */
+    }
     if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
         /* stopping: a stop setpoint every SYNC period, whether SYNCs come or not */
         if (elapsed(now_us, node->stop_sent_us) >= node->set.sync_period_us) {
@@ -1167,11 +1334,22 @@ uint32_t tbm_bus_next_deadline(const tbm_bus_node_t *node, uint32_t now_us)
     if (node == NULL) {
         return next;
     }
+    if (node->canopen && node->tx.plan.heartbeat_ms != 0u) {
+        /* unarmed: the first poll arms it */
+        next = node->hb_armed ? left_of(now_us, node->hb_last_us, (uint32_t)node->tx.plan.heartbeat_ms * 1000u) : 0u;
+    }
+    if (!operational(node)) {
+        return next;
+    }
     if (node->stop != (uint8_t)TBM_BUS_STOP_NONE) {
-        return left_of(now_us, node->stop_sent_us, node->set.sync_period_us);
+        const uint32_t left = left_of(now_us, node->stop_sent_us, node->set.sync_period_us);
+        return left < next ? left : next;
     }
     if (node->have_sync && node->config == TBM_BUS_CONFIG_OK) {
-        next = left_of(now_us, node->last_sync_us, node->watchdog_us);
+        const uint32_t left = left_of(now_us, node->last_sync_us, node->watchdog_us);
+        if (left < next) {
+            next = left;
+        }
     }
     if (node->state != TBM_BUS_IDLE) {
         const uint32_t limit = node->state == TBM_BUS_MEAS ? node->set.meas_timeout_us : node->set.step_timeout_us;
@@ -1234,6 +1412,7 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
         queue(node, &f, 1);
         inc8(&node->status.faults);
     }
+    send_emcy(node, code, 1, detail);
     node->trip_code = (uint16_t)code;
     enter_stop(node, TBM_BUS_STOP_TRIP, now_us);
     return TBM_OK;
@@ -1298,6 +1477,11 @@ int tbm_bus_agent_absent(const tbm_bus_node_t *node, int j)
     return node->absent[j] != 0u;
 }
 
+tbm_nmt_state_t tbm_bus_nmt_state(const tbm_bus_node_t *node)
+{
+    return node == NULL ? TBM_NMT_INITIALISING : (tbm_nmt_state_t)node->nmt.state;
+}
+
 tbm_bus_config_t tbm_bus_config_state(const tbm_bus_node_t *node)
 {
     return node == NULL ? TBM_BUS_CONFIG_UNKNOWN : (tbm_bus_config_t)node->config;
@@ -1322,23 +1506,26 @@ int tbm_bus_rx_ids(const tbm_bus_node_t *node, uint32_t *ids, int max)
         }                      \
         ++count;               \
     } while (0)
-    ADD_ID(tbm_proto_id(TBM_MSG_CONFIG, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_RESET, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_SYNC, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_MEAS, node->set.kind, 0));
-    ADD_ID(tbm_proto_id(TBM_MSG_TRIP, node->set.kind, 0xFF));
+    if (node->canopen) {
+        ADD_ID(TBM_CO_NMT_ID);
+    }
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_CONFIG, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_RESET, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_SYNC, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_MEAS, node->set.kind, 0));
+    ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_TRIP, node->set.kind, 0xFF));
     for (j = 0; j < n_agents(node); ++j) {
         if (j == own_id(node)) {
             continue;
         }
-        ADD_ID(tbm_proto_id(TBM_MSG_TRIP, node->set.kind, j));
+        ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_TRIP, node->set.kind, j));
         if (exchanges(node)) {
-            ADD_ID(tbm_proto_id(TBM_MSG_SEQ, node->set.kind, j));
+            ADD_ID(tbm_proto_id(&node->tx, TBM_MSG_SEQ, node->set.kind, j));
         }
     }
     if (node->cia402) {
         for (j = 0; j < node->info.n_own; ++j) {
-            ADD_ID(tbm_cia402_tpdo_id((int)node->drive[j].node_id));
+            ADD_ID(tbm_idplan_drive_id(&node->tx.plan, node->info.own_motor[j], 1));
         }
     }
 #undef ADD_ID

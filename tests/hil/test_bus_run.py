@@ -27,7 +27,7 @@ from tbmhil.simulation.loop import SimConfig, run_sim
 pytestmark = pytest.mark.hil
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-DBC = REPO_ROOT / "firmware" / "proto" / "tbm.dbc"
+DBC = REPO_ROOT / "firmware" / "proto" / "tbm_canopen.dbc"   # the default (CANopen) plan, classic CAN
 
 # `tbm-hil sim` runs the agents' bus nodes on the library's loopback bus (tbm_coord.h), on frames packed
 # by the same codec as the harness's and the agents': in lockstep, the setpoints must be identical.
@@ -78,8 +78,10 @@ def test_lockstep_matches_sim_bit_for_bit(scenario: str, fd: bool, hil_out: Path
                   bus_load_pct=round(s["bus_load_pct"], 2), bus=s["bus_load_bitrate"], wall_time_s=s["wall_time_s"])
     _assert_identical(t, ref)
     assert s["deadline_misses"] == 0 and s["round_trip_samples"] == t.steps
-    # CONFIG at sample 0 and 100, 200, ...; SYNC + MEAS (FD 1, classic 4 frames for n = 4)
-    assert s["frames_tx"] == t.steps * (2 if fd else 5) + (t.steps + 99) // 100
+    # CONFIG at sample 0 and 100, 200, ..., each after an NMT start (the CANopen plan, the default);
+    # every sample the CiA 301 SYNC, the project's SYNC and MEAS (FD 1, classic 4 frames for n = 4)
+    assert result.trace.meta["canopen"]["profile"] == "canopen"
+    assert s["frames_tx"] == t.steps * (3 if fd else 6) + 2 * ((t.steps + 99) // 100)
     assert t.extra["bus.frames.setpoint"].min() == 2                # one per agent (2 motors: 1 chunk)
     assert s["faults"] == 0, s["fault_list"]                          # no agent timeout fired
     assert t.extra["bus.frames.status"].min() == 2
@@ -107,8 +109,11 @@ def test_lockstep_eight_motors_four_agents_matches_sim(report: dict[str, Any]) -
 
 # Issue 10 item 3: 32 motors, 16 agents, CAN FD, p_max = 3, the compact encoding (aggregated sequences,
 # right-sized FD frames, one STATUS page per agent every 5 samples). The load is measured from the frames
-# seen on vcan0 (worst-case stuffing of each frame's real length), deterministic in lockstep.
-BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5}
+# seen on vcan0 (worst-case stuffing of each frame's real length), deterministic in lockstep. The CANopen
+# heartbeats are off: they follow the wall clock (can_heartbeat_ms), and in lockstep in an emulated VM a
+# 10 ms sample takes seconds, so their count per sample would measure the emulation, not the protocol
+# (on a real bus 16 heartbeats per 100 ms are 1.6 one-byte frames per sample, ~1 % at 1 Mbit/s).
+BUSLOAD_32 = {"seq_aggregate": 1, "status_period": 5, "can_heartbeat_ms": 0}
 BUSLOAD_LIMIT_PCT = 50.0
 
 
@@ -174,9 +179,10 @@ def test_candump_log_decodes_completely(hil_out: Path, report: dict[str, Any]) -
     times = [m.timestamp for m in entries]
     assert times == sorted(times)
     assert sum(1 for m in entries if not m.is_rx) == result.trace.meta["frames_tx"]
-    db = protocol.database()
+    db = protocol.database(str(DBC))
     names = {db.get_message_by_frame_id(m.arbitration_id).name for m in entries}
-    assert {"SYNC", "MEAS", "SEQ_0", "SEQ_1", "SETPOINT_0", "SETPOINT_1", "STATUS_0", "STATUS_1"} <= names
+    assert {"SYNC", "MEAS", "SEQ_0", "SEQ_1", "SETPOINT_0", "SETPOINT_1", "STATUS_0", "STATUS_1", "NMT",
+            "CO_SYNC"} <= names
     lines = log.read_text().splitlines()
     r = subprocess.run([sys.executable, "-m", "cantools", "decode", str(DBC)], input=log.read_text(),
                        capture_output=True, text=True, timeout=900, cwd=REPO_ROOT)

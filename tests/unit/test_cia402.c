@@ -348,6 +348,17 @@ static tbm_agent_t agent;
 static tbm_agent_cache_mem_t cache;
 static tbm_bus_node_t node;
 
+/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
+static void nmt_start(tbm_bus_node_t *n)
+{
+    tbm_can_frame_t f;
+    while (tbm_bus_pop(n, &f)) {
+    }
+    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
+    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
+}
+
 static void make_node(int drives, int base)
 {
     tbm_agent_settings_t s;
@@ -359,6 +370,7 @@ static void make_node(int drives, int base)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
     tbm_bus_settings_default(&bs);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    nmt_start(&node);
 }
 
 static tbm_proto_rx_t watch;      /* a listener: the node's FAULT frames */
@@ -396,7 +408,7 @@ static int run_sample(uint16_t k, tbm_can_frame_t *rpdo, int *setpoints)
         tbm_msg_t msg;
         if (f.id >= TBM_CIA402_RPDO1_BASE + 0x20u && f.id < TBM_CIA402_RPDO1_BASE + 0x20u + N_MOT) {
             rpdo[n++] = f;
-        } else if (f.id == tbm_proto_id(TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 0)) {
+        } else if (f.id == tbm_proto_id(&node.tx, TBM_MSG_SETPOINT, TBM_BUS_CLASSIC, 0)) {
             (*setpoints)++;
         } else if (tbm_proto_decode(&watch, &f, k, &msg) == TBM_RX_OK && msg.type == TBM_MSG_FAULT &&
                    msg.code == TBM_FAULT_DRIVE) {
@@ -536,6 +548,60 @@ static void test_native_node_keeps_setpoints_and_cia402_settings_are_checked(voi
     tbm_bus_settings_default(&bs);
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
     s.drive_node_id_base = 124;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    TEST_ASSERT_EQUAL_INT(124, node.tx.plan.drive_node_id);
+    TEST_ASSERT_EQUAL_INT(N_MOT, node.tx.plan.n_drives);
+    TEST_ASSERT_EQUAL_HEX32(0x200u + 124u + 2u, tbm_idplan_drive_id(&node.tx.plan, 2, 0));
+    TEST_ASSERT_EQUAL_HEX32(0x180u + 124u + 2u, tbm_idplan_drive_id(&node.tx.plan, 2, 1));
+    TEST_ASSERT_EQUAL_HEX32(0u, tbm_idplan_drive_id(&node.tx.plan, N_MOT, 1));
+    /* CANOPEN: no drive on the node-ID of the supervisor (1) or an agent (2: agent 0) */
+    s.drive_node_id_base = 2;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.drive_node_id_base = 1;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    /* bases that keep the drives' PDOs off the plan's identifiers: the node-IDs still may not be shared
+     * (heartbeat and EMCY COB-IDs, the SDO server) */
+    s.can_base_fault = 0x500; /* the agents' FAULT on RPDO4 of their node-ID, off TPDO1 */
+    s.drive_node_id_base = 2;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.drive_node_id_base = 3; /* drives 3..6 beside agent 0 (node 2): fine */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.can_base_fault = 0;
+    s.can_base_trip = 0x480;   /* the supervisor off its TPDO1 and RPDO1 */
+    s.can_base_config = 0x400;
+    s.drive_node_id_base = 1;
+    s.can_node_id = 1 + N_MOT;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.can_supervisor_node_id = 2 + N_MOT; /* drives 1..4, agent 5, supervisor 6 */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.can_base_trip = 0;
+    s.can_base_config = 0;
+    s.can_supervisor_node_id = 1;
+    s.can_node_id = 3 + N_MOT; /* the agent above the drives 3..3+N_MOT-1: fine */
+    s.drive_node_id_base = 3;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.can_node_id = 2 + N_MOT; /* agent 0 on the last drive's node-ID */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    /* LEGACY: the drives' PDOs must miss the plan's identifiers: TPDO1 0x180 + 64 is MEAS_FD (0x1C0) */
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_settings_default(&s, N_MOT, 1, TBM_MODE_CENTRALIZED));
+    s.drives = (int)TBM_DRIVES_CIA402;
+    s.can_profile = (int)TBM_CAN_PROFILE_LEGACY;
+    s.drive_node_id_base = 64 - (N_MOT - 1);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_SETTING, tbm_bus_init(&node, &agent, &bs));
+    s.drive_node_id_base = 64 - N_MOT;
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
+    s.drive_node_id_base = 1; /* legacy: node-IDs are not the agents' offsets; RPDO1 0x201.. misses SEQ_0 0x200 */
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
     /* the configuration hash: drive settings count with cia402 only */
