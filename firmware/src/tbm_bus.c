@@ -800,14 +800,6 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     tbm_err_t err;
 
     n->m = n->meas.meas;
-    for (j = 0; j < (int)n->cia402 * n->info.n_own; ++j) {
-        /* CiA 402: the own motors' speeds are the drives' own measurement (0x606C, motor shaft),
-         * not the harness's copy in MEAS; a missing or stale TPDO keeps MEAS's value */
-        const tbm_real_t v = tbm_cia402_velocity_rad_s(&n->drive[j]);
-        if (isfinite(v)) {
-            n->m.omega_p_rad_s[n->info.own_motor[j]] = v;
-        }
-    }
     if (n->join) {
         return join_sample(n);
     }

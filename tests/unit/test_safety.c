@@ -788,32 +788,6 @@ static void cia402_warm(int16_t pm, int samples, tbm_meas_t *m, seen_t *s, int *
 
 /* ---- CiA 402 drives as the measurement and as what is applied (docs/cia402.md) --------------------- */
 
-/* The own motors' speeds come from the drives' 0x606C: a drive reporting a speed far beyond the
- * plausible range (MEAS still plausible) is what the agent checks and predicts with, so its
- * plausibility check raises FAULT PLAUSIBILITY (signal omega_p of that motor) after
- * plaus_samples = 3 in a row; the other node, whose drives agree with MEAS, raises none. */
-static void test_cia402_velocity_is_the_motor_speed_measurement(void)
-{
-    tbm_meas_t m;
-    seen_t s;
-    uint32_t events;
-    int k, signal, raised = 0, other = 0;
-    cia402_warm(400, 3, &m, &s, NULL);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_plaus_fault(&agents[0], &events, &signal));
-    TEST_ASSERT_EQUAL_UINT32(0u, events);
-    tpdo_dv[1] = 500.0; /* motor 2 (agent 1's second) far above its range */
-    for (k = 3; k < 9; ++k) {
-        sample((uint16_t)k, &m, &s);
-        raised += s.faults[0][TBM_FAULT_PLAUSIBILITY];
-        other += s.faults[1][TBM_FAULT_PLAUSIBILITY];
-    }
-    TEST_ASSERT_EQUAL_INT(1, raised);
-    TEST_ASSERT_EQUAL_INT(0, other);
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_plaus_fault(&agents[0], &events, &signal));
-    TEST_ASSERT_EQUAL_UINT32(1u, events);
-    TEST_ASSERT_EQUAL_INT(1, signal); /* the pinion speeds are signals 0..n-1 (tbm_plaus.h) */
-}
-
 /* A drive that refuses its target torque (Switched on, not Operation enabled: its RPDO carries 0)
  * applies none: the node's model commits 0 N m for it, and the offered torque for the drive that
  * took it. */
@@ -1290,7 +1264,6 @@ int main(void)
     RUN_TEST(test_sync_finishes_an_unfinished_sample);
     RUN_TEST(test_trip_latches_until_a_reset_with_a_reason);
     RUN_TEST(test_local_trip_latches_every_node);
-    RUN_TEST(test_cia402_velocity_is_the_motor_speed_measurement);
     RUN_TEST(test_cia402_refused_torque_is_committed_as_zero);
     RUN_TEST(test_node_rule_peak_trips_its_motor_at_once);
     RUN_TEST(test_node_rule_overload_after_more_than_five_seconds);
