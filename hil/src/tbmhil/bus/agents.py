@@ -6,6 +6,11 @@ One process per agent, ids and motors 1-based on their command line, the library
 directory under /tmp (writable in the VM too); its stderr goes to ``agent<I>.log`` in that directory
 or in ``log_dir``. :meth:`AgentProcesses.stop` sends SIGTERM to each process it started (by pid) and
 collects the exit codes: 0 is a clean shutdown, anything else is reported with the log's tail.
+
+The faults kill-agent and restart-agent of a SocketCAN run (bus/harness.py) use :meth:`AgentProcesses.kill`
+(SIGKILL to that pid, reaped: a real dead node) and :meth:`AgentProcesses.restart` (the same command line
+again, its log appended to; it does not wait for the ready file, the run goes on). An agent the fault
+killed is not a failure at the end; a restarted one is judged by its new process.
 """
 
 from __future__ import annotations
@@ -130,18 +135,23 @@ class AgentProcesses:
         self.logs: dict[int, Path] = {i: self.log_dir / f"agent{i}.log" for i in self.ids}
         self.exit_codes: dict[int, int | None] = {}
         self.killed: list[int] = []
+        self.fault_killed: set[int] = set()   # SIGKILLed by a fault (kill), not restarted since
+        self.restarts: dict[int, int] = {}    # id -> restarts by a fault
         self.cpus = cpus          # CPU affinity of the agents (None: inherited)
 
     def ready_file(self, agent_id: int) -> Path:
         return self.tmp / f"agent{agent_id}.ready"
 
-    def start(self) -> None:
+    def _spawn(self, i: int, mode: str) -> None:
         cpus = self.cpus
         pre = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
-        for i, argv in zip(self.ids, self.argvs):
-            with self.logs[i].open("wb") as err:
-                self.procs[i] = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=err, stderr=err,
-                                                 preexec_fn=pre)
+        with self.logs[i].open(mode) as err:
+            self.procs[i] = subprocess.Popen(self.argvs[self.ids.index(i)], stdin=subprocess.DEVNULL, stdout=err,
+                                             stderr=err, preexec_fn=pre)
+
+    def start(self) -> None:
+        for i in self.ids:
+            self._spawn(i, "wb")
         t_end = time.monotonic() + self.ready_timeout_s
         waiting = set(self.ids)
         while waiting:
@@ -170,9 +180,34 @@ class AgentProcesses:
         return f"  agent {i}: {cmd}\n" + ("\n".join("    | " + ln for ln in tail.splitlines()) if tail else
                                           "    | (no output)")
 
+    def kill(self, i: int) -> None:
+        """SIGKILL agent i (by its pid) and reap it: from here its node is silent (the fault kill-agent)."""
+        p = self.procs[i]
+        if p.poll() is None:
+            try:
+                p.send_signal(signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        p.wait()
+        self.exit_codes[i] = p.returncode
+        self.fault_killed.add(i)
+
+    def restart(self, i: int) -> None:
+        """Start agent i again with its command line (killed first if it still runs: restart-agent is a new
+        process, its state lost). Returns at once; the new process writes its ready file when its socket is open."""
+        if self.procs[i].poll() is None:
+            self.kill(i)
+        self.ready_file(i).unlink(missing_ok=True)
+        self._spawn(i, "ab")
+        self.fault_killed.discard(i)
+        self.exit_codes.pop(i, None)
+        self.restarts[i] = self.restarts.get(i, 0) + 1
+
     def check_alive(self) -> None:
-        """Raise AgentError if a started agent has exited."""
+        """Raise AgentError if a started agent has exited (not one a fault killed)."""
         for i, p in self.procs.items():
+            if i in self.fault_killed:
+                continue
             rc = p.poll()
             if rc is not None:
                 self.exit_codes[i] = rc
@@ -202,6 +237,8 @@ class AgentProcesses:
         out = []
         for i in self.ids:
             rc = self.exit_codes.get(i)
+            if i in self.fault_killed and rc == -signal.SIGKILL:
+                continue          # the fault kill-agent did this
             if i in self.killed:
                 out.append(f"agent {i} did not stop within the SIGTERM timeout and was killed (exit {rc})\n"
                            f"{self.describe(i)}")

@@ -69,6 +69,13 @@ PDO_TYPE = "pdo"
 DRIVES_CIA402 = schema.DRIVES_NAMES.index("cia402")
 #: bus faults the harness injects itself (its own SYNC frames): on SocketCAN too
 HARNESS_FAULTS = ("sync-loss", "sync-jump")
+#: bus faults on the agent processes the harness started (SIGKILL, the same command line again): SocketCAN too
+PROCESS_FAULTS = ("kill-agent", "restart-agent")
+#: bus faults of a foreign node: the harness opens a second socket on the bus and sends them from it: SocketCAN too
+NODE_FAULTS = ("babble", "spoof")
+#: every bus fault a SocketCAN run can inject (SocketCanFaults); the others (drop, delay, corrupt, replay) act
+#: on frames between agents, which on SocketCAN never pass the harness: --loopback only
+SOCKETCAN_FAULTS = HARNESS_FAULTS + PROCESS_FAULTS + NODE_FAULTS
 
 
 class BusError(RuntimeError):
@@ -215,13 +222,17 @@ def validate_run(cfg: SimConfig, bc: BusConfig, check_daemon: bool = True) -> No
                              "(--set drive_node_id_base)")
     if bc.loopback and bc.attach:
         raise ValueError("--loopback runs the agents in this process: no --attach")
-    wire = [f for f in cfg.faults if not f.plant and f.kind not in HARNESS_FAULTS]
+    wire = [f for f in cfg.faults if not f.plant and f.kind not in SOCKETCAN_FAULTS]
     if wire and not bc.loopback:
         raise ValueError(f"--fault {wire[0].spec!r}: this fault acts on every frame on the wire or on an agent, "
                          "which needs --loopback (on SocketCAN the agents talk to each other directly)")
     if any(not f.plant for f in cfg.faults) and bc.timing == "lockstep":
         raise ValueError("bus faults need --timing realtime (lockstep waits for every setpoint; a lost one "
                          "ends the run)")
+    proc = [f for f in cfg.faults if f.kind in PROCESS_FAULTS]
+    if proc and bc.attach:
+        raise ValueError(f"--fault {proc[0].spec!r}: the harness kills and restarts the agent processes it "
+                         "started itself: not with --attach (use --loopback, or let tbm-hil run start the agents)")
     if not bc.attach and check_daemon and not bc.loopback:
         check_agent(agent_path(bc.agent))
     try:   # the library's checks of the settings the agents will get
@@ -339,6 +350,8 @@ class BusController:
         self._sync_lost = False
         self._collect: list[protocol.Frame] | None = None
         self.plant_faults: PlantFaults | None = None   # drive-fault acts on the CiA 402 drives (run_bus sets it)
+        # SocketCAN (not --loopback): kill-agent, restart-agent, babble, spoof (run_bus sets it)
+        self.injector: SocketCanFaults | None = None
 
     def attach_drives(self, drives: Any, plant: Any) -> None:
         """The plant's drives are CiA 402 devices (tbmhil.bus.cia402.DriveBank): the agents' RPDOs go to
@@ -414,6 +427,8 @@ class BusController:
             return
         f = protocol.Frame.from_can(m)
         ts = float(m.timestamp) if self._rx_stamped else self._stamp()
+        if self.injector is not None:
+            self.injector.on_frame(f)
         if self.log is not None:
             self.log.add(ts, f, rx=True)
         self.frames_rx += 1
@@ -666,6 +681,8 @@ class BusController:
         if self.realtime:
             if k == 0:
                 self._t0 = now
+                if self.injector is not None:
+                    self.injector.at_sample(0)
             else:
                 if self._t_return is not None:
                     self._gaps.append(now - self._t_return)
@@ -676,6 +693,10 @@ class BusController:
                     # period (the schedule moves on from here)
                     self.overruns += 1
                     self._t0 += self._clock() - t_k
+                if self.injector is not None:
+                    # the faults of sample k act in the slack of period k-1, before SYNC(k): a killed agent is
+                    # reaped (silent) before it
+                    self.injector.at_sample(k)
                 self._recv_until(self._t0 + k * self.Ts)   # the rest of period k-1: late frames counted there
             t_k = self._t0 + k * self.Ts
             reserve = (min(0.5 * self.Ts, 1.5 * max(self._gaps) + 5e-4) if self._gaps else 0.25 * self.Ts)
@@ -730,6 +751,8 @@ class BusController:
                 if protocol.RX_CLASSES[i] != "ok":
                     c[f"agent{a.index + 1}.rejects.{protocol.RX_CLASSES[i]}"] = float(v)
         lb = getattr(self.bus, "counts", None)
+        if self.injector is not None:
+            lb = self.injector.counts       # the same names as the loopback bus's
         if isinstance(lb, dict):
             for name, v in lb.items():
                 if name != "frames":
@@ -753,7 +776,12 @@ class BusController:
         inj = dict(self.fault_injected)
         lb = getattr(self.bus, "injected", None)
         if isinstance(lb, dict):
+            # the loopback bus numbers its own faults (the bus faults but the harness's own)
+            wire = [j for j, f in enumerate(self._bus_faults) if f.kind not in HARNESS_FAULTS]
             for j, t in lb.items():
+                inj[wire[j]] = min(t, inj.get(wire[j], t))
+        if self.injector is not None:
+            for j, t in self.injector.injected.items():
                 inj[j] = min(t, inj.get(j, t))
         return inj, sorted(self.detections, key=lambda d: float(d["at_s"])), \
             sorted(self.supervisor, key=lambda d: float(d["at_s"]))
@@ -894,6 +922,123 @@ def _max_held(x: FloatArray) -> FloatArray:
     return out
 
 
+# -- bus faults on SocketCAN ----------------------------------------------------------------------
+
+
+class SocketCanFaults:
+    """The bus faults of a SocketCAN run that the harness can inject honestly (not --loopback), with the
+    loopback bus's meaning (bus/loopback.py):
+
+    * kill-agent:I@T: SIGKILL to agent I's process, reaped (a dead node: silent); with +D it is started again
+      at T + D with its command line (restart-agent:I@T: killed and started at once, a new process). A new
+      process waits for the next CONFIG with its hash (every proto_config_period samples) and rejoins at a SYNC.
+    * babble:ID@T (+D, default 0.1 s): a second socket floods frames of identifier ID with random payloads
+      (the loopback bus's babble_frame), one per frame time of the modelled bus (busload.bus_of), sent by the
+      kernel's broadcast manager where python-can has it (SocketCAN BCM). vcan has no arbitration: the flood
+      loads every receiver of ID, it does not hold frames of higher identifiers back.
+    * spoof:ID@T (+D, default one sample): the second socket sends one well-formed frame of identifier ID per
+      sample (loopback.spoof_frame: the C codec with the spoofer's own alive counters).
+
+    A fault acts at the start of the first sample k with k Ts >= T (in the slack after the deadline of k - 1,
+    before SYNC(k)), as the loopback bus's timers act before the harness's SYNC at the same time;
+    injected is k Ts. Frames between the agents never pass the harness on SocketCAN, so drop, delay,
+    corrupt and replay stay --loopback only (validate_run)."""
+
+    BABBLE_FRAMES = 32   # payloads the broadcast manager cycles through
+
+    def __init__(self, faults: Sequence[Any], Ts_s: float, steps: int, procs: AgentProcesses | None,
+                 node_bus: Any, drive: native.DriveParams, fd: bool, seed: int, model: busload.Bus) -> None:
+        from .loopback import babble_frame
+        self.faults = list(faults)          # the run's bus faults (BusController._bus_faults): indices match
+        self.Ts, self.K, self.procs, self.node_bus = Ts_s, int(steps), procs, node_bus
+        self.drive, self.fd, self.model = drive, fd, model
+        self.rng = np.random.default_rng(seed)
+        self.classes = native.frame_classes()
+        self.enc = protocol.Encoder()       # the spoofer's own alive counters
+        self.injected: dict[int, float] = {}
+        self.counts = {k: 0 for k in ("killed", "restarted", "babbled", "spoofed")}
+        self.actions: list[dict[str, Any]] = []   # what was done when (the summary's socketcan_faults)
+        self.babbling: dict[int, set[bytes]] = {}   # identifier -> its payloads, while it babbles
+        self.tasks: dict[int, Any] = {}
+        self._babble_frame = babble_frame
+        self.events: list[tuple[int, int, str]] = []
+        run_end = self.K * Ts_s
+        for j, f in enumerate(self.faults):
+            if f.kind == "kill-agent":
+                self._at(f.at_s, j, "kill")
+                if f.duration_s is not None:
+                    self._at(f.at_s + f.duration_s, j, "restart")
+            elif f.kind == "restart-agent":
+                self._at(f.at_s, j, "restart")
+            elif f.kind == "babble":
+                self._at(f.at_s, j, "babble")
+                self._at(f.end_s(run_end, Ts_s), j, "babble-end")
+            elif f.kind == "spoof":
+                t, end = f.at_s, f.end_s(run_end, Ts_s)
+                while t < end - 1e-9:
+                    self._at(t, j, "spoof")
+                    t += Ts_s
+        self.events.sort()
+
+    def _at(self, t_s: float, j: int, what: str) -> None:
+        self.events.append((int(np.ceil(t_s / self.Ts - 1e-9)), j, what))
+
+    def at_sample(self, k: int) -> None:
+        """Everything due by sample k (before its SYNC)."""
+        while self.events and self.events[0][0] <= k:
+            _, j, what = self.events.pop(0)
+            self._fire(k, j, what)
+
+    def _fire(self, k: int, j: int, what: str) -> None:
+        f = self.faults[j]
+        t_wall = time.time()
+        if what == "kill" or (what == "restart" and f.kind == "restart-agent"):
+            self.injected.setdefault(j, k * self.Ts)
+        if what in ("kill", "restart"):
+            assert self.procs is not None   # run_bus refuses process faults without the agents it started
+            if what == "kill":
+                self.procs.kill(f.agent)
+                self.counts["killed"] += 1
+            else:
+                self.procs.restart(f.agent)
+                self.counts["restarted"] += 1
+            self.actions.append({"spec": f.spec, "action": what, "agent": f.agent, "sample": k,
+                                 "took_s": time.time() - t_wall})
+        elif what == "babble":
+            frames = [self._babble_frame(self.rng, f.ident, self.fd) for _ in range(self.BABBLE_FRAMES)]
+            period = self.model.frame_time_s(len(frames[0].data), self.fd)
+            self.babbling[f.ident] = {bytes(fr.data) for fr in frames}
+            self.tasks[j] = self.node_bus.send_periodic([fr.to_can() for fr in frames], period)
+            self.injected.setdefault(j, k * self.Ts)
+            self.actions.append({"spec": f.spec, "action": what, "sample": k, "period_s": period})
+        elif what == "babble-end":
+            self._stop(j)
+            self.actions.append({"spec": f.spec, "action": what, "sample": k})
+        elif what == "spoof":
+            from .loopback import spoof_frame
+            fr = spoof_frame(self.enc, self.classes, f.ident, k, self.fd, self.drive)
+            if fr is not None:
+                self.node_bus.send(fr.to_can(), timeout=SEND_TIMEOUT_S)
+                self.injected.setdefault(j, k * self.Ts)
+                self.counts["spoofed"] += 1
+
+    def _stop(self, j: int) -> None:
+        task = self.tasks.pop(j, None)
+        if task is not None:
+            task.stop()
+        self.babbling.pop(self.faults[j].ident, None)
+
+    def on_frame(self, f: protocol.Frame) -> None:
+        """A frame the harness received: the babbler's are counted (babbled: the frames it saw of the flood)."""
+        pays = self.babbling.get(f.id)
+        if pays is not None and bytes(f.data) in pays:
+            self.counts["babbled"] += 1
+
+    def close(self) -> None:
+        for j in list(self.tasks):
+            self._stop(j)
+
+
 # -- one run --------------------------------------------------------------------------------------
 
 
@@ -959,6 +1104,10 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     ``live``: an output.live.LiveStream that gets the samples as they complete. A realtime run on a bus with the
     system's clock (not the loopback bus's virtual one) records each sample's SYNC time: trace.wall_time_s."""
     validate_run(cfg, bc, check_daemon=bus is None)
+    sock_faults = [f for f in cfg.faults if not bc.loopback and f.kind in PROCESS_FAULTS + NODE_FAULTS]
+    if sock_faults and bus is not None:
+        raise ValueError(f"--fault {sock_faults[0].spec!r}: needs the SocketCAN bus and the agents tbm-hil run "
+                         "starts (or --loopback)")
     lib, drive, scen, plant = prepare(cfg, bus_faults=True)
     M = n_agents(cfg)
     owners = partition(cfg.motors, M, cfg.coordination, cfg.partition)
@@ -993,6 +1142,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     # the wall-clock timeline: realtime on a bus with the system's clock (the loopback bus's is virtual)
     wall_clock = bc.timing == "realtime" and not hasattr(bus, "wall")
     ctrl: BusController | None = None
+    injector: SocketCanFaults | None = None
+    node_bus: Any = None
     exit_codes: dict[int, int | None] = {}
     failures: list[str] = []
     # Lockstep: the harness and the agents share one CPU. vcan delivers a frame to every socket in one softirq,
@@ -1014,6 +1165,11 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             from .cia402 import DriveBank
             ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, [float(v) for v in drive.T_max_Nm],
                                                        ctrl.send_raw, lib), plant)
+        if sock_faults:
+            if any(f.kind in NODE_FAULTS for f in sock_faults):
+                node_bus = open_bus(bc)     # the foreign node: its frames reach the harness's socket too
+            injector = ctrl.injector = SocketCanFaults(ctrl._bus_faults, cfg.Ts_s, scen.steps, procs, node_bus,
+                                                       drive, bc.fd, cfg.fault_seed, ctrl.busmodel)
         if live is not None and wall_clock:
             live.wall_source = lambda: ctrl.s_wall if ctrl is not None else np.zeros(0)
         try:
@@ -1029,6 +1185,10 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             raise type(e)(f"{e}{detail}") from None
     finally:
         try:
+            if injector is not None:
+                injector.close()
+            if node_bus is not None:
+                node_bus.shutdown()
             if procs is not None:
                 exit_codes = procs.stop()
                 failures = procs.failures()
@@ -1052,6 +1212,8 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
     if cfg.faults:
         fault_summary(trace, cfg, pf, ctrl)   # again, with what arrived after the last sample
     trace.meta["agent_exit_codes"] = {str(i): rc for i, rc in exit_codes.items()}
+    if injector is not None:
+        trace.meta["socketcan_faults"] = {"counts": dict(injector.counts), "actions": injector.actions[:50]}
     if bc.attach and ctrl.primed_attempts:
         trace.meta["attach_prime_attempts"] = ctrl.primed_attempts
     if log is not None:

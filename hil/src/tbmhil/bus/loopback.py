@@ -42,6 +42,38 @@ SPOOFER = -3
 UINT32_MAX = 0xFFFFFFFF
 
 
+def babble_frame(rng: np.random.Generator, ident: int, fd: bool) -> protocol.Frame:
+    """A babbler's frame: identifier ident, random payload of the largest length (8 bytes classic, 64 FD)."""
+    n = 64 if fd else 8
+    return protocol.Frame(ident, bytes(rng.integers(0, 256, n, dtype=np.uint8)), fd)
+
+
+def spoof_frame(enc: protocol.Encoder, classes: dict[int, tuple[str, int]], ident: int, k: int, fd: bool,
+                drive: native.DriveParams) -> protocol.Frame | None:
+    """A spoofer's well-formed frame of identifier ident in sample k (the C codec, with the spoofer's own
+    alive counters in enc): SYNC k + 1, zero measurements, setpoints at T_max, ... (None: not an identifier
+    of the plan). The same on the loopback bus and on SocketCAN (bus/harness.py)."""
+    typ, src = classes.get(ident, ("", 0))
+    kind = "fd" if fd else "classic"
+    n = drive.n
+    tmax = float(np.max(drive.T_max_Nm))
+    if typ == "sync":
+        return enc.sync(k + 1)
+    if typ == "meas":
+        return enc.meas(kind, k, 0.0, 0.0, 0.0, [0.0] * n)[0]
+    if typ == "setpoint":
+        return enc.setpoint(kind, src, k, [tmax] * n)[0]
+    if typ == "seq":
+        return enc.seq(kind, src, k, 1, [1.0] * 64)[0]
+    if typ in ("fault", "trip"):
+        return enc.fault(src, k, 0, 0, trip=(typ == "trip"))
+    if typ == "status":
+        return enc.status(src, k, 0, {})
+    if typ == "config":
+        return enc.config(k, 0)
+    return None
+
+
 class LoopbackBus:
     """A python-can-like bus (send, recv, shutdown) carrying the harness, M agent nodes and the faults."""
 
@@ -159,31 +191,10 @@ class LoopbackBus:
         self._queue(protocol.Frame.from_can(msg), HARNESS)
 
     def _babble_frame(self, ident: int) -> protocol.Frame:
-        n = 64 if self.fd else 8
-        return protocol.Frame(ident, bytes(self.rng.integers(0, 256, n, dtype=np.uint8)), self.fd)
+        return babble_frame(self.rng, ident, self.fd)
 
     def _spoof_frame(self, ident: int) -> protocol.Frame | None:
-        """A well-formed frame of identifier ident (the C codec, with the spoofer's own alive counters)."""
-        typ, src = self.classes.get(ident, ("", 0))
-        k = int(self.now / self.Ts + 1e-9)
-        enc, kind = self.spoof_enc, ("fd" if self.fd else "classic")
-        n = self.drive.n
-        tmax = float(np.max(self.drive.T_max_Nm))
-        if typ == "sync":
-            return enc.sync(k + 1)
-        if typ == "meas":
-            return enc.meas(kind, k, 0.0, 0.0, 0.0, [0.0] * n)[0]
-        if typ == "setpoint":
-            return enc.setpoint(kind, src, k, [tmax] * n)[0]
-        if typ == "seq":
-            return enc.seq(kind, src, k, 1, [1.0] * 64)[0]
-        if typ in ("fault", "trip"):
-            return enc.fault(src, k, 0, 0, trip=(typ == "trip"))
-        if typ == "status":
-            return enc.status(src, k, 0, {})
-        if typ == "config":
-            return enc.config(k, 0)
-        return None
+        return spoof_frame(self.spoof_enc, self.classes, ident, int(self.now / self.Ts + 1e-9), self.fd, self.drive)
 
     def _fire(self, what: str, f: Fault) -> None:
         a = f.agent - 1
