@@ -10,6 +10,8 @@ one of sample 200 (the process is started in the slack just before CONFIG(100), 
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,7 +29,11 @@ pytestmark = pytest.mark.hil
 DETECT_SAMPLES = 2
 
 
-def test_kill_agent_is_detected_the_live_agent_goes_on_and_the_killed_one_rejoins(in_vm: bool,
+def _samples(col: Any) -> list[int]:
+    return [int(k) for k in np.nonzero(np.asarray(col) != 0)[0]]
+
+
+def test_kill_agent_is_detected_the_live_agent_goes_on_and_the_killed_one_rejoins(in_vm: bool, hil_out: Path,
                                                                                   report: dict[str, Any]) -> None:
     Ts = 0.1 if in_vm else 0.01
     period = int(native.limits()["proto_config_period"])
@@ -37,16 +43,30 @@ def test_kill_agent_is_detected_the_live_agent_goes_on_and_the_killed_one_rejoin
     spec = "kill-agent:2@0.5+0.5"
     cfg = SimConfig(scenario="set3", duration_s=steps * Ts, Ts_s=Ts, plant="linear", motors=4, agents=2,
                     iterations=3, faults=[parse_fault(spec)])
-    result = run_bus(cfg, BusConfig(fd=True, timing="realtime"))
+    out = hil_out / "kill-agent"
+    out.mkdir(parents=True, exist_ok=True)
+    result = run_bus(cfg, BusConfig(fd=True, timing="realtime", logs=[str(out / "kill-agent.asc")],
+                                    agent_log_dir=str(out)))
     t = result.trace
     s = summarize(t)
+    entry = s["fault_injection"][0]
+    # what happened, written before the checks (the VM run is slow; a failure must say where)
+    seen = {"samples_without_setpoint": entry.get("samples_without_setpoint"),
+            "no_setpoint_samples": {m: _samples(t.extra[f"drive.no_setpoint.m{m}"]) for m in range(1, 5)},
+            "deadline_miss_samples": _samples(t.extra["bus.deadline_miss"]),
+            "deadline_misses_by_agent": s["deadline_misses_by_agent"], "overruns": s["overruns"],
+            "late_frames": s["late_frames"], "agent_status": s["agent_status"], "fault_list": s["fault_list"],
+            "frames_rejected": s["frames_rejected"], "socketcan_faults": s.get("socketcan_faults"),
+            "fault_injection": s["fault_injection"], "agent_exit_codes": s["agent_exit_codes"],
+            "round_trip_us": s["round_trip_us"], "wall_time_s": s["wall_time_s"]}
+    (out / "seen.json").write_text(json.dumps(seen, indent=1, default=str) + "\n")
     assert result.agent_failures == [], result.agent_failures
     assert result.agent_exit_codes == {1: 0, 2: 0}, result.agent_exit_codes   # the restarted one too, at SIGTERM
     assert s["violations"] == 0 and s["constraint_violations"] == 0
     sc = s["socketcan_faults"]
     assert sc["counts"]["killed"] == 1 and sc["counts"]["restarted"] == 1, sc
     assert [(a["action"], a["sample"]) for a in sc["actions"]] == [("kill", k_kill), ("restart", k_restart)]
-    (entry,) = s["fault_injection"]
+    assert len(s["fault_injection"]) == 1
     assert entry["spec"] == spec and entry["injected_at_s"] == pytest.approx(k_kill * Ts)
     # the live agent 1 says so: FAULT AGENT_SILENT naming agent 2 (detail 1: 0-based id) within 2 samples
     silent = [f for f in s["fault_list"] if f["source"] == "agent 1" and f["code"] == "agent_silent"]
