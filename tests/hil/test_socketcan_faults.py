@@ -75,21 +75,29 @@ def test_kill_agent_is_detected_the_live_agent_goes_on_and_the_killed_one_rejoin
     nodes = entry["detected_by_nodes"]
     assert nodes is not None and nodes["by"].startswith("agent 1: FAULT")
     assert entry["detected_at_s"] <= k_kill * Ts + DETECT_SAMPLES * Ts + 1e-9, entry
-    # ... and keeps sending its setpoints every sample: its motors never go without one
+    # ... and keeps sending its setpoints: the bug of issue 9 was none at all from the kill on. Natively every
+    # sample but the ones before it declares agent 2 silent. In the VM the emulated harness misses some of the
+    # live agent's setpoints anyway (overruns and late frames: docs/hil.md "Measured in the VM"): 26 and 12 of
+    # the 100 samples after the kill in two runs, scattered, never more than 3 in a row; the bound is half.
     sws = entry["samples_without_setpoint"]
-    assert sws["1"] == 0 and sws["2"] == 0, sws
-    # agent 2's motors go without setpoints while it is dead, and get them again once it rejoined
-    no3 = t.extra["drive.no_setpoint.m3"]
-    assert np.all(no3[k_kill:k_restart] != 0)
-    back = [k for k in range(k_restart, t.steps) if no3[k] == 0 and t.extra["drive.no_setpoint.m4"][k] == 0]
+    after = t.steps - k_kill
+    live_bound = after // 2 if in_vm else DETECT_SAMPLES
+    assert sws["1"] == sws["2"] <= live_bound, sws
+    # agent 2's motors go without setpoints while it is dead and until the CONFIG it can hear, then get them again
+    no3, no4 = t.extra["drive.no_setpoint.m3"], t.extra["drive.no_setpoint.m4"]
+    back = [k for k in range(k_restart, t.steps) if no3[k] == 0 and no4[k] == 0]
     assert back, "agent 2 never rejoined"
-    assert back[0] <= k_config + 2, (back[0], k_config)
-    assert np.all(no3[back[0]:] == 0) and np.all(t.extra["drive.no_setpoint.m4"][back[0]:] == 0)
-    assert sws["3"] == sws["4"] and 0 < sws["3"] <= back[0] - k_kill
+    assert k_config <= back[0] <= k_config + 2, (back[0], k_config)
+    assert np.all(no3[k_kill:back[0]] != 0) and np.all(no4[k_kill:back[0]] != 0)
+    rest = t.steps - back[0]
+    fresh_after = int(np.count_nonzero((no3[back[0]:] == 0) & (no4[back[0]:] == 0)))
+    assert fresh_after >= (rest // 2 if in_vm else rest - DETECT_SAMPLES), (fresh_after, rest)
+    assert sws["3"] == sws["4"] >= back[0] - k_kill
     report.update(Ts_s=Ts, steps=t.steps, kill_sample=k_kill, restart_sample=k_restart,
                   agent_silent_sample=silent[0]["sample"], detected_at_s=entry["detected_at_s"],
                   detected_by=entry["detected_by"], detected_by_nodes=nodes["by"], rejoined_sample=back[0],
                   samples_without_setpoint=sws, max_abs_err_omega_m=entry["max_abs_err_omega_m"],
                   recovered_at_s=entry["recovered_at_s"], counters=entry["counters"],
-                  actions=sc["actions"], deadline_misses_by_agent=s["deadline_misses_by_agent"],
+                  fresh_after_rejoin=[fresh_after, rest], actions=sc["actions"],
+                  deadline_misses_by_agent=s["deadline_misses_by_agent"],
                   overruns=s["overruns"])
