@@ -77,8 +77,8 @@ def test_kill_agent_is_detected_the_live_agent_goes_on_and_the_killed_one_rejoin
     assert entry["detected_at_s"] <= k_kill * Ts + DETECT_SAMPLES * Ts + 1e-9, entry
     # ... and keeps sending its setpoints: the bug of issue 9 was none at all from the kill on. Natively every
     # sample but the ones before it declares agent 2 silent. In the VM the emulated harness misses some of the
-    # live agent's setpoints anyway (overruns and late frames: docs/hil.md "Measured in the VM"): 26 and 12 of
-    # the 100 samples after the kill in two runs, scattered, never more than 3 in a row; the bound is half.
+    # live agent's setpoints anyway (overruns and late frames: docs/hil.md "Measured in the VM"): 26, 12 and 4 of
+    # the 105 samples from the kill on in three runs, scattered, never more than 3 in a row; the bound is half.
     sws = entry["samples_without_setpoint"]
     after = t.steps - k_kill
     live_bound = after // 2 if in_vm else DETECT_SAMPLES
