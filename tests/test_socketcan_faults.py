@@ -105,8 +105,11 @@ def test_spoof_and_babble_come_from_a_second_node_the_harness_hears() -> None:
         rx = protocol.Receiver()
         for k in range(5):
             inj.at_sample(k)
-        got = [harness.recv(1.0) for _ in range(3)]
-        assert all(m is not None and m.arbitration_id == sp2 for m in got)
+        got: list[can.Message] = []
+        for _ in range(3):
+            m = harness.recv(1.0)
+            assert m is not None and m.arbitration_id == sp2
+            got.append(m)
         verdicts = [rx.accept(protocol.Frame.from_can(m), current_sample=2 + i) for i, m in enumerate(got)]
         assert [v for v, _ in verdicts] == ["ok"] * 3   # well-formed: CRC, counter, the sample of its time
         msg = verdicts[0][1]
