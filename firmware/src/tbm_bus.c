@@ -396,14 +396,16 @@ static void on_nmt(tbm_bus_node_t *n, const tbm_can_frame_t *f)
         const uint32_t hash = n->config_hash;
         /* a latched trip survives the reset: only a RESET frame with a reason ends it (docs/safety.md);
          * so do the trip rule's rated torques and latched causes */
-        const tbm_superv_config_t rule_cfg = n->rule_cfg;
-        const tbm_superv_t rule = n->rule;
+        tbm_superv_config_t rule_cfg;
+        tbm_superv_t rule;
         const uint8_t stop = n->stop;
         const uint16_t trip_code = n->trip_code;
         const uint32_t stop_start_us = n->stop_start_us;
         const uint32_t stop_sent_us = n->stop_sent_us;
         tbm_real_t stop_from_Nm[TBM_MAX_MOTORS];
         memcpy(stop_from_Nm, n->stop_from_Nm, sizeof(stop_from_Nm));
+        rule_cfg = n->rule_cfg;
+        rule = n->rule;
         info = n->info;
         set = n->set;
         plan = n->tx.plan;
