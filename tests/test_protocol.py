@@ -506,15 +506,23 @@ def test_worst_case_bounds_real_frames() -> None:
 
 
 def test_frames_per_sample_and_load() -> None:
-    fr = busload.frames_per_sample(4, 2, 10, 3, fd=False)
+    fr = busload.frames_per_sample(4, 2, 10, 3, fd=False, canopen=False)
     counts = {f.name: f.count for f in fr}
     assert counts == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 4, "SEQ": 3 * 2 * 10, "SETPOINT": 2, "STATUS": 2}
     bits = 95 + 68 * 135 + 0.01 * 135
-    assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M) == pytest.approx(100 * bits / 1e6 / 0.01)
-    assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_500K) == pytest.approx(2 * 100 * bits / 1e6 / 0.01)
+    assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M, canopen=False) == pytest.approx(100 * bits / 1e6 / 0.01)
+    assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_500K, canopen=False) == \
+        pytest.approx(2 * 100 * bits / 1e6 / 0.01)
+    # the CANopen profile (the default) adds the CiA 301 SYNC (1 byte: the counter), the NMT start per
+    # CONFIG (2 bytes) and each agent's heartbeat (1 byte) every 100 ms: 0.2 a sample for M = 2 at 10 ms
+    co = {f.name: (f.length, f.count) for f in busload.frames_per_sample(4, 2, 10, 3, fd=False)}
+    assert {k: co[k] for k in ("CO_SYNC", "NMT", "HEARTBEAT")} == {
+        "CO_SYNC": (1, 1), "NMT": (2, 0.01), "HEARTBEAT": (1, pytest.approx(0.2))}
+    assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M) == pytest.approx(
+        100 * (bits + 1.2 * busload.classic_frame_bits(1) + 0.01 * busload.classic_frame_bits(2)) / 1e6 / 0.01)
     fd: dict[str, float] = {}
     lengths: dict[str, set[int]] = {}
-    for f in busload.frames_per_sample(32, 16, 10, 3, fd=True):   # a message may come in several lengths
+    for f in busload.frames_per_sample(32, 16, 10, 3, fd=True, canopen=False):   # several lengths a message
         fd[f.name] = fd.get(f.name, 0) + f.count
         lengths.setdefault(f.name, set()).add(f.length)
     assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 2, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
@@ -539,7 +547,7 @@ def test_frames_per_sample_and_load() -> None:
         # a sample with CONFIG (k = 100) carries one CONFIG frame; the model counts its mean 1/100
         config_s = bus.frame_time_s(8, False)
         assert busload.frames_load_pct(frames, 0.01, bus) == pytest.approx(
-            busload.load_pct(4, 2, 10, 3, bus) + 100 * (1 - 0.01) * config_s / 0.01, rel=1e-12)
+            busload.load_pct(4, 2, 10, 3, bus, canopen=False) + 100 * (1 - 0.01) * config_s / 0.01, rel=1e-12)
         msgs = [f.to_can() for f in frames]   # python-can messages work as well
         assert busload.frames_load_pct(msgs, 0.01, bus) == pytest.approx(busload.frames_load_pct(frames, 0.01, bus))
     # more iterations, more load; FD carries more for less
@@ -554,7 +562,7 @@ def test_busload_cli_table() -> None:
     assert r.returncode == 0, r.stderr
     rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [int(row.split("|")[1]) for row in rows] == [4, 8, 16, 32]
-    assert "92.8 %" in rows[0]   # n = 4 at 1 Mbit/s, checked by hand in test_frames_per_sample_and_load
+    assert "93.6 %" in rows[0]   # n = 4 at 1 Mbit/s, checked in test_frames_per_sample_and_load
 
 
 def test_critical_path_model() -> None:

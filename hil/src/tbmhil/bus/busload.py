@@ -185,9 +185,26 @@ def native_limit(name: str) -> int:
     return int(native.limits()[name])
 
 
+def canopen_frames(agents: int, Ts_s: float, heartbeat_ms: int) -> list[FrameClass]:
+    """The CANopen profile's own frames per sample (docs/protocol.md, "CANopen"), packed by the C library:
+    the CiA 301 SYNC with its counter every sample, the NMT start before every CONFIG, every agent's
+    heartbeat every heartbeat_ms (0: none), all classic."""
+    from ..control import native
+    out = [FrameClass("CO_SYNC", len(native.pack_co_sync(native.co_sync_counter(1)).data), False, 1),
+           FrameClass("NMT", len(native.pack_nmt(native.NMT_START, 0).data), False,
+                      1.0 / native_limit("proto_config_period"))]
+    if heartbeat_ms > 0:
+        out.append(FrameClass("HEARTBEAT", len(native.pack_heartbeat(2, "operational").data), False,
+                              agents * Ts_s * 1e3 / heartbeat_ms))
+    return out
+
+
 def frames_per_sample(n: int, agents: int, blocks: int, iterations: int, fd: bool,
-                      status_period: int = 1, aggregate: bool = False) -> list[FrameClass]:
-    """The frames of one sample of the protocol (see the module comment); aggregate: seq_aggregate = 1."""
+                      status_period: int = 1, aggregate: bool = False, *, canopen: bool = True,
+                      Ts_s: float = 0.01, heartbeat_ms: int = _schema.CANOPEN_HEARTBEAT_DEFAULT_MS) -> list[FrameClass]:
+    """The frames of one sample of the protocol (see the module comment); aggregate: seq_aggregate = 1;
+    canopen: the CANopen profile (the default), whose SYNC, NMT and heartbeat frames come on top
+    (canopen_frames; Ts_s, heartbeat_ms: the heartbeats' rate)."""
     if n < 1 or blocks < 1 or iterations < 0:
         raise ValueError("need n >= 1, blocks >= 1, iterations >= 0")
     own = agent_motors(n, agents)
@@ -207,6 +224,8 @@ def frames_per_sample(n: int, agents: int, blocks: int, iterations: int, fd: boo
     # agent a sends its page in the samples k with (k + a) mod status_period = 0 (tbm_bus.c): at most
     # ceil(M / status_period) pages in one sample
     out.append(FrameClass("STATUS", STATUS_LEN, False, -(-agents // status_period)))
+    if canopen:
+        out += canopen_frames(agents, Ts_s, heartbeat_ms)
     return out
 
 
@@ -215,19 +234,21 @@ def sample_time_s(frames: Iterable[FrameClass], bus: Bus) -> float:
 
 
 def load_pct(n: int, agents: int, blocks: int, iterations: int, bus: Bus, Ts_s: float = 0.01,
-             status_period: int = 1, aggregate: bool = False) -> float:
-    """Worst-case bus load of the protocol in % of the sample time."""
-    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_period, aggregate)
+             status_period: int = 1, aggregate: bool = False, canopen: bool = True) -> float:
+    """Worst-case bus load of the protocol in % of the sample time (canopen: with the CANopen profile's
+    frames, the default)."""
+    fr = frames_per_sample(n, agents, blocks, iterations, bus.fd, status_period, aggregate, canopen=canopen,
+                           Ts_s=Ts_s)
     return 100.0 * sample_time_s(fr, bus) / Ts_s
 
 
 def iterations_fit(n: int, agents: int, blocks: int, bus: Bus, Ts_s: float = 0.01, limit_pct: float = 100.0,
-                   status_period: int = 1, aggregate: bool = False) -> int:
+                   status_period: int = 1, aggregate: bool = False, canopen: bool = True) -> int:
     """The largest `iterations` (p) with load <= limit_pct (0 if not even p = 0 fits; capped at the SEQ
     field's TBM_PROTO_MAX_ITERATIONS)."""
     best = -1
     for p in range(0, _schema.PROTO_MAX_ITERATIONS + 1):
-        if load_pct(n, agents, blocks, p, bus, Ts_s, status_period, aggregate) <= limit_pct:
+        if load_pct(n, agents, blocks, p, bus, Ts_s, status_period, aggregate, canopen) <= limit_pct:
             best = p
     return max(best, 0)
 
@@ -265,7 +286,7 @@ def agents_of(n: int, per_agent: int) -> int:
 
 
 def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: int = 3, Ts_s: float = 0.01,
-          status_period: int = 1, aggregate: bool = False, per_agent: int = 2) -> str:
+          status_period: int = 1, aggregate: bool = False, per_agent: int = 2, canopen: bool = True) -> str:
     """Markdown table: M = n/per_agent agents, frames per sample and worst-case load for the three buses."""
     head = ("| n | M | SEQ values/agent | classic frames/sample | 500 kbit/s | 1 Mbit/s | FD frames/sample "
             "(FD + classic) | FD 1/5 Mbit/s | max p at 100 % (500k / 1M / FD) |")
@@ -273,14 +294,14 @@ def table(motors: Sequence[int] = (4, 8, 16, 32), blocks: int = 10, iterations: 
     for n in motors:
         M = agents_of(n, per_agent)
         own = agent_motors(n, M)
-        cl = frames_per_sample(n, M, blocks, iterations, False, status_period, aggregate)
-        fd = frames_per_sample(n, M, blocks, iterations, True, status_period, aggregate)
+        cl = frames_per_sample(n, M, blocks, iterations, False, status_period, aggregate, canopen=canopen, Ts_s=Ts_s)
+        fd = frames_per_sample(n, M, blocks, iterations, True, status_period, aggregate, canopen=canopen, Ts_s=Ts_s)
         n_cl = sum(f.count for f in cl)
         n_fd = sum(f.count for f in fd if f.fd)
         n_fdc = sum(f.count for f in fd if not f.fd)
         loads = [100.0 * sample_time_s(cl, b) / Ts_s for b in (CLASSIC_500K, CLASSIC_1M)]
         load_fd = 100.0 * sample_time_s(fd, FD_1M_5M) / Ts_s
-        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_period, aggregate) for b in BUSES]
+        pmax = [iterations_fit(n, M, blocks, b, Ts_s, 100.0, status_period, aggregate, canopen) for b in BUSES]
         nz = "/".join(str(seq_values(k, blocks, aggregate)) for k in sorted(set(own)))
         lines.append(f"| {n} | {M} | {nz} | {n_cl:g} | {loads[0]:.1f} % | {loads[1]:.1f} % | "
                      f"{n_fd + n_fdc:g} ({n_fd:g} + {n_fdc:g}) | {load_fd:.1f} % | {pmax[0]} / {pmax[1]} / {pmax[2]} |")
@@ -366,6 +387,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ts", type=float, default=0.01, help="sample time, s (default 0.01)")
     ap.add_argument("--status-period", type=int, default=1,
                     help="the setting status_period: samples between two STATUS pages of an agent (default 1)")
+    ap.add_argument("--legacy", action="store_true",
+                    help="the legacy identifier plan: without the CANopen profile's CiA 301 SYNC, NMT and "
+                         "heartbeat frames (can_profile = legacy)")
     ap.add_argument("--aggregate", action="store_true",
                     help="the setting seq_aggregate = 1: SEQ carries the first block per motor and block means")
     ap.add_argument("--critical-path", action="store_true",
@@ -396,14 +420,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.table:
         print(f"Worst-case bus load, N = {args.blocks} blocks, p = {args.iterations} iterations, "
               f"Ts = {args.ts * 1e3:g} ms, status_period = {args.status_period}"
-              f"{', seq_aggregate = 1' if args.aggregate else ''}:\n")
+              f"{', seq_aggregate = 1' if args.aggregate else ''}"
+              f"{', legacy plan' if args.legacy else ', CANopen profile (CiA 301 SYNC, NMT, heartbeats 100 ms)'}:\n")
         print(table(args.motors, args.blocks, args.iterations, args.ts, args.status_period, args.aggregate,
-                    args.per_agent))
+                    args.per_agent, not args.legacy))
         return 0
     for n in args.motors:
         M = agents_of(n, args.per_agent)
         for b in BUSES:
-            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_period, args.aggregate)
+            fr = frames_per_sample(n, M, args.blocks, args.iterations, b.fd, args.status_period, args.aggregate,
+                                   canopen=not args.legacy, Ts_s=args.ts)
             print(f"n={n} M={M} {b.name}: " + ", ".join(f"{f.name} {f.count:g}" for f in fr) +
                   f" -> {100.0 * sample_time_s(fr, b) / args.ts:.1f} %")
     return 0
