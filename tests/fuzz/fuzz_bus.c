@@ -202,8 +202,21 @@ static void check_setpoints(int i, const tbm_msg_t *msg)
 static void check_output(int i, const tbm_can_frame_t *f)
 {
     tbm_msg_t msg;
-    const tbm_rx_class_t v = tbm_proto_decode(&obs_rx[i], f, nodes[i].sample, &msg);
-    int k;
+    tbm_rx_class_t v;
+    int k, co_node = 0;
+    const tbm_co_frame_t co = tbm_canopen_classify(f->id, &co_node);
+    if (co == TBM_CO_FRAME_HEARTBEAT || co == TBM_CO_FRAME_EMCY) {
+        /* the node's own CANopen services (tbm_canopen.h): its own node-ID, a 1-byte state or an
+         * 8-byte EMCY, classic; the canopen master sees the rest (tests/test_canopen.py) */
+        if (co_node != (int)nodes[i].nmt.node_id || f->fd != 0u ||
+            f->len != (co == TBM_CO_FRAME_HEARTBEAT ? 1u : 8u)) {
+            fprintf(stderr, "fuzz_bus: CANopen frame 0x%03x len %u fd %u of node %d\n", (unsigned)f->id,
+                    (unsigned)f->len, (unsigned)f->fd, (int)nodes[i].nmt.node_id);
+            fail(i, "the node sent a CANopen service frame outside its own node-ID or of a wrong length");
+        }
+        return;
+    }
+    v = tbm_proto_decode(&obs_rx[i], f, nodes[i].sample, &msg);
     if (v != TBM_RX_OK) {
         fprintf(stderr, "fuzz_bus: frame 0x%03x len %u fd %u: %s\n", (unsigned)f->id, (unsigned)f->len,
                 (unsigned)f->fd, tbm_rx_class_str(v));
@@ -931,6 +944,19 @@ static void reset_input(int c)
     busq_count = 0;
     hist_count = 0;
     hist_next = 0;
+    {
+        /* the supervisor's NMT start (CANopen profile): a pre-operational node takes no PDO, so
+         * without it no input would reach a sample; an input may still stop or reset the nodes */
+        tbm_can_frame_t start;
+        if (tbm_canopen_pack_nmt((uint8_t)TBM_CO_NMT_START, 0, &start) != 1) {
+            die("tbm_canopen_pack_nmt", c, TBM_ERR_STATE);
+        }
+        for (i = 0; i < M; ++i) {
+            after_call(i, tbm_bus_on_frame(&nodes[i], &start, now_us));
+        }
+        busq_head = 0;
+        busq_count = 0;
+    }
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
