@@ -9,6 +9,14 @@
 
 #include "tbm/tbm_types.h"
 
+/* Keeps a kernel out of its caller where inlining it would spill the kernel's registers (the
+ * caller's own live values); a hint only, so other compilers may ignore it. */
+#if defined(__GNUC__)
+#define TBM_NOINLINE __attribute__((noinline))
+#else
+#define TBM_NOINLINE
+#endif
+
 /* y = A x + b: A has `rows` rows of `cols` entries, row r starting at a + r * lda; x has cols
  * entries, b and y have rows (y may be b). The online kernel of the QP gradient and
  * of the agent's gradient maps. */

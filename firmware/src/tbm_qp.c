@@ -646,6 +646,91 @@ static void fgm_update(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
     } while (++y != end);
 }
 
+/* The projected step and the momentum of one variable, fgm_update()'s expressions, given its
+ * gradient a: returns the new y; z_prev takes z. */
+static inline tbm_real_t fgm_one(tbm_real_t a, tbm_real_t y, tbm_real_t st, tbm_real_t lo, tbm_real_t hi,
+                                 tbm_real_t beta, tbm_real_t *z_prev)
+{
+    const tbm_real_t z = clamp(y - st * a, lo, hi);
+    const tbm_real_t yn = z + beta * (z - *z_prev);
+    *z_prev = z;
+    return yn;
+}
+
+/* One accelerated iteration in the diagonal metric for H = A (x) 1 1' + B (x) I_2 with a
+ * tridiagonal B (m = 2, bw = 1: two own motors per agent and the move penalty's first
+ * differences, the default layouts): t = A s, then one pass over the blocks that forms a block's
+ * two gradient entries (gradient_tridiag2()'s sums in its order), takes the projected step and
+ * the momentum (fgm_update()'s expressions) and sums the block's new y for the next t. The old y
+ * of blocks b - 1, b and b + 1 are held in registers, so y is updated in place and g is never
+ * stored: the iterates of gradient() then fgm_update() to the bit, without the second pass, the
+ * stores and loads of g and the separate block sums. Not inlined into solve(), whose register
+ * pressure would spill the pass to the stack. s: the block sums of y on entry, of the new y on
+ * return. nb >= 2. */
+static TBM_NOINLINE void fgm_iterate_tridiag2(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_real_t *ub,
+                                              tbm_real_t beta, const tbm_real_t *f, tbm_real_t *s, tbm_real_t *y,
+                                              tbm_real_t *z_prev)
+{
+    const int nb = c->kron_nb;
+    const long rs = (long)nb + 1;      /* from B_(b, b) to B_(b + 1, b + 1) */
+    const tbm_real_t *row = c->kron_b; /* &B_(b, b) */
+    const tbm_real_t *st = c->step;
+    tbm_real_t t[TBM_MAX_BLOCKS];
+    const tbm_real_t *tp = t;
+    const tbm_real_t *const ylast = y + 2 * (nb - 1); /* the last block */
+    tbm_real_t yl0, yl1;                              /* block b - 1 (old y) */
+    tbm_real_t y0 = y[0], y1 = y[1];                  /* block b (old y) */
+    tbm_real_t yr0 = y[2], yr1 = y[3];                /* block b + 1 (old y) */
+    tbm_real_t a0, a1, n0, n1;
+    tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
+    a0 = *f++ + *tp;
+    a1 = *f++ + *tp++;
+    a0 += row[0] * y0;
+    a1 += row[0] * y1;
+    a0 += row[1] * yr0;
+    a1 += row[1] * yr1;
+    n0 = fgm_one(a0, y0, *st++, *lb++, *ub++, beta, z_prev++);
+    n1 = fgm_one(a1, y1, *st++, *lb++, *ub++, beta, z_prev++);
+    *y++ = n0;
+    *y++ = n1;
+    *s++ = n0 + n1;
+    while (y != ylast) {
+        const tbm_real_t tb = *tp++;
+        yl0 = y0;
+        yl1 = y1;
+        y0 = yr0;
+        y1 = yr1;
+        yr0 = y[2];
+        yr1 = y[3];
+        row += rs;
+        a0 = *f++ + tb;
+        a1 = *f++ + tb;
+        a0 += row[-1] * yl0;
+        a1 += row[-1] * yl1;
+        a0 += row[0] * y0;
+        a1 += row[0] * y1;
+        a0 += row[1] * yr0;
+        a1 += row[1] * yr1;
+        n0 = fgm_one(a0, y0, *st++, *lb++, *ub++, beta, z_prev++);
+        n1 = fgm_one(a1, y1, *st++, *lb++, *ub++, beta, z_prev++);
+        *y++ = n0;
+        *y++ = n1;
+        *s++ = n0 + n1;
+    }
+    row += rs;
+    a0 = f[0] + *tp;
+    a1 = f[1] + *tp;
+    a0 += row[-1] * y0;
+    a1 += row[-1] * y1;
+    a0 += row[0] * yr0;
+    a1 += row[0] * yr1;
+    n0 = fgm_one(a0, yr0, st[0], lb[0], ub[0], beta, &z_prev[0]);
+    n1 = fgm_one(a1, yr1, st[1], lb[1], ub[1], beta, &z_prev[1]);
+    y[0] = n0;
+    y[1] = n1;
+    *s = n0 + n1;
+}
+
 /* Block metric (tbm_qp.h): with a_i = v_i - ub_i and b_i = v_i - lb_i, clamp(v_i - rho, lb_i, ub_i)
  * = v_i - clamp(rho, a_i, b_i), so F(rho) = rho + r sum_i clamp(rho, a_i, b_i): increasing
  * (1 + r m > 0: P_b positive definite), linear between its breakpoints {a_i, b_i} and of slope 1
@@ -900,6 +985,14 @@ static tbm_err_t solve(const tbm_qp_cache_t *c, const tbm_real_t *lb, const tbm_
         for (k = 0; k < iterations; ++k) {
             gradient(c, work->y, f, work->g);
             fgm_update_block(c, lb, ub, beta, work->g, work->y, work->z_prev);
+        }
+    } else if (c->kron_m == 2 && c->kron_bw == 1) {
+        tbm_real_t s[TBM_MAX_BLOCKS]; /* block sums of y */
+        for (i = 0; i < c->kron_nb; ++i) {
+            s[i] = work->y[2 * i] + work->y[2 * i + 1];
+        }
+        for (k = 0; k < iterations; ++k) {
+            fgm_iterate_tridiag2(c, lb, ub, beta, f, s, work->y, work->z_prev);
         }
     } else {
         for (k = 0; k < iterations; ++k) {
