@@ -678,9 +678,9 @@ static TBM_NOINLINE void fgm_iterate_tridiag2(const tbm_qp_cache_t *c, const tbm
     tbm_real_t t[TBM_MAX_BLOCKS];
     const tbm_real_t *tp = t;
     const tbm_real_t *const ylast = y + 2 * (nb - 1); /* the last block */
-    tbm_real_t yl0, yl1;                              /* block b - 1 (old y) */
-    tbm_real_t y0 = y[0], y1 = y[1];                  /* block b (old y) */
-    tbm_real_t yr0 = y[2], yr1 = y[3];                /* block b + 1 (old y) */
+    tbm_real_t yl0, yl1;               /* block b - 1 (old y) */
+    tbm_real_t y0 = y[0], y1 = y[1];   /* block b (old y) */
+    tbm_real_t yr0 = y[2], yr1 = y[3]; /* block b + 1 (old y) */
     tbm_real_t a0, a1, n0, n1;
     tbm_la_gemv(c->kron_a, nb, nb, nb, s, zero_blocks, t);
     a0 = *f++ + *tp;
