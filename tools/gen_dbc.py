@@ -79,6 +79,7 @@ OMEGA_P_FACTOR = _factor("omega_p")
 LOAD_FACTOR = _factor("load")
 Z_FACTOR = _factor("z")
 SETPOINT_FACTOR = _factor("setpoint")
+DRIVE_TORQUE_FACTOR = _factor("drive_torque")
 
 # Value tables: the C enums, in their order (tbm_fault_t, tbm_mode_t)
 FAULT_CODES = [v.name for v in SCHEMA.enum("fault").values]
@@ -198,19 +199,28 @@ def reset_signals() -> list[Sig]:
 
 
 def meas_signals(fd: bool) -> list[Sig]:
-    chunks = (3 + MAX_MOTORS + VALUES_FD - 1) // VALUES_FD if fd else 2 + MAX_MOTORS // 2
+    """MEAS: omega_m, reference, T_L, then per motor i its pinion speed and its drive's measured
+    torque (interleaved, so that the first values of any n sit where the DBC of TBM_MAX_MOTORS
+    motors puts them: a right-sized last chunk just ends early)."""
+    values = 3 + 2 * MAX_MOTORS
+    chunks = (values + VALUES_FD - 1) // VALUES_FD if fd else 2 + MAX_MOTORS
     chunk = Sig("Chunk", 24, 8, multiplexer=True, raw_max=chunks - 1,
-                comment=("Chunk index. Classic: 0 = omega_m, reference; 1 = T_L; 2 + c = omega_p[2c], "
-                         "omega_p[2c+1]. FD: the values omega_m, reference, T_L, omega_p[0..] in this order, "
-                         "30 per chunk."))
+                comment=("Chunk index. Classic: 0 = omega_m, reference; 1 = T_L; 2 + i = omega_p[i], "
+                         "drive torque[i]. FD: the values omega_m, reference, T_L, omega_p[0], "
+                         "drive torque[0], omega_p[1], ... in this order, 30 per chunk."))
     wm = dict(signed=True, factor=OMEGA_M_FACTOR, unit="rad/s")
     wp = dict(signed=True, factor=OMEGA_P_FACTOR, unit="rad/s")
     tl = dict(signed=True, factor=LOAD_FACTOR, unit="N.m")
+    td = dict(signed=True, factor=DRIVE_TORQUE_FACTOR, unit="N.m", values=((-32768, "NotMeasured"),))
     order: list[tuple[str, dict[str, object], str]] = [
         ("OmegaM", wm, "Measured cutterhead speed omega_m."),
         ("OmegaRef", wm, "Reference omega_m^r from the optimisation layer."),
         ("LoadTorque", tl, "Measured load torque T_L on the cutterhead (opposes the rotation)."),
-    ] + [(f"OmegaP{i}", wp, f"Measured pinion speed omega_p,{i} (motor {i}).") for i in range(MAX_MOTORS)]
+    ]
+    for i in range(MAX_MOTORS):
+        order += [(f"OmegaP{i}", wp, f"Measured pinion speed omega_p,{i} (motor {i})."),
+                  (f"DriveTorque{i}", td, f"Measured torque of motor {i}'s drive (its actual torque, what the "
+                                          "nodes' trip rule checks); raw -32768: not measured.")]
     sigs = head() + [chunk]
     if fd:
         for g, (name, kw, com) in enumerate(order):
@@ -218,7 +228,7 @@ def meas_signals(fd: bool) -> list[Sig]:
             sigs.append(Sig(name, 32 + 16 * j, 16, mux=c, comment=com, **kw))  # type: ignore[arg-type]
     else:
         placed = [(0, 0, order[0]), (0, 1, order[1]), (1, 0, order[2])]
-        placed += [(2 + i // 2, i % 2, order[3 + i]) for i in range(MAX_MOTORS)]
+        placed += [(2 + (g - 3) // 2, (g - 3) % 2, order[g]) for g in range(3, values)]
         for c, j, (name, kw, com) in placed:
             sigs.append(Sig(name, 32 + 16 * j, 16, mux=c, comment=com, **kw))  # type: ignore[arg-type]
     return sigs

@@ -382,7 +382,7 @@ def render_python(s: Schema) -> str:
         "",
         "@dataclass(frozen=True)",
         "class Field:",
-        '    """A struct member: kind (int, double, real, uint8, uint16, uint32, long, enum, pointer, opaque,',
+        '    """A struct member: kind (int, double, real, uint8, uint16, uint32, uint64, long, enum, pointer, opaque,',
         '    struct), the member struct\'s ABI id (kind struct) and the array sizes (outermost first)."""',
         "",
         "    name: str",

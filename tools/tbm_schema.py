@@ -362,7 +362,7 @@ def load(path: Path = SCHEMA_PATH, include_dir: Path = INCLUDE_DIR) -> Schema:
 
 _COMMENT = re.compile(r"/\*.*?\*/|//[^\n]*", re.S)
 _BASIC = {"int": "int", "double": "double", "tbm_real_t": "real", "uint8_t": "uint8", "unsigned char": "uint8",
-          "uint16_t": "uint16", "uint32_t": "uint32", "long": "long", "int16_t": "int16", "int32_t": "int32"}
+          "uint16_t": "uint16", "uint32_t": "uint32", "uint64_t": "uint64", "long": "long", "int16_t": "int16", "int32_t": "int32"}
 _DECL = re.compile(r"^(?P<type>(?:const\s+)?(?:unsigned\s+char|[A-Za-z_]\w*))\s*(?P<ptr>\*?)\s*"
                    r"(?P<name>[A-Za-z_]\w*)\s*(?P<dims>(?:\[[^\]]+\]\s*)*)$")
 _IDENT = re.compile(r"[A-Za-z_]\w*")

@@ -244,6 +244,7 @@ static const abi_field_t meas_fields[] = {
     ABI_FIELD(tbm_meas_t, omega_m_rad_s),
     ABI_FIELD(tbm_meas_t, load_Nm),
     ABI_FIELD(tbm_meas_t, omega_ref_rad_s),
+    ABI_FIELD(tbm_meas_t, drive_torque_Nm),
 };
 
 static const abi_field_t agent_solution_fields[] = {

@@ -226,6 +226,7 @@ static tbm_err_t init_rule(tbm_bus_node_t *n)
     int i;
     for (i = 0; i < n->info.n_own; ++i) {
         tmax[i] = n->info.T_max_Nm[n->info.own_motor[i]];
+        n->meas_torque_Nm[i] = (tbm_real_t)NAN; /* no MEAS yet: nothing measured */
     }
     tbm_superv_init(&n->rule);
     return tbm_superv_config_init(&n->rule_cfg, n->info.n_own, tmax);
@@ -986,8 +987,12 @@ static void trip_rule(tbm_bus_node_t *n, uint32_t now_us)
             if (isfinite(t)) {
                 n->rule_torque_Nm[i] = t; /* unknown (no or a stale TPDO): the last known torque */
             }
+        } else if (isfinite(n->meas_torque_Nm[i])) {
+            /* native drives: the measured torque of the last complete MEAS (an incomplete one
+             * keeps the one before: the last known torque, as a stale TPDO above) */
+            n->rule_torque_Nm[i] = n->meas_torque_Nm[i];
         } else {
-            n->rule_torque_Nm[i] = n->last_setpoint_Nm[i]; /* native drives: what they were told */
+            n->rule_torque_Nm[i] = n->last_setpoint_Nm[i]; /* not measured (yet): what the drive was told */
         }
     }
     /* omega_m 0: OVERSPEED is the machine supervisor's (tbm_bus.h) */
@@ -1184,6 +1189,11 @@ tbm_err_t tbm_bus_on_frame(tbm_bus_node_t *node, const tbm_can_frame_t *f, uint3
         }
     case TBM_MSG_MEAS:
         if (node->state == TBM_BUS_MEAS && tbm_proto_meas_add(&node->meas, &msg)) {
+            int i;
+            for (i = 0; i < node->info.n_own; ++i) {
+                /* the own drives' measured torques, for the trip rule at the next SYNC (NaN: not measured) */
+                node->meas_torque_Nm[i] = node->meas.meas.drive_torque_Nm[node->info.own_motor[i]];
+            }
             return begin_sample(node, now_us);
         }
         return TBM_OK;
@@ -1442,8 +1452,13 @@ tbm_err_t tbm_bus_set_rated(tbm_bus_node_t *node, int motor, tbm_real_t T_N_Nm)
             if (!(T_N_Nm > (tbm_real_t)0) || !isfinite(T_N_Nm)) {
                 return TBM_ERR_PARAM;
             }
+            tbm_real_t wire_max;
+            tbm_proto_drive_torque_range(NULL, &wire_max);
             if (T_N_Nm < node->info.T_max_Nm[motor]) {
                 return TBM_ERR_LIMITS;
+            }
+            if (!node->cia402 && !(T_N_Nm < wire_max)) {
+                return TBM_ERR_LIMITS; /* a measured torque above T_N would arrive clamped below it */
             }
             return tbm_superv_set_rated(&node->rule_cfg, i, T_N_Nm);
         }

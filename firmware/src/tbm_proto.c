@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* CAN protocol: E2E protection, chunking, counters and measurement reassembly on top of the
  * codec generated from firmware/proto/tbm.dbc (tbm_codec.c). No clock, no I/O, no heap. */
+#include <math.h>
 #include <string.h>
 
 #include "tbm/tbm_proto.h"
@@ -36,11 +37,33 @@
 #error "tbm_codec.h (the DBC) and tbm_proto.h disagree on the status pages"
 #endif
 
-/* Classic MEAS: chunk 0 omega_m, reference; chunk 1 T_L; chunk 2 + c omega_p[2c], omega_p[2c+1]. */
+/* The MEAS values in their order g: omega_m, reference, T_L (g = 0, 1, 2), then per motor i its
+ * pinion speed (g = 3 + 2i) and its drive's measured torque (g = 4 + 2i). Interleaved, so that the
+ * first 2n + 3 values of n motors sit where the DBC (of TBM_MAX_MOTORS motors) has them.
+ * Classic: chunk 0 omega_m, reference; chunk 1 T_L; chunk 2 + i omega_p[i], torque[i]. FD: the
+ * values in this order, 30 per chunk. */
 #define MEAS_CLASSIC_HEAD_CHUNKS 2
-/* FD MEAS: omega_m, reference, T_L, omega_p[0..] in this order, 30 per chunk. */
 #define MEAS_FD_HEAD_VALUES 3
-#define MEAS_MAX_MOTORS (2 * (TBM_CODEC_MEAS_MUX_VALUES - MEAS_CLASSIC_HEAD_CHUNKS))
+#define MEAS_PER_MOTOR 2
+#define MEAS_MAX_MOTORS (TBM_CODEC_MEAS_MUX_VALUES - MEAS_CLASSIC_HEAD_CHUNKS)
+
+/* Value g of a chunk: FD c * 30 + j; classic 2c + j in the head chunks, then 3 + 2 (c - 2) + j. */
+static int meas_index(int fd, int c, int j)
+{
+    if (fd) {
+        return c * TBM_PROTO_VALUES_FD + j;
+    }
+    if (c < MEAS_CLASSIC_HEAD_CHUNKS) {
+        return c * TBM_PROTO_VALUES_CLASSIC + j; /* 0, 1 | 2 */
+    }
+    return MEAS_FD_HEAD_VALUES + (c - MEAS_CLASSIC_HEAD_CHUNKS) * TBM_PROTO_VALUES_CLASSIC + j;
+}
+
+/* 1 if value g is a drive's measured torque. */
+static int meas_is_torque(int g)
+{
+    return g >= MEAS_FD_HEAD_VALUES && (g - MEAS_FD_HEAD_VALUES) % MEAS_PER_MOTOR == 1;
+}
 
 static const tbm_codec_layout_t *layout(tbm_codec_layout_id_t id)
 {
@@ -348,9 +371,9 @@ static int meas_frames(tbm_bus_kind_t kind, int n_motors)
         return -1;
     }
     if ((int)kind == (int)TBM_BUS_FD) {
-        return ceil_div(n_motors + MEAS_FD_HEAD_VALUES, TBM_PROTO_VALUES_FD);
+        return ceil_div(MEAS_PER_MOTOR * n_motors + MEAS_FD_HEAD_VALUES, TBM_PROTO_VALUES_FD);
     }
-    return MEAS_CLASSIC_HEAD_CHUNKS + ceil_div(n_motors, TBM_PROTO_VALUES_CLASSIC);
+    return MEAS_CLASSIC_HEAD_CHUNKS + ceil_div(MEAS_PER_MOTOR * n_motors, TBM_PROTO_VALUES_CLASSIC);
 }
 
 static int slots_of(tbm_bus_kind_t kind)
@@ -363,6 +386,17 @@ void tbm_proto_setpoint_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm)
     const tbm_codec_signal_t *s = sig(TBM_CODEC_LAYOUT_SETPOINT, TBM_CODEC_SETPOINT_SLOT0);
     if (min_Nm != NULL) {
         *min_Nm = s->minimum;
+    }
+    if (max_Nm != NULL) {
+        *max_Nm = s->maximum;
+    }
+}
+
+void tbm_proto_drive_torque_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm)
+{
+    const tbm_codec_signal_t *s = sig(TBM_CODEC_LAYOUT_MEAS, TBM_CODEC_MEAS_SIG_DRIVE_TORQUE0);
+    if (min_Nm != NULL) {
+        *min_Nm = (tbm_real_t)(s->raw_min + 1) * s->factor; /* the lowest raw value: not measured */
     }
     if (max_Nm != NULL) {
         *max_Nm = s->maximum;
@@ -457,9 +491,10 @@ int tbm_proto_pack_reset(tbm_proto_tx_t *tx, uint16_t sample, tbm_reset_reason_t
     return 1;
 }
 
-/* Value g of the measurement in the FD order (omega_m, reference, T_L, omega_p[0..]). */
+/* Value g of the measurement (the order of meas_index). */
 static tbm_real_t meas_value(const tbm_meas_t *m, int g)
 {
+    const int i = (g - MEAS_FD_HEAD_VALUES) / MEAS_PER_MOTOR;
     if (g == 0) {
         return m->omega_m_rad_s;
     }
@@ -469,7 +504,22 @@ static tbm_real_t meas_value(const tbm_meas_t *m, int g)
     if (g == 2) {
         return m->load_Nm;
     }
-    return m->omega_p_rad_s[g - MEAS_FD_HEAD_VALUES];
+    return meas_is_torque(g) ? m->drive_torque_Nm[i] : m->omega_p_rad_s[i];
+}
+
+/* A drive's measured torque: NaN (not measured) as the signal's lowest raw value, which no finite
+ * torque takes (they clamp to the next one, counted); returns 1 if the value was clamped. */
+static int put_drive_torque(uint8_t *data, const tbm_codec_signal_t *s, tbm_real_t v)
+{
+    const tbm_real_t lowest = (tbm_real_t)(s->raw_min + 1) * s->factor;
+    if (v != v) {
+        tbm_codec_put_raw(data, s, (uint32_t)s->raw_min);
+        return 0;
+    }
+    if (v < lowest) {
+        return tbm_codec_put(data, s, lowest) | (v < lowest - (tbm_real_t)0.5 * s->factor);
+    }
+    return tbm_codec_put(data, s, v);
 }
 
 int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample, const tbm_meas_t *m, int n_motors,
@@ -479,7 +529,7 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
     const tbm_codec_layout_id_t lid = fd ? TBM_CODEC_LAYOUT_MEAS_FD : TBM_CODEC_LAYOUT_MEAS;
     const uint32_t id = tbm_proto_id(tx, TBM_MSG_MEAS, kind, 0);
     const int frames = kind_ok(kind) ? meas_frames(kind, n_motors) : -1;
-    const int n_values = n_motors + MEAS_FD_HEAD_VALUES;
+    const int n_values = MEAS_PER_MOTOR * n_motors + MEAS_FD_HEAD_VALUES;
     int c, j;
     if (tx == NULL || m == NULL || out == NULL || frames < 0 || max < frames || id == 0u) {
         return -1;
@@ -499,16 +549,10 @@ int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample
             f->len = fd_len_for(slots_end_byte(s, used), layout(lid)->length);
         }
         for (j = 0; j < count; ++j) {
-            int g;
-            if (fd) {
-                g = c * TBM_PROTO_VALUES_FD + j;
-            } else if (c < MEAS_CLASSIC_HEAD_CHUNKS) {
-                g = c * TBM_PROTO_VALUES_CLASSIC + j;   /* 0, 1 | 2 */
-            } else {
-                g = MEAS_FD_HEAD_VALUES + (c - MEAS_CLASSIC_HEAD_CHUNKS) * TBM_PROTO_VALUES_CLASSIC + j;
-            }
+            const int g = meas_index(fd, c, j);
             if (g < n_values) {
-                tx->saturated += (uint32_t)tbm_codec_put(f->data, &s[j], meas_value(m, g));
+                tx->saturated += (uint32_t)(meas_is_torque(g) ? put_drive_torque(f->data, &s[j], meas_value(m, g))
+                                                              : tbm_codec_put(f->data, &s[j], meas_value(m, g)));
             }
         }
         frame_end(f);
@@ -836,7 +880,14 @@ static void decode_into(const tbm_can_frame_t *f, tbm_codec_layout_id_t lid, int
         msg->chunk = (uint8_t)mux;
         s = tbm_codec_mux_signals(l, mux, &count);
         if (s != NULL) {
+            int j;
             get_values(d, f->len, s, count, msg);
+            for (j = 0; j < (int)msg->n_values; ++j) {
+                /* the lowest raw value of a drive torque: not measured (put_drive_torque) */
+                if (meas_is_torque(meas_index(l->fd != 0u, (int)mux, j)) && tbm_codec_get_int(d, &s[j]) == s[j].raw_min) {
+                    msg->values[j] = (tbm_real_t)NAN;
+                }
+            }
         }
         break;
     case TBM_CODEC_LAYOUT_SEQ:
@@ -1010,7 +1061,7 @@ int tbm_proto_meas_add(tbm_meas_asm_t *a, const tbm_msg_t *msg)
 {
     const tbm_bus_kind_t kind = msg != NULL && msg->fd != 0u ? TBM_BUS_FD : TBM_BUS_CLASSIC;
     int frames, j, was_complete;
-    uint32_t bit;
+    uint64_t bit;
     if (a == NULL || msg == NULL || msg->type != TBM_MSG_MEAS || a->n_motors < 1 ||
         (uint8_t)(msg->sample & 0xFFu) != a->sample_lo) {
         return 0;
@@ -1019,37 +1070,35 @@ int tbm_proto_meas_add(tbm_meas_asm_t *a, const tbm_msg_t *msg)
     if (a->fd != msg->fd) {   /* first chunk, or the bus kind changed: (re)start */
         a->fd = msg->fd;
         a->have = 0u;
-        a->need = (uint32_t)((1uL << frames) - 1uL);
+        a->need = ((uint64_t)1u << frames) - 1u; /* frames <= 2 + TBM_MAX_MOTORS = 34 */
     }
     if ((int)msg->chunk >= frames) {
         return 0;
     }
     if (msg->fd != 0u) {
         /* a right-sized chunk must still carry every value of the set it covers */
-        const int rest = a->n_motors + MEAS_FD_HEAD_VALUES - (int)msg->chunk * TBM_PROTO_VALUES_FD;
+        const int rest = MEAS_PER_MOTOR * a->n_motors + MEAS_FD_HEAD_VALUES - (int)msg->chunk * TBM_PROTO_VALUES_FD;
         if ((int)msg->n_values < (rest < TBM_PROTO_VALUES_FD ? rest : TBM_PROTO_VALUES_FD)) {
             return 0;
         }
     }
     was_complete = a->have == a->need;
-    bit = (uint32_t)1u << msg->chunk;
+    bit = (uint64_t)1u << msg->chunk;
     for (j = 0; j < (int)msg->n_values; ++j) {
-        int g;
-        if (msg->fd != 0u) {
-            g = (int)msg->chunk * TBM_PROTO_VALUES_FD + j;
-        } else if (msg->chunk < MEAS_CLASSIC_HEAD_CHUNKS) {
-            g = (int)msg->chunk * TBM_PROTO_VALUES_CLASSIC + j;
-        } else {
-            g = MEAS_FD_HEAD_VALUES + ((int)msg->chunk - MEAS_CLASSIC_HEAD_CHUNKS) * TBM_PROTO_VALUES_CLASSIC + j;
-        }
+        const int g = meas_index(msg->fd != 0u, (int)msg->chunk, j);
+        const int i = (g - MEAS_FD_HEAD_VALUES) / MEAS_PER_MOTOR;
         if (g == 0) {
             a->meas.omega_m_rad_s = msg->values[j];
         } else if (g == 1) {
             a->meas.omega_ref_rad_s = msg->values[j];
         } else if (g == 2) {
             a->meas.load_Nm = msg->values[j];
-        } else if (g - MEAS_FD_HEAD_VALUES < a->n_motors) {
-            a->meas.omega_p_rad_s[g - MEAS_FD_HEAD_VALUES] = msg->values[j];
+        } else if (i < a->n_motors) {
+            if (meas_is_torque(g)) {
+                a->meas.drive_torque_Nm[i] = msg->values[j];
+            } else {
+                a->meas.omega_p_rad_s[i] = msg->values[j];
+            }
         }
     }
     a->have |= bit;

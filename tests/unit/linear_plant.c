@@ -1,5 +1,6 @@
 /* SPDX-License-Identifier: Apache-2.0 */
 /* The tests' plant (linear_plant.h). */
+#include <math.h>
 #include <string.h>
 
 #include "linear_plant.h"
@@ -36,6 +37,9 @@ void lp_measure(int n_motors, const double *x, double load_Nm, double ref_rad_s,
     memset(m, 0, sizeof(*m));
     for (i = 0; i < n_motors; ++i) {
         m->omega_p_rad_s[i] = (tbm_real_t)x[TBM_X_OMEGA_P(n_motors, i)];
+    }
+    for (i = 0; i < TBM_MAX_MOTORS; ++i) {
+        m->drive_torque_Nm[i] = (tbm_real_t)NAN; /* this plant measures no drive torque */
     }
     m->omega_m_rad_s = (tbm_real_t)x[TBM_X_OMEGA_M(n_motors)];
     m->load_Nm = (tbm_real_t)load_Nm;

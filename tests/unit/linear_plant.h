@@ -15,6 +15,7 @@
 double lp_equilibrium(const tbm_params_t *p, double w_rad_s, double load_Nm, double *x);
 
 /* Measurements of state x of an n-motor plant: speeds, load and reference. */
+/* The measurements of state x (the drive torques: NaN, not measured). */
 void lp_measure(int n_motors, const double *x, double load_Nm, double ref_rad_s, tbm_meas_t *m);
 
 /* One sample of plant: x <- A x + B T + E load. */

@@ -418,8 +418,9 @@ static void test_decentralized_over_the_bus(void)
     double frames;
     make_controller(2, TBM_MODE_DECENTRALIZED, TBM_BUS_CLASSIC);
     TEST_ASSERT_TRUE(closed_loop(60, &frames) == 0.0);
-    /* no sequences exchanged: CONFIG (sample 0), SYNC, MEAS, and per agent SETPOINT + one STATUS page */
-    TEST_ASSERT_TRUE(frames <= 1.0 + 1.0 + 4.0 + 2.0 * 2.0);
+    /* no sequences exchanged: CONFIG (sample 0), SYNC, MEAS (2 + 4 chunks), and per agent SETPOINT +
+     * one STATUS page */
+    TEST_ASSERT_TRUE(frames <= 1.0 + 1.0 + 6.0 + 2.0 * 2.0);
 }
 
 static void test_three_agents_sequential(void)

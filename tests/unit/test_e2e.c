@@ -74,15 +74,18 @@ static void test_fd_frames_are_right_sized(void)
     tbm_proto_rx_init(&rx); /* the same alive counter again */
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &g, 4, &got));
     TEST_ASSERT_EQUAL_UINT8(30, got.n_values);
-    /* 32 motors: 35 values, chunk 0 full (64 bytes), chunk 1 the 5 left (16 bytes) */
-    TEST_ASSERT_EQUAL_INT(2, tbm_proto_pack_meas(&tx, TBM_BUS_FD, 5, &m, 32, frames, TBM_PROTO_MAX_FRAMES));
+    /* 32 motors: 67 values, chunks 0 and 1 full (64 bytes), chunk 2 the 7 left (20 bytes) */
+    TEST_ASSERT_EQUAL_INT(3, tbm_proto_pack_meas(&tx, TBM_BUS_FD, 5, &m, 32, frames, TBM_PROTO_MAX_FRAMES));
     TEST_ASSERT_EQUAL_UINT8(64, frames[0].len);
-    TEST_ASSERT_EQUAL_UINT8(16, frames[1].len);
-    /* a chunk cut short (8 bytes: 2 of its 5 values, resealed) does not complete the set */
+    TEST_ASSERT_EQUAL_UINT8(64, frames[1].len);
+    TEST_ASSERT_EQUAL_UINT8(20, frames[2].len);
+    /* a chunk cut short (8 bytes: 2 of its 7 values, resealed) does not complete the set */
     tbm_proto_meas_begin(&a, 5, 32);
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &frames[0], 4, &got));
     TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &got));
-    g = frames[1];
+    TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &frames[1], 4, &got));
+    TEST_ASSERT_EQUAL_INT(0, tbm_proto_meas_add(&a, &got));
+    g = frames[2];
     g.len = 8;
     g.data[0] = tbm_proto_crc8(g.id, g.data, g.len);
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, tbm_proto_decode(&rx, &g, 4, &got));

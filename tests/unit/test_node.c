@@ -449,9 +449,8 @@ static void test_clamped_values_are_counted_and_reported(void)
     int i, k, pass_total = 0, page4 = 0;
     tbm_agent_cache_t *c = (tbm_agent_cache_t *)(void *)caches[0].bytes;
     for (i = 0; i < c->n_own; ++i) {
+        /* the node's trip rule checks the drives' torques of MEAS (0 N m here), not these setpoints */
         c->T_max_Nm[c->own_motor[i]] = (tbm_real_t)5000.0;
-        /* and the node's trip rule with them: its setpoints above 1875 N m would trip PEAK */
-        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_set_rated(&nodes[0], c->own_motor[i], (tbm_real_t)6250.0));
     }
     /* the run-time limits start at the T_max of the build: raise them to the poked ones */
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_set_limits(&agents[0], c->T_max_Nm));

@@ -19,6 +19,7 @@
 
 #define STEP_W_M 0.001      /* rad/s, omega_m and reference */
 #define STEP_W_P 0.002      /* rad/s, omega_p */
+#define STEP_DRIVE_TORQUE 0.1 /* N m, a drive's measured torque */
 #define STEP_LOAD 500.0     /* N m */
 #define STEP_Z (1.0 / 65535.0)
 #define STEP_T 0.05         /* N m, setpoints */
@@ -190,10 +191,13 @@ static void test_codec_tables_match_the_api(void)
     /* frames needed */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_SYNC, 0));
     TEST_ASSERT_EQUAL_INT(TBM_PROTO_STATUS_PAGES, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_STATUS, 0));
-    TEST_ASSERT_EQUAL_INT(2 + 2, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_MEAS, 4));
-    TEST_ASSERT_EQUAL_INT(2 + 16, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_MEAS, 32));
-    TEST_ASSERT_EQUAL_INT(1, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_MEAS, 27));
-    TEST_ASSERT_EQUAL_INT(2, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_MEAS, 28));
+    /* MEAS: 3 + 2n values (per motor its pinion speed and its drive's torque) */
+    TEST_ASSERT_EQUAL_INT(2 + 4, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_MEAS, 4));
+    TEST_ASSERT_EQUAL_INT(2 + 32, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_MEAS, 32));
+    TEST_ASSERT_EQUAL_INT(1, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_MEAS, 13));
+    TEST_ASSERT_EQUAL_INT(2, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_MEAS, 14));
+    TEST_ASSERT_EQUAL_INT(3, tbm_proto_frames_needed(TBM_BUS_FD, TBM_MSG_MEAS, 32));
+    TEST_ASSERT_EQUAL_INT(TBM_PROTO_MAX_FRAMES, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_MEAS, TBM_MAX_MOTORS));
     TEST_ASSERT_EQUAL_INT(10, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_SEQ, 20));
     TEST_ASSERT_EQUAL_INT(32, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_SEQ, 64));
     TEST_ASSERT_EQUAL_INT(-1, tbm_proto_frames_needed(TBM_BUS_CLASSIC, TBM_MSG_SEQ, 65));
@@ -249,6 +253,8 @@ static void fill_meas(tbm_meas_t *m, int n)
     m->load_Nm = (tbm_real_t)90321.0;
     for (i = 0; i < n; ++i) {
         m->omega_p_rad_s[i] = (tbm_real_t)(20.0 + 0.0137 * i - 0.3 * (i % 3));
+        /* every third drive's torque not measured (NaN); the others up to 1.5 T_N */
+        m->drive_torque_Nm[i] = i % 3 == 2 ? (tbm_real_t)NAN : (tbm_real_t)(1170.3 + 53.1 * i);
     }
 }
 
@@ -260,6 +266,11 @@ static void check_meas(const tbm_meas_t *got, const tbm_meas_t *want, int n)
     WITHIN(STEP_LOAD, want->load_Nm, got->load_Nm);
     for (i = 0; i < n; ++i) {
         WITHIN(STEP_W_P, want->omega_p_rad_s[i], got->omega_p_rad_s[i]);
+        if (isnan(want->drive_torque_Nm[i])) {
+            TEST_ASSERT_TRUE(isnan(got->drive_torque_Nm[i])); /* "not measured" arrives as such */
+        } else {
+            WITHIN(STEP_DRIVE_TORQUE, want->drive_torque_Nm[i], got->drive_torque_Nm[i]);
+        }
     }
 }
 
@@ -276,7 +287,7 @@ static int meas_roundtrip(tbm_bus_kind_t kind, int n, uint16_t sample, int rever
     for (k = 0; k < nf; ++k) {
         const tbm_can_frame_t *f = &frames[reverse ? nf - 1 - k : k];
         const int ck = reverse ? nf - 1 - k : k;
-        TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? fd_len(min_int(30, n + 3 - 30 * ck)) : 8, f->len);
+        TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? fd_len(min_int(30, 2 * n + 3 - 30 * ck)) : 8, f->len);
         TEST_ASSERT_EQUAL_UINT8(kind == TBM_BUS_FD ? 1 : 0, f->fd);
         if (reverse) {
             /* a receiver seeing the chunks in reverse order: the alive counter goes backwards */
@@ -300,8 +311,8 @@ static void test_meas_reassembly_n1_n4_n32(void)
     static const int ns[3] = {1, 4, 32};
     int i;
     for (i = 0; i < 3; ++i) {
-        TEST_ASSERT_EQUAL_INT(2 + (ns[i] + 1) / 2, meas_roundtrip(TBM_BUS_CLASSIC, ns[i], (uint16_t)(100 + i), 0));
-        TEST_ASSERT_EQUAL_INT((ns[i] + 3 + 29) / 30, meas_roundtrip(TBM_BUS_FD, ns[i], (uint16_t)(200 + i), 0));
+        TEST_ASSERT_EQUAL_INT(2 + ns[i], meas_roundtrip(TBM_BUS_CLASSIC, ns[i], (uint16_t)(100 + i), 0));
+        TEST_ASSERT_EQUAL_INT((2 * ns[i] + 3 + 29) / 30, meas_roundtrip(TBM_BUS_FD, ns[i], (uint16_t)(200 + i), 0));
         (void)meas_roundtrip(TBM_BUS_CLASSIC, ns[i], (uint16_t)(300 + i), 1);
         (void)meas_roundtrip(TBM_BUS_FD, ns[i], (uint16_t)(400 + i), 1);
     }
@@ -502,27 +513,44 @@ static void test_saturation_on_overflow(void)
     m.load_Nm = (tbm_real_t)9.0e4;
     m.omega_p_rad_s[0] = (tbm_real_t)20.0;
     m.omega_p_rad_s[1] = (tbm_real_t)-20.0;
-    TEST_ASSERT_EQUAL_INT(3, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
+    TEST_ASSERT_EQUAL_INT(4, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
     TEST_ASSERT_EQUAL_UINT32(0u, tx.saturated);
     m.omega_m_rad_s = (tbm_real_t)50.0;        /* > 32.767 */
     m.omega_ref_rad_s = (tbm_real_t)-50.0;
     m.load_Nm = (tbm_real_t)4.0e7;             /* > 16.38 MN m */
     m.omega_p_rad_s[0] = (tbm_real_t)100.0;    /* > 65.534 */
     m.omega_p_rad_s[1] = (tbm_real_t)NAN;
-    TEST_ASSERT_EQUAL_INT(3, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
-    for (k = 0; k < 3; ++k) {
+    m.drive_torque_Nm[0] = (tbm_real_t)5000.0; /* > 3276.7 */
+    m.drive_torque_Nm[1] = (tbm_real_t)NAN;    /* not measured: its own raw value, not counted */
+    TEST_ASSERT_EQUAL_INT(4, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
+    for (k = 0; k < 4; ++k) {
         TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[k], 1));
         if (k == 0) {
             TEST_ASSERT_DOUBLE_WITHIN(1e-4, 32.767, msg.values[0]);
             TEST_ASSERT_DOUBLE_WITHIN(1e-4, -32.768, msg.values[1]);
         } else if (k == 1) {
             TEST_ASSERT_DOUBLE_WITHIN(1.0, 32767.0 * 500.0, msg.values[0]);
-        } else {
+        } else if (k == 2) {
             TEST_ASSERT_DOUBLE_WITHIN(1e-4, 65.534, msg.values[0]);
-            TEST_ASSERT_DOUBLE_WITHIN(1e-9, 0.0, msg.values[1]);   /* NaN is sent as 0 */
+            TEST_ASSERT_DOUBLE_WITHIN(1e-2, 3276.7, msg.values[1]);
+        } else {
+            TEST_ASSERT_DOUBLE_WITHIN(1e-9, 0.0, msg.values[0]);   /* NaN is sent as 0 */
+            TEST_ASSERT_TRUE(isnan(msg.values[1]));                /* a drive torque: "not measured" */
         }
     }
-    TEST_ASSERT_EQUAL_UINT32(5u, tx.saturated);   /* every clamped value and the NaN counted */
+    TEST_ASSERT_EQUAL_UINT32(6u, tx.saturated);   /* every clamped value and the NaN speed counted */
+    /* below the range: the lowest finite value, counted (the raw value below it means "not measured") */
+    m.drive_torque_Nm[1] = (tbm_real_t)-5000.0;
+    TEST_ASSERT_EQUAL_INT(4, tbm_proto_pack_meas(&tx, TBM_BUS_CLASSIC, 1, &m, 2, frames, 64));
+    for (k = 0; k < 4; ++k) {
+        TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[k], 1));
+    }
+    tbm_proto_drive_torque_range(&lo, &hi);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-2, -3276.7, lo);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-2, 3276.7, hi);
+    TEST_ASSERT_DOUBLE_WITHIN(1e-2, lo, msg.values[1]);
+    TEST_ASSERT_EQUAL_UINT32(6u + 7u, tx.saturated); /* again the 6 of above, and -5000 */
+    tx.saturated = 5u; /* the counts below as before the drive torques */
     TEST_ASSERT_EQUAL_INT(1, tbm_proto_pack_seq(&tx, TBM_BUS_CLASSIC, 0, 1, 1, 0, z, 2, frames, 64));
     TEST_ASSERT_EQUAL_INT(TBM_RX_OK, decode(&frames[0], 1));
     TEST_ASSERT_DOUBLE_WITHIN(1e-9, 1.0, msg.values[0]);

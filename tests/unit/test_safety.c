@@ -919,13 +919,15 @@ static void test_node_rule_trip_ramps_to_zero_and_latches_until_reset(void)
     TEST_ASSERT_EQUAL_UINT32(2u, nodes[0].rule.trips);
 }
 
-/* Native drives: nothing on the bus measures their torque, so the node checks what it commands
- * (its setpoints, <= T_max <= T_N): at the design's T_N = T_max / 0.8 never a trip; T_N per own
- * motor, checked (finite, > 0, >= T_max), only for the node's own motors. */
+/* Native drives: the node checks the drives' measured torques the supervisor's MEAS carries, and
+ * its own setpoints only where no measurement exists (the MEAS says "not measured": NaN). T_N per
+ * own motor, checked (finite, > 0, >= T_max, and below the MEAS torque range, which a clamped
+ * torque could not exceed), only for the node's own motors. */
 static void test_node_rule_native_checks_its_setpoints_and_rated_torque(void)
 {
     tbm_meas_t m;
     seen_t s;
+    tbm_real_t wire_max, before = (tbm_real_t)0;
     int k;
     (void)run_two_agents(&m, &s, 1);
     TEST_ASSERT_EQUAL_INT(TBM_ERR_SIZE, tbm_bus_set_rated(&nodes[0], 2, (tbm_real_t)1875.0)); /* agent 2's */
@@ -933,15 +935,81 @@ static void test_node_rule_native_checks_its_setpoints_and_rated_torque(void)
     TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)INFINITY));
     TEST_ASSERT_EQUAL_INT(TBM_ERR_PARAM, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)-1.0));
     TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)1499.0)); /* < T_max */
+    tbm_proto_drive_torque_range(NULL, &wire_max);
+    TEST_ASSERT_EQUAL_INT(TBM_ERR_LIMITS, tbm_bus_set_rated(&nodes[0], 1, wire_max));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_set_rated(&nodes[0], 1, wire_max - (tbm_real_t)1.0));
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_set_rated(&nodes[0], 1, (tbm_real_t)1875.0));
     TEST_ASSERT_EQUAL_INT(TBM_ERR_NULL, tbm_bus_set_rated(NULL, 1, (tbm_real_t)1875.0));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_set_rated(&nodes[1], 3, (tbm_real_t)1500.0)); /* = T_max */
     TEST_ASSERT_TRUE(nodes[1].rule_cfg.overload_Nm[1] == (tbm_real_t)1200.0);
     TEST_ASSERT_TRUE(nodes[1].rule_cfg.T_N_Nm[0] == (tbm_real_t)1875.0);
+    /* not measured (lp_measure: NaN): the setpoints, <= T_max <= T_N, never a trip */
     for (k = 1; k < 50; ++k) {
+        before = nodes[1].last_setpoint_Nm[1];
         sample((uint16_t)k, &m, &s);
     }
     TEST_ASSERT_EQUAL_INT(0, s.trips[0] + s.trips[1]);
     TEST_ASSERT_TRUE(nodes[1].rule_torque_Nm[1] > 100.0f);
+    TEST_ASSERT_TRUE(nodes[1].rule_torque_Nm[1] == before); /* the setpoint of the sample before the SYNC */
+}
+
+/* Native drives, the gap of Remark 1 closed: drive 2 (agent 1's own motor 1) measures 1900 N m >
+ * T_N = 1875 N m while every setpoint stays within [0, T_max]: its node trips PEAK from the
+ * measured value, at the SYNC after the MEAS that carried it; the other node only latches the
+ * TRIP. The rule checked the measured torque, not the setpoint, in every sample before. */
+static void test_node_rule_native_trips_on_the_measured_torque(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    int i, k;
+    (void)run_two_agents(&m, &s, 1);
+    for (i = 0; i < N_MOT; ++i) {
+        m.drive_torque_Nm[i] = (tbm_real_t)(1234.5 + 10.0 * i); /* measured, within T_N */
+    }
+    for (k = 1; k < 10; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(0, s.trips[0] + s.trips[1]);
+    }
+    /* the measured torques (0.1 N m on the wire), not the setpoints */
+    TEST_ASSERT_FLOAT_WITHIN(0.051f, 1244.5f, (float)nodes[0].rule_torque_Nm[1]);
+    TEST_ASSERT_FLOAT_WITHIN(0.051f, 1264.5f, (float)nodes[1].rule_torque_Nm[1]);
+    TEST_ASSERT_TRUE(nodes[0].rule_torque_Nm[1] != nodes[0].last_setpoint_Nm[1]);
+    m.drive_torque_Nm[1] = (tbm_real_t)1900.0;
+    sample(10, &m, &s); /* the MEAS of sample 10 carries it: the rule sees it at SYNC 11 */
+    TEST_ASSERT_EQUAL_INT(0, s.trips[0]);
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] <= 1500.0f && nodes[0].last_setpoint_Nm[1] <= 1500.0f);
+    TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[1] >= 0.0f);
+    sample(11, &m, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT(1, s.faults[0][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT((1 << 8) | TBM_TRIP_PEAK, s.fault_detail[0][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT(11, s.fault_sample[0][TBM_FAULT_DRIVE_TORQUE]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_PEAK, nodes[0].rule.cause[1]);
+    TEST_ASSERT_EQUAL_INT(TBM_TRIP_NONE, nodes[0].rule.cause[0]);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[0]));
+    TEST_ASSERT_EQUAL_INT(0, s.trips[1]);
+    TEST_ASSERT_EQUAL_INT(0, nodes[1].rule.tripped);
+    TEST_ASSERT_EQUAL_INT(TBM_BUS_STOP_TRIP, tbm_bus_stop_state(&nodes[1]));
+}
+
+/* Native drives, OVERLOAD from the measured torque: 1501 N m > 0.8 T_N measured (the setpoints
+ * stay at the equilibrium's, below it) trips at the 501st sample above, not the 500th. */
+static void test_node_rule_native_overload_from_the_measured_torque(void)
+{
+    tbm_meas_t m;
+    seen_t s;
+    int k;
+    (void)run_two_agents(&m, &s, 1);
+    m.drive_torque_Nm[0] = (tbm_real_t)1501.0;
+    sample(1, &m, &s); /* the first MEAS above: the rule sees it from SYNC 2 on */
+    for (k = 2; k < 502; ++k) {
+        sample((uint16_t)k, &m, &s);
+        TEST_ASSERT_EQUAL_INT(0, s.trips[0]);
+        TEST_ASSERT_TRUE(nodes[0].last_setpoint_Nm[0] < 1500.0f);
+    }
+    sample(502, &m, &s);
+    TEST_ASSERT_EQUAL_INT(1, s.trips[0]);
+    TEST_ASSERT_EQUAL_INT((0 << 8) | TBM_TRIP_OVERLOAD, s.fault_detail[0][TBM_FAULT_DRIVE_TORQUE]);
 }
 
 /* Bus-off (tbm_bus_bus_off, what tbm_node_pass calls on the port's report): the stop at once; a
@@ -1269,6 +1337,8 @@ int main(void)
     RUN_TEST(test_node_rule_overload_after_more_than_five_seconds);
     RUN_TEST(test_node_rule_trip_ramps_to_zero_and_latches_until_reset);
     RUN_TEST(test_node_rule_native_checks_its_setpoints_and_rated_torque);
+    RUN_TEST(test_node_rule_native_trips_on_the_measured_torque);
+    RUN_TEST(test_node_rule_native_overload_from_the_measured_torque);
     RUN_TEST(test_faults_of_other_nodes_are_counted);
     RUN_TEST(test_bus_off_stops_and_the_restart_resumes);
     RUN_TEST(test_every_fault_code_is_emitted);

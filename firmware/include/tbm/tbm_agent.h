@@ -115,6 +115,9 @@ typedef struct {
     tbm_real_t omega_m_rad_s;                  /**< cutterhead speed, rad/s */
     tbm_real_t load_Nm;                        /**< measured load torque T_L, N m */
     tbm_real_t omega_ref_rad_s;                /**< reference from the optimisation layer, rad/s */
+    /** The drives' measured (actual) torques, N m; NaN: that drive's torque is not measured. Not
+     *  used by the agent: MEAS carries them to the bus nodes' trip rule (tbm_bus.h). */
+    tbm_real_t drive_torque_Nm[TBM_MAX_MOTORS];
 } tbm_meas_t;
 
 /** The agent's current decision and the outcome of its last solve. */

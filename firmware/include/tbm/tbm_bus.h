@@ -66,10 +66,12 @@
  * node accepts while running, each own motor's drive torque is checked against its rated torque
  * T_N (default TBM_SUPERV_T_N_DEFAULT_NM, per motor by tbm_bus_set_rated): above T_N trips PEAK,
  * above 0.8 T_N for more than 5 s (the samples' time in integer us: the SYNC numbers' gap times
- * the agent's Ts) trips OVERLOAD. The torque: with drives = cia402 the drive's measured torque
- * (TPDO 0x6077; while unknown, the last known one: a silent drive is FAULT DRIVE's); with native
- * drives nothing on the bus measures it, so the node checks the torque it commands (its last
- * setpoints), and the measured torque is the machine supervisor's (the harness). OVERSPEED stays
+ * the agent's Ts) trips OVERLOAD. The torque is the drive's measured torque: with drives = cia402
+ * its TPDO (0x6077; while unknown, the last known one: a silent drive is FAULT DRIVE's); with
+ * native drives the supervisor's MEAS (the drive torques it measures, per motor; tbm_proto.h),
+ * that of the last complete MEAS (an incomplete one keeps the last known). Only where no
+ * measurement exists (before the first complete MEAS, or a MEAS that says "not measured" for
+ * the motor: NaN) the node checks the torque it commands (its last setpoint). OVERSPEED stays
  * the machine supervisor's: the node's omega_m is the raw MEAS value, and a one-sample glitch of it
  * must not stop the machine. A trip sends one TRIP (DRIVE_TORQUE, detail: motor << 8 |
  * tbm_trip_cause_t) per own motor that tripped and latches like tbm_bus_trip (TBM_BUS_STOP_TRIP:
@@ -239,6 +241,8 @@ typedef struct {
     tbm_superv_config_t rule_cfg;            /**< the trip rule on the own motors (index: own motor) */
     tbm_superv_t rule;                       /**< its state (latched causes, time above 0.8 T_N) */
     tbm_real_t rule_torque_Nm[TBM_MAX_MOTORS]; /**< the torque each own drive was last checked at, N m */
+    tbm_real_t meas_torque_Nm[TBM_MAX_MOTORS]; /**< native drives: each own drive's measured torque of the
+                                                    last complete MEAS, N m (NaN: not measured) */
     uint16_t rule_sample;                    /**< sample of the rule's last step */
     uint8_t rule_armed;                      /**< 1 once the rule ran */
     tbm_nmt_t nmt;                           /**< CANopen NMT state (LEGACY: always operational) */
@@ -308,7 +312,9 @@ tbm_err_t tbm_bus_trip(tbm_bus_node_t *node, tbm_fault_t code, uint16_t detail, 
 /** Rated torque T_N of own motor `motor` (0-based among all motors), N m, for the trip rule (file
  *  comment): TBM_ERR_NULL, TBM_ERR_SIZE for a motor the node does not own, TBM_ERR_PARAM for a value
  *  not finite or <= 0, TBM_ERR_LIMITS for a T_N below the motor's T_max (a setpoint the agent may
- *  command would trip PEAK by itself). Call after tbm_bus_init, before the first SYNC. */
+ *  command would trip PEAK by itself) or, with native drives, at or above the MEAS torque range's
+ *  maximum (tbm_proto_drive_torque_range: a torque above T_N would arrive clamped at or below it).
+ *  Call after tbm_bus_init, before the first SYNC. */
 tbm_err_t tbm_bus_set_rated(tbm_bus_node_t *node, int motor, tbm_real_t T_N_Nm);
 
 /** The node is about to stop on an error (the daemon before it exits, an image before it halts):

@@ -91,10 +91,10 @@ extern "C" {
  * firmware/schema/tbm.toml (from which firmware/proto/tbm.dbc is generated too).
  */
 
-/** Most frames one logical message can need (a classic MEAS of TBM_MAX_MOTORS motors, a classic SEQ). */
+/** Most frames one logical message can need (a classic MEAS of TBM_MAX_MOTORS motors: 2 + n; a
+ *  classic SEQ). */
 #define TBM_PROTO_MAX_FRAMES                                                                   \
-    (TBM_PROTO_SEQ_MAX_CHUNKS > (TBM_MAX_MOTORS + 4) / 2 + 1 ? TBM_PROTO_SEQ_MAX_CHUNKS        \
-                                                             : (TBM_MAX_MOTORS + 4) / 2 + 1)
+    (TBM_PROTO_SEQ_MAX_CHUNKS > TBM_MAX_MOTORS + 2 ? TBM_PROTO_SEQ_MAX_CHUNKS : TBM_MAX_MOTORS + 2)
 
 /** One CAN frame, standard 11-bit identifier. */
 typedef struct {
@@ -208,8 +208,8 @@ typedef struct {
     uint8_t sample_lo;
     uint8_t fd;              /**< bus kind of the chunks collected (fixed by the first chunk) */
     int n_motors;            /**< 0: begin() got an invalid count; nothing completes */
-    uint32_t have;           /**< bit c set when chunk c arrived */
-    uint32_t need;           /**< all chunk bits of n motors on that bus kind (0 before the first chunk) */
+    uint64_t have;           /**< bit c set when chunk c arrived (classic: up to 34 chunks) */
+    uint64_t need;           /**< all chunk bits of n motors on that bus kind (0 before the first chunk) */
     tbm_meas_t meas;
 } tbm_meas_asm_t;
 
@@ -232,10 +232,17 @@ int tbm_proto_frames_needed(tbm_bus_kind_t kind, tbm_msg_type_t type, int values
  *  whose limits leave it is rejected by tbm_bus_init() instead of being clamped on the bus. */
 void tbm_proto_setpoint_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm);
 
+/** Range of the drives' measured torques a MEAS frame carries, N m (the same on both bus kinds;
+ *  beyond it a torque is sent clamped, counted): a rated torque T_N at or above max_Nm could never
+ *  be exceeded on the wire, so tbm_bus_set_rated() refuses it for native drives. */
+void tbm_proto_drive_torque_range(tbm_real_t *min_Nm, tbm_real_t *max_Nm);
+
 /** SYNC of sample `sample`; returns the number of frames written (1) or -1 on bad arguments. */
 int tbm_proto_pack_sync(tbm_proto_tx_t *tx, uint16_t sample, uint8_t flags, tbm_can_frame_t *out);
 
-/** Measurements of n motors (omega_m, reference, load, pinion speeds); returns frames written, -1 if max is too small. */
+/** Measurements of n motors (omega_m, reference, load, per motor the pinion speed and the drive's
+ *  measured torque: m->drive_torque_Nm, NaN sent as "not measured" and decoded as NaN); returns
+ *  frames written, -1 if max is too small. */
 int tbm_proto_pack_meas(tbm_proto_tx_t *tx, tbm_bus_kind_t kind, uint16_t sample, const tbm_meas_t *m, int n_motors,
                         tbm_can_frame_t *out, int max);
 

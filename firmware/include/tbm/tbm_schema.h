@@ -40,7 +40,7 @@ extern "C" {
 #define TBM_MAX_HORIZON 1000
 #endif
 /** Version of the protocol (the DBC's VERSION line); part of the configuration hash. */
-#define TBM_PROTO_VERSION 3
+#define TBM_PROTO_VERSION 4
 /** The supervisor repeats CONFIG before every SYNC whose sample number is a multiple of this. */
 #define TBM_PROTO_CONFIG_PERIOD 100u
 /** Agents addressable on one bus (the per-agent identifier ranges of tbm_proto.h). */

@@ -37,7 +37,7 @@ class Setting:
 
 @dataclass(frozen=True)
 class Field:
-    """A struct member: kind (int, double, real, uint8, uint16, uint32, long, enum, pointer, opaque,
+    """A struct member: kind (int, double, real, uint8, uint16, uint32, uint64, long, enum, pointer, opaque,
     struct), the member struct's ABI id (kind struct) and the array sizes (outermost first)."""
 
     name: str
@@ -255,7 +255,7 @@ MAX_AGENTS_DEFAULT = 32
 MAX_BLOCKS_DEFAULT = 16
 MAX_NZ_DEFAULT = 64
 MAX_HORIZON_DEFAULT = 1000
-PROTO_VERSION = 3
+PROTO_VERSION = 4
 PROTO_CONFIG_PERIOD = 100
 BUS_MAX_AGENTS = 16
 PROTO_SUPERVISOR = 255
@@ -542,7 +542,7 @@ ABI_FIXED: dict[str, int] = {
     'proto_values_fd': 30,
     'proto_status_pages': 6,
     'bus_max_agents': 16,
-    'proto_version': 3,
+    'proto_version': 4,
     'proto_config_period': 100,
     'proto_max_iterations': 15,
     'can_max_len': 64,
@@ -726,6 +726,7 @@ STRUCTS: dict[str, Struct] = {
         Field('omega_m_rad_s', 'real', '', ()),
         Field('load_Nm', 'real', '', ()),
         Field('omega_ref_rad_s', 'real', '', ()),
+        Field('drive_torque_Nm', 'real', '', (lambda L: L["max_motors"],)),
     )),
     'agent_solution': Struct('tbm_agent_solution_t', 'AgentSolution', False, (
         Field('z', 'real', '', (lambda L: L["max_nz"],)),
@@ -880,8 +881,8 @@ STRUCTS: dict[str, Struct] = {
         Field('sample_lo', 'uint8', '', ()),
         Field('fd', 'uint8', '', ()),
         Field('n_motors', 'int', '', ()),
-        Field('have', 'uint32', '', ()),
-        Field('need', 'uint32', '', ()),
+        Field('have', 'uint64', '', ()),
+        Field('need', 'uint64', '', ()),
         Field('meas', 'struct', 'meas', ()),
     )),
     'bus_node': Struct('tbm_bus_node_t', 'BusNode', True, (
