@@ -16,6 +16,7 @@ from tbmhil.control import native
 # MEAS signal names -> logical fields (the order of the FD chunk: omega_m, reference, T_L, omega_p...)
 _MEAS_HEAD = {"OmegaM": "omega_m", "OmegaRef": "ref", "LoadTorque": "load_Nm"}
 _OMEGA_P = re.compile(r"^OmegaP(\d+)$")
+_DRIVE_TORQUE = re.compile(r"^DriveTorque(\d+)$")
 _STATUS_FIELDS = protocol._STATUS_FIELDS
 _STATUS_REJECTS = protocol._STATUS_REJECTS
 FD_LENGTHS = (8, 12, 16, 20, 24, 32, 48, 64)   # the FD lengths from 8 bytes (ISO 11898-1)
@@ -92,8 +93,10 @@ class CantoolsEncoder:
         return self.frame("SYNC", {"Sample": sample & 0xFFFF, "Reset": 1 if reset else 0})
 
     def meas(self, kind: str, sample: int, omega_m: float, ref: float, load_Nm: float,
-             omega_p: Sequence[float]) -> list[protocol.Frame]:
-        """The chunks of the measurements of n = len(omega_p) motors (order and chunks from the DBC)."""
+             omega_p: Sequence[float], drive_torque_Nm: Sequence[float] | None = None) -> list[protocol.Frame]:
+        """The chunks of the measurements of n = len(omega_p) motors (order and chunks from the DBC);
+        a drive torque NaN (or None: all) goes out as the DBC's NotMeasured, the lowest raw value,
+        and a finite one below the range at the next raw value (clamped, counted)."""
         name = protocol.message_name("meas", kind)
         m = self.db.get_message_by_name(name)
         logical = {"omega_m": omega_m, "ref": ref, "load_Nm": load_Nm}
@@ -104,7 +107,20 @@ class CantoolsEncoder:
             used = False
             for s in protocol._mux_signals(m, c):
                 mo = _OMEGA_P.match(s.name)
-                if mo:
+                mt = _DRIVE_TORQUE.match(s.name)
+                if mt:
+                    i = int(mt[1])
+                    if i < n:
+                        v = float("nan") if drive_torque_Nm is None else float(drive_torque_Nm[i])
+                        lowest = float(s.minimum) + float(s.scale)
+                        if v != v:
+                            v = float(s.minimum)
+                        elif v < lowest:
+                            if v < lowest - 0.5 * float(s.scale):
+                                self.saturated[s.name] = self.saturated.get(s.name, 0) + 1
+                            v = lowest
+                        vals[s.name], used = v, True
+                elif mo:
                     i = int(mo[1])
                     if i < n:
                         vals[s.name], used = float(omega_p[i]), True

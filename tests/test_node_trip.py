@@ -1,16 +1,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """The trip rule of Remark 1 in each agent node (tbm_bus.h, tbm_superv.h) end to end: `tbm-hil run
---loopback --drives cia402` with a drive that overshoots; the node that owns the motor sees the
-drive's measured torque (TPDO 0x6077) above T_N, sends its own TRIP (drive_torque, motor << 8 |
-cause), and the summary's `trips` has it with who detected it, next to the harness's supervisor."""
+--loopback` with a drive that overshoots; the node that owns the motor sees the drive's measured
+torque above T_N (--drives cia402: its TPDO 0x6077; native drives: the harness's MEAS), sends its
+own TRIP (drive_torque, motor << 8 | cause), and the summary's `trips` has it with who detected
+it, next to the harness's supervisor."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from tbmhil.bus.harness import BusConfig, run_bus
+from tbmhil.bus.harness import BusConfig, BusController, run_bus
 from tbmhil.output.trace import summarize
 from tbmhil.simulation.faults import parse_fault
 from tbmhil.simulation.loop import SimConfig
@@ -53,3 +55,29 @@ def test_machine_files_rated_torque_reaches_the_nodes(tmp_path: Path) -> None:
         s = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime")).trace)
         node = [(t["motor"], t["cause"], t["source"]) for t in s["trips"] if t.get("source") is not None]
         assert node == expected, (machine_file, s["trips"])
+
+
+def test_native_node_trips_on_the_measured_drive_torque(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Native drives (no CiA 402): the harness's MEAS carries the plant's drive torques T_d (the
+    lagged actual torque), and the node that owns motor 2 trips PEAK from that measured value while
+    its setpoints stay within [0, T_max]. Without the measured torques (MEAS says "not measured")
+    the node falls back to its own setpoints, which never exceed T_N: only the harness trips."""
+    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True,
+                    faults=[parse_fault("drive-overshoot:2:2.5@0.2")])
+    r = run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime"))
+    s = summarize(r.trace)
+    node = [t for t in s["trips"] if t.get("source") is not None]
+    assert node == [{"motor": 2, "cause": "peak", "at_s": node[0]["at_s"], "source": "agent 1"}]
+    assert 0.2 < node[0]["at_s"] <= 0.25
+    assert [t["motor"] for t in s["supervisor_trips"]] == [2]
+    assert s["fault_injection"][0]["detected_by_nodes"]["by"] == f"agent 1: TRIP drive_torque (detail {1 << 8 | 2})"
+    assert s["violations"] == 0
+    k = int(round(node[0]["at_s"] / cfg.Ts_s))
+    T = r.trace.torque_set
+    assert np.all(T[:k + 1] <= np.asarray(r.trace.torque_max_Nm) + 1e-9)   # the setpoints stayed within T_max
+    assert np.max(r.trace.torque_drive[:k + 1, 1]) > 1875.0                # the drive's torque did not
+    # the same run with MEAS saying "not measured": the node checks its setpoints and does not trip
+    monkeypatch.setattr(BusController, "attach_plant", lambda self, plant: None)
+    s2 = summarize(run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime")).trace)
+    assert [t for t in s2["trips"] if t.get("source") is not None] == []
+    assert [t["motor"] for t in s2["supervisor_trips"]] == [2]

@@ -68,7 +68,8 @@ def c_frames(p: native.Proto, m: Any, sample: int, rng: np.random.Generator) -> 
         return p.pack_config(sample, config_hash), config_hash
     if layout.startswith("MEAS"):
         wp = list(20.0 + rng.uniform(-15, 15, 32))
-        inp = (4.0 + rng.uniform(-3, 3), 4.0 + rng.uniform(-3, 3), rng.uniform(-1.6e7, 1.6e7), wp)
+        td = [float("nan") if i % 5 == 4 else float(v) for i, v in enumerate(rng.uniform(-3000, 3200, 32))]
+        inp = (4.0 + rng.uniform(-3, 3), 4.0 + rng.uniform(-3, 3), rng.uniform(-1.6e7, 1.6e7), wp, td)
         return p.pack_meas(kind, sample, *inp), inp
     if layout.startswith("SEQ"):
         z = list(rng.uniform(0, 1, 2 * native.PROTO_VALUES[kind]))
@@ -191,6 +192,9 @@ def test_c_frames_decode_with_cantools(clib: native.Lib, m: Any) -> None:
         assert chunks["OmegaRef"] == pytest.approx(inp[1], abs=0.0005 + 1e-5)
         assert chunks["LoadTorque"] == pytest.approx(inp[2], abs=250 + 2.0)
         np.testing.assert_allclose([chunks[f"OmegaP{i}"] for i in range(32)], inp[3], atol=0.001 + 1e-4)
+        # a drive torque not measured (NaN) is the DBC's NotMeasured raw value; the others to 0.05 N m
+        td = [chunks[f"DriveTorque{i}"] for i in range(32)]
+        np.testing.assert_allclose([-3276.8 if v != v else v for v in inp[4]], td, atol=0.05 + 1e-3)
     elif layout in ("TRIP", "FAULT"):
         py = decode(protocol.Frame(*frames[0]))
         assert (py.code, py.detail, py.type) == (inp[0], inp[1], "trip" if inp[2] else "fault")
@@ -220,7 +224,8 @@ def test_cantools_frames_decode_in_c(clib: native.Lib, m: Any) -> None:
     elif layout == "RESET":
         frames = [enc.reset(k, 1, 0x4321)]
     elif layout.startswith("MEAS"):
-        frames = enc.meas(kind, k, 4.1234, 4.2, 123456.0, list(rng.uniform(0, 35, 32)))
+        td = [float("nan") if i % 7 == 3 else float(v) for i, v in enumerate(rng.uniform(-3000, 3200, 32))]
+        frames = enc.meas(kind, k, 4.1234, 4.2, 123456.0, list(rng.uniform(0, 35, 32)), td)
     elif layout.startswith("SEQ"):
         frames = enc.seq(kind, source, k, 2, list(rng.uniform(0, 1, 45)), protocol.SEQ_FLAG_SUBSTITUTED)
     elif layout.startswith("SETPOINT"):
@@ -243,20 +248,23 @@ def test_out_of_range_values_are_clamped_and_counted_alike(clib: native.Lib, kin
     """C and cantools clamp the same values to the same frames, and both count what they clamped."""
     omega_p = [20.0, 100.0, float("nan"), -70.0]          # 100 and -70 beyond +-65.534 rad/s, NaN sent as 0
     p, enc = native.Proto(clib, plan=native.default_plan("legacy", lib=clib)), CantoolsEncoder()
-    c_frames_ = p.pack_meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)   # omega_m > 32.767 rad/s, load > 16.38 MN m
-    py_frames = enc.meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p)
+    # drive torques: 5000 and -5000 beyond +-3276.7 N m (clamped, counted), NaN "not measured" (not counted)
+    torque = [1200.0, 5000.0, float("nan"), -5000.0]
+    c_frames_ = p.pack_meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p, torque)   # omega_m > 32.767 rad/s, load > 16.38 MN m
+    py_frames = enc.meas(kind, 9, 50.0, 4.0, 4.0e7, omega_p, torque)
     assert [f.data for f in c_frames_] == [f.data for f in py_frames]
-    assert p.saturated == 5
-    assert enc.saturated == {"OmegaM": 1, "LoadTorque": 1, "OmegaP1": 1, "OmegaP2": 1, "OmegaP3": 1}
+    assert p.saturated == 7
+    assert enc.saturated == {"OmegaM": 1, "LoadTorque": 1, "OmegaP1": 1, "OmegaP2": 1, "OmegaP3": 1,
+                             "DriveTorque1": 1, "DriveTorque3": 1}
     # 1638.37 N m lies within half a step (0.025 N m) of the range's end: rounded, not clamped
     setpoints = [1500.0, 1700.0, 1638.37]
     assert [f.data for f in p.pack_setpoint(kind, 0, 9, setpoints)] == \
         [f.data for f in enc.setpoint(kind, 0, 9, setpoints)]
-    assert p.saturated == 6 and enc.saturated["T1"] == 1 and "T2" not in enc.saturated
+    assert p.saturated == 8 and enc.saturated["T1"] == 1 and "T2" not in enc.saturated
     p.pack_seq(kind, 0, 9, 1, 0, [0.5, 1.2, -0.1])
-    assert p.saturated == 8
+    assert p.saturated == 10
     p.pack_status(0, 9, dict(STATUS, compute_us=10**6))   # status values saturate by design: not counted
-    assert p.saturated == 8
+    assert p.saturated == 10
 
 
 def _all_frames() -> list[protocol.Frame]:
@@ -385,13 +393,15 @@ def test_c_meas_assembly_through_binding(n: int) -> None:
     p = native.Proto(plan=legacy())
     for kind in protocol.KINDS:
         wp = [20.0 + 0.01 * i for i in range(n)]
-        frames = p.pack_meas(kind, 77, 4.0, 4.2, 90e3, wp)
+        td = [1100.0 + 21.3 * i if i % 3 else float("nan") for i in range(n)]
+        frames = p.pack_meas(kind, 77, 4.0, 4.2, 90e3, wp, td)
         asm = native.MeasAssembler(p, 77, n)
         done = [asm.add(f, 77) for f in frames]
         assert done == [False] * (len(frames) - 1) + [True]
         got = asm.meas
         assert got["omega_m"] == pytest.approx(4.0, abs=5e-4) and got["load_Nm"] == pytest.approx(90e3, abs=250)
         np.testing.assert_allclose(got["omega_p"], wp, atol=1e-3 + 1e-5)
+        np.testing.assert_allclose(got["drive_torque_Nm"], td, atol=0.05 + 1e-3)   # NaN: not measured
         sig: dict[str, float] = {}
         for f in frames:   # cantools reads the same values from the same frames
             sig.update(decode(protocol.Frame(*f)).signals)
@@ -508,8 +518,9 @@ def test_worst_case_bounds_real_frames() -> None:
 def test_frames_per_sample_and_load() -> None:
     fr = busload.frames_per_sample(4, 2, 10, 3, fd=False, canopen=False)
     counts = {f.name: f.count for f in fr}
-    assert counts == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 4, "SEQ": 3 * 2 * 10, "SETPOINT": 2, "STATUS": 2}
-    bits = 95 + 68 * 135 + 0.01 * 135
+    # MEAS: 2 + n classic chunks (per motor its pinion speed and its drive's measured torque)
+    assert counts == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 6, "SEQ": 3 * 2 * 10, "SETPOINT": 2, "STATUS": 2}
+    bits = 95 + 70 * 135 + 0.01 * 135
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_1M, canopen=False) == pytest.approx(100 * bits / 1e6 / 0.01)
     assert busload.load_pct(4, 2, 10, 3, busload.CLASSIC_500K, canopen=False) == \
         pytest.approx(2 * 100 * bits / 1e6 / 0.01)
@@ -525,9 +536,9 @@ def test_frames_per_sample_and_load() -> None:
     for f in busload.frames_per_sample(32, 16, 10, 3, fd=True, canopen=False):   # several lengths a message
         fd[f.name] = fd.get(f.name, 0) + f.count
         lengths.setdefault(f.name, set()).add(f.length)
-    assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 2, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
-    # right-sized: 35 measurement values in 64 + 16 bytes, 20 sequence values in 48, 2 setpoints in 8
-    assert lengths["MEAS"] == {64, 16} and lengths["SEQ"] == {48} and lengths["SETPOINT"] == {8}
+    assert fd == {"CONFIG": 0.01, "SYNC": 1, "MEAS": 3, "SEQ": 3 * 16, "SETPOINT": 16, "STATUS": 16}
+    # right-sized: 67 measurement values in 64 + 64 + 20 bytes, 20 sequence values in 48, 2 setpoints in 8
+    assert lengths["MEAS"] == {64, 20} and lengths["SEQ"] == {48} and lengths["SETPOINT"] == {8}
     agg = busload.frames_per_sample(32, 16, 10, 3, fd=True, status_period=5, aggregate=True)
     assert {f.length for f in agg if f.name == "SEQ"} == {32}   # 11 values: 4 + 22 bytes -> 32
     assert sum(f.count for f in agg if f.name == "STATUS") == 4  # ceil(16 / 5)
@@ -562,7 +573,7 @@ def test_busload_cli_table() -> None:
     assert r.returncode == 0, r.stderr
     rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [int(row.split("|")[1]) for row in rows] == [4, 8, 16, 32]
-    assert "93.6 %" in rows[0]   # n = 4 at 1 Mbit/s, checked in test_frames_per_sample_and_load
+    assert "96.3 %" in rows[0]   # n = 4 at 1 Mbit/s, checked in test_frames_per_sample_and_load
 
 
 def test_critical_path_model() -> None:
@@ -570,8 +581,8 @@ def test_critical_path_model() -> None:
     counts = busload.Counts(begin=1000, iterate=50000, commit=500, what="test")
     bus = busload.FD_1M_5M
     t = bus.frame_time_s
-    # M = 1 (n = 2), p = 1: MEAS 5 values in 16 bytes, SEQ 11 values in 32, SETPOINT 2 in 8
-    want = t(4) + t(16, True) + (1000 + 50000 + 500) * 2.0 / 100e6 + t(32, True) + t(8, True)
+    # M = 1 (n = 2), p = 1: MEAS 7 values in 20 bytes, SEQ 11 values in 32, SETPOINT 2 in 8
+    want = t(4) + t(20, True) + (1000 + 50000 + 500) * 2.0 / 100e6 + t(32, True) + t(8, True)
     assert busload.critical_path_s(1, 1, counts, 2.0, 100e6, bus) == pytest.approx(want, rel=1e-12)
     # every further agent or iteration adds one iterate and one SEQ hop
     hop = 50000 * 2.0 / 100e6 + t(32, True)

@@ -372,6 +372,11 @@ class BusController:
         # SocketCAN (not --loopback): kill-agent, restart-agent, babble, spoof (run_bus sets it)
         self.injector: SocketCanFaults | None = None
 
+    def attach_plant(self, plant: Any) -> None:
+        """The plant whose drive torques (plant.torque_drive, N m) the MEAS frames carry as the drives'
+        measured torques (the machine's measurement source; without it MEAS says "not measured")."""
+        self.plant = plant
+
     def attach_drives(self, drives: Any, plant: Any) -> None:
         """The plant's drives are CiA 402 devices (tbmhil.bus.cia402.DriveBank): the agents' RPDOs go to
         them, their TPDOs go out at every SYNC, and their torque commands are the plant's setpoints."""
@@ -637,8 +642,11 @@ class BusController:
             frames.append(self.enc.sync(k, reset=(k == 0)))
             frames += self._drives_sync(k)
         before = self.enc.saturated
+        # the drives' measured torques: the plant's drive torques T_d (the lagged actual torque, not the
+        # setpoint) at SYNC(k), what the nodes' trip rule checks (None without a plant: not measured)
+        td = None if self.plant is None else [float(v) for v in np.asarray(self.plant.torque_drive).ravel()]
         frames += self.enc.meas(self.kind, k, float(omega_m), float(ref), float(load_Nm),
-                                [float(v) for v in np.asarray(omega_p).ravel()])
+                                [float(v) for v in np.asarray(omega_p).ravel()], td)
         for j, fl in enumerate(self._bus_faults):
             if fl.kind == "sync-jump" and fl.active(t, self.K * self.Ts, self.Ts):
                 self.fault_injected.setdefault(j, t)
@@ -1214,6 +1222,7 @@ def run_bus(cfg: SimConfig, bc: BusConfig, bus: Any = None, expect_counts: bool 
             procs.start()
         ctrl = BusController(cfg, bc, bus, owners, scen.steps, plant.torque_drive,
                              native.config_hash(drive, settings, lib), log, procs, expect_counts, alive)
+        ctrl.attach_plant(plant)
         if int(settings.drives) == DRIVES_CIA402:
             from .cia402 import DriveBank
             ctrl.attach_drives(DriveBank.from_settings(settings, cfg.motors, [float(v) for v in drive.T_max_Nm],

@@ -19,6 +19,7 @@ iteration, flags, values (physical units; SEQ: scaled torque z), code, detail, s
 
 from __future__ import annotations
 
+import math
 import re
 import struct
 from dataclasses import dataclass, field
@@ -157,6 +158,12 @@ def _slots(msg: cantools.database.can.Message, prefix: str) -> tuple[Any, ...]:
 
 
 @lru_cache(maxsize=None)
+def _not_measured(sig: Any, value: float) -> bool:
+    """A drive torque at its lowest raw value (the DBC's NotMeasured): the C decoder's NaN."""
+    return bool(sig.name.startswith("DriveTorque") and
+                round((value - sig.offset) / sig.scale) == -(1 << (sig.length - 1)))
+
+
 def _mux_signals(msg: cantools.database.can.Message, value: int) -> tuple[Any, ...]:
     sigs = [s for s in msg.signals if s.multiplexer_ids is not None and value in s.multiplexer_ids]
     return tuple(sorted(sigs, key=lambda s: s.start))
@@ -255,7 +262,8 @@ def decode(frame: Frame, plan: Any = None) -> Message:
         out.version, out.hash = int(vals["Version"]), int(vals["Hash"])
     elif t == "meas":
         out.chunk = int(vals["Chunk"])
-        out.values = within(_mux_signals(m, out.chunk))
+        sigs = [s for s in _mux_signals(m, out.chunk) if s.start + s.length <= 8 * len(frame.data)]
+        out.values = [math.nan if _not_measured(s, vals[s.name]) else vals[s.name] for s in sigs]
     elif t == "seq":
         out.chunk, out.iteration = int(vals["Chunk"]), int(vals["Iteration"])
         out.flags = ((SEQ_FLAG_CONVERGED if vals["Converged"] else 0) |
@@ -319,9 +327,10 @@ class Encoder:
         return _frames(self._c.pack_sync(sample, reset))[0]
 
     def meas(self, kind: str, sample: int, omega_m: float, ref: float, load_Nm: float,
-             omega_p: Sequence[float]) -> list[Frame]:
-        """The chunks of the measurements of n = len(omega_p) motors."""
-        return _frames(self._c.pack_meas(kind, sample, omega_m, ref, load_Nm, omega_p))
+             omega_p: Sequence[float], drive_torque_Nm: Sequence[float] | None = None) -> list[Frame]:
+        """The chunks of the measurements of n = len(omega_p) motors, with the drives' measured
+        torques (N m; None or NaN: not measured, the nodes then check their own setpoints)."""
+        return _frames(self._c.pack_meas(kind, sample, omega_m, ref, load_Nm, omega_p, drive_torque_Nm))
 
     def trip(self, sample: int, code: int, detail: int = 0, trip: bool = True) -> Frame:
         """Supervisor TRIP; trip=False reports a fault without stopping."""

@@ -555,13 +555,21 @@ class Agent:
                           bound_iterations=int(info.bound_iterations), qp_iterations=info.qp_iterations,
                           certified=bool(info.certified), config_hash=int(info.config_hash))
 
-    def _fill(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> Any:
+    def _fill(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float,
+              drive_torque_Nm: ArrayLike | None = None) -> Any:
+        """The tbm_meas_t of these measurements; drive_torque_Nm (n values, N m) the drives' measured
+        torques (None: not measured, NaN; the agent ignores them, MEAS carries them to the nodes)."""
         m = self._meas
         wp = np.asarray(omega_p, dtype=np.float64).ravel()
         if wp.shape != (self.n,):
             raise ValueError(f"omega_p needs {self.n} values, got shape {wp.shape}")
+        td = (np.full(self.n, np.nan) if drive_torque_Nm is None
+              else np.asarray(drive_torque_Nm, dtype=np.float64).ravel())
+        if td.shape != (self.n,):
+            raise ValueError(f"drive_torque_Nm needs {self.n} values, got shape {td.shape}")
         for i in range(self.n):
             m.omega_p_rad_s[i] = wp[i]
+            m.drive_torque_Nm[i] = td[i]
         m.omega_m_rad_s, m.load_Nm, m.omega_ref_rad_s = omega_m, load_Nm, ref
         return m
 
@@ -689,18 +697,21 @@ class Coordinator:
         self._torque = np.zeros(lib.limits["max_motors"], dtype=lib.np_real)
         self._info = lib.CoordInfo()
 
-    def _fill(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> Any:
-        return self.agents[0]._fill(omega_p, omega_m, load_Nm, ref)
+    def _fill(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float,
+              drive_torque_Nm: ArrayLike | None = None) -> Any:
+        return self.agents[0]._fill(omega_p, omega_m, load_Nm, ref, drive_torque_Nm)
 
     def reset(self) -> None:
         """Bumpless restart: the next step resets every agent from its measurement (SYNC with Reset).
         The first step after construction always does."""
         self.lib.check(self.lib.dll.tbm_coord_reset(C.byref(self.c)), "tbm_coord_reset")
 
-    def step(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> tuple[FloatArray, StepInfo]:
+    def step(self, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float,
+             drive_torque_Nm: ArrayLike | None = None) -> tuple[FloatArray, StepInfo]:
         """One sample: the n torque setpoints (N m) as the drives receive them, and what the
-        coordination did."""
-        m = self._fill(omega_p, omega_m, load_Nm, ref)
+        coordination did. drive_torque_Nm: the drives' measured torques the MEAS carries to the
+        nodes' trip rule (None: not measured; the nodes then check their own setpoints)."""
+        m = self._fill(omega_p, omega_m, load_Nm, ref, drive_torque_Nm)
         self.lib.check(self.lib.dll.tbm_coord_step(C.byref(self.c), C.byref(m), self.lib.ptr(self._torque),
                                                    C.byref(self._info)), "tbm_coord_step")
         i = self._info
@@ -1098,13 +1109,19 @@ class Proto:
         return self._frames(n, "tbm_proto_pack_config")
 
     def pack_meas(self, kind: str, sample: int, omega_m: float, ref: float, load_Nm: float,
-                  omega_p: Sequence[float]) -> list[RawFrame]:
+                  omega_p: Sequence[float], drive_torque_Nm: Sequence[float] | None = None) -> list[RawFrame]:
+        """MEAS of n = len(omega_p) motors; drive_torque_Nm (n values, N m; NaN for one not measured)
+        the drives' measured torques, None: none measured."""
         m = self.lib.Meas()
         wp = [float(v) for v in omega_p]
         if len(wp) > len(m.omega_p_rad_s):
             raise ValueError(f"{len(wp)} pinion speeds: this build holds {len(m.omega_p_rad_s)}")
+        td = [math.nan] * len(wp) if drive_torque_Nm is None else [float(v) for v in drive_torque_Nm]
+        if len(td) != len(wp):
+            raise ValueError(f"{len(td)} drive torques for {len(wp)} motors")
         for i, v in enumerate(wp):
             m.omega_p_rad_s[i] = v
+            m.drive_torque_Nm[i] = td[i]
         m.omega_m_rad_s, m.omega_ref_rad_s, m.load_Nm = omega_m, ref, load_Nm
         n = self.lib.dll.tbm_proto_pack_meas(C.byref(self.tx), _kind(kind), sample & 0xFFFF, C.byref(m), len(wp),
                                              self._buf, len(self._buf))
@@ -1217,7 +1234,8 @@ class MeasAssembler:
     def meas(self) -> dict[str, Any]:
         m = self.c.meas
         return {"omega_m": float(m.omega_m_rad_s), "ref": float(m.omega_ref_rad_s), "load_Nm": float(m.load_Nm),
-                "omega_p": [float(m.omega_p_rad_s[i]) for i in range(max(self.n, 0))]}
+                "omega_p": [float(m.omega_p_rad_s[i]) for i in range(max(self.n, 0))],
+                "drive_torque_Nm": [float(m.drive_torque_Nm[i]) for i in range(max(self.n, 0))]}
 
 
 class BusNode:

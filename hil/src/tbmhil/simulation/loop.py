@@ -130,6 +130,7 @@ class InProcessController:
         self.Ts = cfg.Ts_s
         self.detections: list[dict[str, Any]] = []
         self.fault_frames = 0
+        self._drive_torque: FloatArray | None = None
 
     def meta(self) -> dict[str, Any]:
         return controller_meta(self.c)
@@ -141,8 +142,13 @@ class InProcessController:
         """Run-time torque limits of every motor (0: a failed drive), from the next step on."""
         self.c.set_limits(T_max_now_Nm)
 
+    def measure_drives(self, torque_Nm: ArrayLike) -> None:
+        """The drives' measured torques (the plant's T_d, N m) for the next step's MEAS: what the
+        nodes' trip rule checks (tbm_bus.h)."""
+        self._drive_torque = np.asarray(torque_Nm, dtype=np.float64).copy()
+
     def step(self, k: int, omega_p: ArrayLike, omega_m: float, load_Nm: float, ref: float) -> StepResult:
-        u, info = self.c.step(omega_p, omega_m, load_Nm, ref)
+        u, info = self.c.step(omega_p, omega_m, load_Nm, ref, self._drive_torque)
         if info.faults:
             self.detections.append({"at_s": k * self.Ts, "by": f"agents: {info.faults} FAULT frame(s) on the "
                                                                 "in-process bus (tbm_coord)"})
@@ -258,6 +264,11 @@ def run_loop(cfg: SimConfig, drive: native.DriveParams, scen: Scenario, plant: A
             # what the controller reads, not the plant's state: the meas-glitch faults
             # (--fault meas-glitch, faults.glitch)
             mwp, mwm, mload = pf.measure(t_k, wp, wm, float(load[k]))
+            # the drives' measured torques (the lagged actual T_d) for the nodes' trip rule: the
+            # in-process controller's MEAS (the bus harness reads them from its plant)
+            measure_drives = getattr(ctrl, "measure_drives", None)
+            if measure_drives is not None:
+                measure_drives(plant.torque_drive)
             t0 = time.perf_counter()
             r = ctrl.step(k, mwp, mwm, mload, superv.ref(float(ref[k])))
             solve_us[k] = (time.perf_counter() - t0) * 1e6
