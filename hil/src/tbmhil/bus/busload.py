@@ -36,9 +36,9 @@ Frame lengths in bits (standard 11-bit identifier, including the 3-bit intermiss
 
 Frames per sample of the protocol (one SYNC; TRIP/FAULT only on events, not counted):
 
-    classic: SYNC (4 B) + MEAS 2 + ceil(n/2) + p * sum_a ceil(v_a / 2) SEQ + sum_a ceil(n_a / 2) SETPOINT
+    classic: SYNC (4 B) + MEAS 2 + n + p * sum_a ceil(v_a / 2) SEQ + sum_a ceil(n_a / 2) SETPOINT
              + STATUS (at most ceil(M / status_period) pages a sample), all 8 B except SYNC
-    FD:      SYNC (classic 4 B) + MEAS ceil((n + 3)/30) + p * sum_a ceil(v_a / 30) SEQ
+    FD:      SYNC (classic 4 B) + MEAS ceil((2n + 3)/30) + p * sum_a ceil(v_a / 30) SEQ
              + sum_a ceil(n_a / 30) SETPOINT + STATUS (classic 8 B, as above); the FD frames
              right-sized: the smallest FD length that holds the chunk's values
 
