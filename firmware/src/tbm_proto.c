@@ -517,7 +517,8 @@ static int put_drive_torque(uint8_t *data, const tbm_codec_signal_t *s, tbm_real
         return 0;
     }
     if (v < lowest) {
-        return tbm_codec_put(data, s, lowest) | (v < lowest - (tbm_real_t)0.5 * s->factor);
+        const int clamped = tbm_codec_put(data, s, lowest);
+        return (clamped != 0 || v < lowest - (tbm_real_t)0.5 * s->factor) ? 1 : 0;
     }
     return tbm_codec_put(data, s, v);
 }

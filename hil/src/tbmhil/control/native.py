@@ -50,8 +50,8 @@ SETTINGS_FIELDS = tuple(s.name for s in schema.SETTINGS if s.type != "list")
 SETTING_ALIASES = {"blocks": "block_len"}
 
 _CTYPES: dict[str, Any] = {"int": C.c_int, "double": C.c_double, "uint8": C.c_uint8, "uint16": C.c_uint16,
-                           "uint32": C.c_uint32, "uint64": C.c_uint64, "int16": C.c_int16, "int32": C.c_int32, "long": C.c_long,
-                           "enum": C.c_int, "pointer": C.c_void_p}
+                           "uint32": C.c_uint32, "uint64": C.c_uint64, "int16": C.c_int16, "int32": C.c_int32,
+                           "long": C.c_long, "enum": C.c_int, "pointer": C.c_void_p}
 
 
 class TbmError(RuntimeError):
