@@ -78,7 +78,8 @@ static int build(const tbm_agentd_config_t *c)
             const int m = g_info.own_motor[i];
             err = tbm_bus_set_rated(&g_node, m, (tbm_real_t)c->T_N_Nm[m]);
             if (err != TBM_OK) {
-                tbm_agentd_msg("motor %d: T_N_Nm = %g N m: %s (T_N must be finite and at least T_max = %g N m)", m + 1,
+                tbm_agentd_msg("motor %d: T_N_Nm = %g N m: %s (T_N must be finite, at least T_max = %g N m and, "
+                    "with native drives, below the MEAS torque range's end)", m + 1,
                     c->T_N_Nm[m], tbm_err_str(err), c->params.motor[m].T_max_Nm);
                 return TBM_AGENTD_EXIT_CONFIG;
             }
