@@ -355,12 +355,13 @@ def test_bus_controller_lockstep_matches_sim(fd: bool, tmp_path: Path) -> None:
     # the harness announces the agents' configuration once (sample 0; the run is shorter than the period)
     assert fake.configs == [int(fake.proto.lib.dll.tbm_proto_config_hash(fake.ctrl.config_hash))]
     s = summarize(t)
-    # per sample the CiA 301 SYNC, the sample's SYNC and MEAS; NMT start and CONFIG at sample 0
-    assert s["frames_tx"] == fake.sent == t.steps * (3 if fd else 6) + 2
+    # per sample the CiA 301 SYNC, the sample's SYNC and MEAS (FD 1 frame, classic 2 + n = 6: per motor
+    # its pinion speed and its drive's torque); NMT start and CONFIG at sample 0
+    assert s["frames_tx"] == fake.sent == t.steps * (3 if fd else 8) + 2
     assert s["frames_rx"] == t.steps * 4       # per agent one SETPOINT (2 motors) and one STATUS page
     assert s["deadline_misses"] == 0 and s["frames_rejected"]["total"] == 0
     assert s["round_trip_samples"] == t.steps and s["transport"] == "vcan0"
-    assert t.extra["bus.frames_per_sample"].tolist() == [9.0 if fd else 12.0] + [7.0 if fd else 10.0] * (t.steps - 1)
+    assert t.extra["bus.frames_per_sample"].tolist() == [9.0 if fd else 14.0] + [7.0 if fd else 12.0] * (t.steps - 1)
     assert np.all(t.extra["bus.compute_us.agent2"] == 51.0)   # page 1 of sample k: compute of sample k - 1
     assert np.all(t.qp_residual >= 0) and np.all(np.isfinite(t.extra["conv_residual_Nm"]))
     bus = "FD 1/5 Mbit/s" if fd else "classic 500 kbit/s"
