@@ -79,9 +79,9 @@ def test_lockstep_matches_sim_bit_for_bit(scenario: str, fd: bool, hil_out: Path
     _assert_identical(t, ref)
     assert s["deadline_misses"] == 0 and s["round_trip_samples"] == t.steps
     # CONFIG at sample 0 and 100, 200, ..., each after an NMT start (the CANopen plan, the default);
-    # every sample the CiA 301 SYNC, the project's SYNC and MEAS (FD 1, classic 4 frames for n = 4)
+    # every sample the CiA 301 SYNC, the project's SYNC and MEAS (FD 1, classic 2 + n = 6 frames for n = 4)
     assert result.trace.meta["canopen"]["profile"] == "canopen"
-    assert s["frames_tx"] == t.steps * (3 if fd else 6) + 2 * ((t.steps + 99) // 100)
+    assert s["frames_tx"] == t.steps * (3 if fd else 8) + 2 * ((t.steps + 99) // 100)
     assert t.extra["bus.frames.setpoint"].min() == 2                # one per agent (2 motors: 1 chunk)
     assert s["faults"] == 0, s["fault_list"]                          # no agent timeout fired
     assert t.extra["bus.frames.status"].min() == 2
