@@ -15,7 +15,8 @@
  * - no frame was dropped from the outbox (the harness drains it after every call, so a drop is an
  *   overflow within one call) and no SEQ / SETPOINT value had to be clamped or was NaN;
  * - every frame the node queued passes the E2E checks of a receiver that sees all its frames,
- *   and is a type a node may send;
+ *   and is a type a node may send (a TRIP only DRIVE_TORQUE, from its own trip rule on a
+ *   measured drive torque);
  * - every SETPOINT value is finite and within the motor's [T_min, T_max] (quantised like the
  *   frame quantises them), and so are the node's own setpoints and applied torques before the
  *   codec sees them;
@@ -248,8 +249,16 @@ static void check_output(int i, const tbm_can_frame_t *f)
             fail(i, "STATUS with another agent's identifier");
         }
         break;
-    case TBM_MSG_NONE:
     case TBM_MSG_TRIP:
+        /* the node's own trip rule of Remark 1 (tbm_bus.h): a measured drive torque of the fuzzed
+         * MEAS (or TPDO) above T_N trips its motor, on the node's own FAULT identifier */
+        stats.faults++;
+        if (msg.source != (uint8_t)i || msg.code != (uint16_t)TBM_FAULT_DRIVE_TORQUE ||
+            (int)(msg.detail >> 8) >= cfg->params.n_motors || (msg.detail & 0xFFu) == (uint16_t)TBM_TRIP_NONE) {
+            fail(i, "TRIP with a wrong source, code or detail");
+        }
+        break;
+    case TBM_MSG_NONE:
     case TBM_MSG_SYNC:
     case TBM_MSG_MEAS:
     case TBM_MSG_CONFIG:
