@@ -63,14 +63,6 @@ class VMError(RuntimeError):
     """The VM cannot be started (the message says why and what to run)."""
 
 
-class _Terminated(BaseException):
-    """SIGTERM while the VM runs: unwinds run_in_vm so that the VM's process group is killed."""
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    raise _Terminated(signum)
-
-
 def _log(msg: str) -> None:
     print(f"tbm-hil: {msg}", file=sys.stderr, flush=True)
 
@@ -377,27 +369,15 @@ def run_in_vm(argv: list[str], *, cwd: Path, rwdirs: list[Path], env: dict[str, 
         for t in pumps:
             t.start()
         timed_out = False
-        # vng runs in its own session (so that its group can be killed as one), which a SIGTERM to
-        # this process does not reach: Python's default would end this process and leave the VM
-        # (QEMU) running. Only the main thread may set a handler.
-        prev_term = (signal.signal(signal.SIGTERM, _on_sigterm)
-                     if threading.current_thread() is threading.main_thread() else None)
         try:
             vng_rc = proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             timed_out = True
             _kill_group(proc)
             vng_rc = proc.returncode if proc.returncode is not None else -9
-        except _Terminated:
-            _kill_group(proc)
-            _log("terminated (SIGTERM); VM killed")
-            raise SystemExit(128 + signal.SIGTERM) from None
         except BaseException:
             _kill_group(proc)
             raise
-        finally:
-            if prev_term is not None:
-                signal.signal(signal.SIGTERM, prev_term)
         for t in pumps:
             t.join(timeout=10)
         proc.stdout.close()
