@@ -508,3 +508,22 @@ def test_loopback_lockstep_with_the_compact_encoding_equals_sim() -> None:
     assert s["faults"] == 0 and s["frames_rejected"]["total"] == 0
     model = busload.load_pct(16, 8, 10, 3, busload.FD_1M_5M, 0.01, 5, True)
     assert 0.0 < s["bus_load_pct"] <= model
+
+
+def test_sigterm_ends_a_run_with_143_and_no_partial_output(tmp_path: Path) -> None:
+    """SIGTERM unwinds `tbm-hil` (tbmhil._signals): the exit code is 143, as a shell reports a process ended by
+    SIGTERM, and the atomic writers leave neither the output nor their temporary files behind."""
+    import os
+    import signal
+
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "hil" / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.Popen([sys.executable, "-m", "tbmhil.cli", "sim", "--scenario", "set2", "--duration", "3600",
+                          "--summary", str(tmp_path / "s.json"), "--csv", str(tmp_path / "t.csv")],
+                         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)   # past the imports and the controller's build: inside the loop
+    assert p.poll() is None, p.communicate()[1]
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert sorted(x.name for x in tmp_path.iterdir()) == [], err

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -73,6 +75,51 @@ def test_run_in_vm_refuses_to_nest(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
     monkeypatch.setenv(vm.IN_VM_ENV, "1")
     with pytest.raises(vm.VMError, match="already inside the VM"):
         vm.run_in_vm(["true"], cwd=tmp_path, rwdirs=[])
+
+
+def test_sigterm_kills_the_vm(tmp_path: Path) -> None:
+    """A SIGTERM to a process running the VM (with the entry points' exit_on_sigterm) kills the VM's
+    process group (QEMU), not only itself: a stand-in vng starts a child that would outlive it, and
+    run_in_vm must take both down."""
+    child_pid = tmp_path / "qemu.pid"
+    fake_vng = tmp_path / "vng"
+    fake_vng.write_text(f"#!/bin/sh\nsleep 300 &\necho $! > {child_pid}\nwait\n")
+    fake_vng.chmod(0o755)
+    kernel = tmp_path / "vmlinuz"
+    kernel.write_text("")
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from tbmhil._signals import exit_on_sigterm\n"
+        "from tbmhil.bus import vm\n"
+        "exit_on_sigterm()\n"
+        "vm.vm_prerequisites = lambda install=False: []\n"
+        f"vm.find_kernel = lambda: Path({str(kernel)!r})\n"
+        f"vm._find_vng = lambda: Path({str(fake_vng)!r})\n"
+        f"sys.exit(vm.run_in_vm(['true'], cwd=Path({str(tmp_path)!r}), rwdirs=[], reason='test'))\n")
+    env = dict(os.environ)
+    env.pop(vm.IN_VM_ENV, None)
+    env["PYTHONPATH"] = str(REPO_ROOT / "hil" / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.Popen([sys.executable, str(script)], env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (child_pid.exists() and child_pid.read_text().strip()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert child_pid.exists(), "the stand-in vng did not start"
+    pid = int(child_pid.read_text())
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    deadline = time.monotonic() + 30
+    alive = True
+    while alive and time.monotonic() < deadline:
+        try:  # gone, or a zombie no one has reaped yet: dead either way
+            alive = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+        except OSError:
+            alive = False
+        if alive:
+            time.sleep(0.1)
+    assert not alive, "the VM's child outlived the SIGTERM"
 
 
 def test_check_cli_exit_code_agrees() -> None:

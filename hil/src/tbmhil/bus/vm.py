@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import IO, Sequence
 
 from .. import _resources
+from .._signals import exit_on_sigterm
 
 #: The checkout this package runs from (its tools/ are used when present), else the package directory.
 REPO_ROOT = _resources.checkout_root() or _resources.PACKAGE_DIR
@@ -302,6 +303,8 @@ def run_in_vm(argv: list[str], *, cwd: Path, rwdirs: list[Path], env: dict[str, 
     Returns argv's exit code, :data:`EXIT_TIMEOUT` (124) after ``timeout_s`` seconds (boot
     included; the VM is killed), or :data:`EXIT_VM_FAILED` (125) if the VM did not run argv to
     its end. Raises :class:`VMError` if the VM cannot start (inside a VM already, missing pieces).
+    Any exception while the VM runs kills it first; so does SIGTERM once the caller has called
+    :func:`tbmhil._signals.exit_on_sigterm` (the entry points do).
     """
     if not argv:
         raise ValueError("run_in_vm: empty argv")
@@ -425,6 +428,7 @@ def _env_item(text: str) -> tuple[str, str]:
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    exit_on_sigterm()
     argv = list(sys.argv[1:] if args is None else args)
     if "--" in argv:
         i = argv.index("--")

@@ -20,6 +20,7 @@ import argparse
 import sys
 from typing import Sequence
 
+from .._signals import exit_on_sigterm
 from .common import EXIT_FAILURE, EXIT_USAGE, OutputError, UsageError
 
 __all__ = ["build_parser", "main", "version_text"]
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    exit_on_sigterm()
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
