@@ -517,7 +517,8 @@ def test_sigterm_ends_a_run_with_143_and_no_partial_output(tmp_path: Path) -> No
     import signal
 
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "hil" / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    src = Path(__file__).resolve().parents[1] / "hil" / "src"
+    env["PYTHONPATH"] = str(src) + os.pathsep + env.get("PYTHONPATH", "")
     p = subprocess.Popen([sys.executable, "-m", "tbmhil.cli", "sim", "--scenario", "set2", "--duration", "3600",
                           "--summary", str(tmp_path / "s.json"), "--csv", str(tmp_path / "t.csv")],
                          cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
