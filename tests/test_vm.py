@@ -78,8 +78,9 @@ def test_run_in_vm_refuses_to_nest(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
 
 
 def test_sigterm_kills_the_vm(tmp_path: Path) -> None:
-    """A SIGTERM to the process running the VM kills the VM's process group (QEMU), not only itself:
-    a stand-in vng starts a child that would outlive it, and run_in_vm must take both down."""
+    """A SIGTERM to a process running the VM (with the entry points' exit_on_sigterm) kills the VM's
+    process group (QEMU), not only itself: a stand-in vng starts a child that would outlive it, and
+    run_in_vm must take both down."""
     child_pid = tmp_path / "qemu.pid"
     fake_vng = tmp_path / "vng"
     fake_vng.write_text(f"#!/bin/sh\nsleep 300 &\necho $! > {child_pid}\nwait\n")
@@ -90,7 +91,9 @@ def test_sigterm_kills_the_vm(tmp_path: Path) -> None:
     script.write_text(
         "import sys\n"
         "from pathlib import Path\n"
+        "from tbmhil._signals import exit_on_sigterm\n"
         "from tbmhil.bus import vm\n"
+        "exit_on_sigterm()\n"
         "vm.vm_prerequisites = lambda install=False: []\n"
         f"vm.find_kernel = lambda: Path({str(kernel)!r})\n"
         f"vm._find_vng = lambda: Path({str(fake_vng)!r})\n"
@@ -107,7 +110,6 @@ def test_sigterm_kills_the_vm(tmp_path: Path) -> None:
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 128 + signal.SIGTERM, err
-    assert "VM killed" in err
     deadline = time.monotonic() + 30
     alive = True
     while alive and time.monotonic() < deadline:

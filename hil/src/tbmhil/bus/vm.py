@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import IO, Sequence
 
 from .. import _resources
+from .._signals import exit_on_sigterm
 
 #: The checkout this package runs from (its tools/ are used when present), else the package directory.
 REPO_ROOT = _resources.checkout_root() or _resources.PACKAGE_DIR
@@ -61,14 +62,6 @@ _ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 class VMError(RuntimeError):
     """The VM cannot be started (the message says why and what to run)."""
-
-
-class _Terminated(BaseException):
-    """SIGTERM while the VM runs: unwinds run_in_vm so that the VM's process group is killed."""
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    raise _Terminated(signum)
 
 
 def _log(msg: str) -> None:
@@ -310,6 +303,8 @@ def run_in_vm(argv: list[str], *, cwd: Path, rwdirs: list[Path], env: dict[str, 
     Returns argv's exit code, :data:`EXIT_TIMEOUT` (124) after ``timeout_s`` seconds (boot
     included; the VM is killed), or :data:`EXIT_VM_FAILED` (125) if the VM did not run argv to
     its end. Raises :class:`VMError` if the VM cannot start (inside a VM already, missing pieces).
+    Any exception while the VM runs kills it first; so does SIGTERM once the caller has called
+    :func:`tbmhil._signals.exit_on_sigterm` (the entry points do).
     """
     if not argv:
         raise ValueError("run_in_vm: empty argv")
@@ -377,27 +372,15 @@ def run_in_vm(argv: list[str], *, cwd: Path, rwdirs: list[Path], env: dict[str, 
         for t in pumps:
             t.start()
         timed_out = False
-        # vng runs in its own session (so that its group can be killed as one), which a SIGTERM to
-        # this process does not reach: Python's default would end this process and leave the VM
-        # (QEMU) running. Only the main thread may set a handler.
-        prev_term = (signal.signal(signal.SIGTERM, _on_sigterm)
-                     if threading.current_thread() is threading.main_thread() else None)
         try:
             vng_rc = proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
             timed_out = True
             _kill_group(proc)
             vng_rc = proc.returncode if proc.returncode is not None else -9
-        except _Terminated:
-            _kill_group(proc)
-            _log("terminated (SIGTERM); VM killed")
-            raise SystemExit(128 + signal.SIGTERM) from None
         except BaseException:
             _kill_group(proc)
             raise
-        finally:
-            if prev_term is not None:
-                signal.signal(signal.SIGTERM, prev_term)
         for t in pumps:
             t.join(timeout=10)
         proc.stdout.close()
@@ -445,6 +428,7 @@ def _env_item(text: str) -> tuple[str, str]:
 
 
 def main(args: Sequence[str] | None = None) -> int:
+    exit_on_sigterm()
     argv = list(sys.argv[1:] if args is None else args)
     if "--" in argv:
         i = argv.index("--")
