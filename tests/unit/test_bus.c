@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "tbm_test_bus.h"
 #include "linear_plant.h"
 #include "tbm/tbm.h"
 
@@ -66,17 +67,6 @@ static int status_every = 1;                 /* status_period of the next make_c
 static tbm_real_t trace[TRACE_SAMPLES][N_MOT]; /* the setpoints of the last closed_loop */
 static int trace_seq_bytes;                   /* its largest SEQ payload of one sample, bytes */
 
-/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
-static void nmt_start(tbm_bus_node_t *n)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(n, &f)) {
-    }
-    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
-    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
-}
-
 void setUp(void)
 {
     aggregate = 0;
@@ -102,7 +92,7 @@ static void make_controller(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&bus_agents[i], &bus_caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&ref_agents[i], &ref_caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &bus_agents[i], &bs));
-        nmt_start(&nodes[i]);
+        td_nmt_start(&nodes[i]);
         ptrs[i] = &ref_agents[i];
     }
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_coord_init(&coord, ptrs, M, kind));

@@ -14,6 +14,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "tbm_test_bus.h"
 #include "linear_plant.h"
 #include "tbm/tbm.h"
 
@@ -42,17 +43,6 @@ typedef struct {
     int service;   /* CANopen service frames (EMCY, heartbeat) */
 } sent_t;
 
-/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
-static void nmt_start(tbm_bus_node_t *n)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(n, &f)) {
-    }
-    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
-    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
-}
-
 void setUp(void)
 {
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_params_default(&params, N_MOT));
@@ -71,7 +61,7 @@ static void make_nodes(int n_agents, tbm_mode_t mode, tbm_bus_kind_t kind)
     for (i = 0; i < M; ++i) {
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &settings, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bus_settings));
-        nmt_start(&nodes[i]);
+        td_nmt_start(&nodes[i]);
         tbm_proto_tx_init(&forge_tx[i]);
         tbm_proto_rx_init(&obs_rx[i]);
     }

@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "tbm_test_bus.h"
 #include "linear_plant.h"
 #include "tbm/tbm.h"
 
@@ -348,17 +349,6 @@ static tbm_agent_t agent;
 static tbm_agent_cache_mem_t cache;
 static tbm_bus_node_t node;
 
-/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
-static void nmt_start(tbm_bus_node_t *n)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(n, &f)) {
-    }
-    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
-    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
-}
-
 static void make_node(int drives, int base)
 {
     tbm_agent_settings_t s;
@@ -370,7 +360,7 @@ static void make_node(int drives, int base)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agent, &cache, 0, &params, &s, &build));
     tbm_bus_settings_default(&bs);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&node, &agent, &bs));
-    nmt_start(&node);
+    td_nmt_start(&node);
 }
 
 static tbm_proto_rx_t watch;      /* a listener: the node's FAULT frames */

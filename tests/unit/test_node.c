@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "tbm_test_bus.h"
 #include "tbm/tbm.h"
 #include "tbm/tbm_node.h"
 /* White box, for one test: an agent's limits changed behind the node's back. */
@@ -216,17 +217,6 @@ static tbm_node_pass_t last[N_NODES];
 static int solving_passes[N_NODES];   /* passes of run_until() in which a node call solved */
 static tbm_proto_tx_t sup_tx;
 
-/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
-static void nmt_start(tbm_bus_node_t *n)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(n, &f)) {
-    }
-    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
-    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
-}
-
 void setUp(void)
 {
     tbm_agent_settings_t s;
@@ -250,7 +240,7 @@ void setUp(void)
     for (i = 0; i < N_NODES; ++i) {
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &s, &build));
         TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bs));
-        nmt_start(&nodes[i]);
+        td_nmt_start(&nodes[i]);
         TEST_ASSERT_EQUAL_INT(TBM_PORT_OK, tbm_node_open(&ports[i], &nodes[i], "vcan0", &stats[i]));
     }
 }
@@ -679,7 +669,7 @@ static void test_cia402_drive_fault_passes_the_port_filter_and_is_reported(void)
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[0], &caches[0], 0, &params, &s, &build));
     tbm_bus_settings_default(&bs);
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[0], &agents[0], &bs));
-    nmt_start(&nodes[0]);
+    td_nmt_start(&nodes[0]);
     fakes_open = 0; /* node 0's fake port again, with the new filters */
     TEST_ASSERT_EQUAL_INT(TBM_PORT_OK, tbm_node_open(&ports[0], &nodes[0], "vcan0", &stats[0]));
     TEST_ASSERT_EQUAL_INT(0, ports[0].handle);

@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "unity.h"
+#include "tbm_test_bus.h"
 #include "linear_plant.h"
 #include "tbm/tbm.h"
 /* White box, for one test: a NaN in the agent's model makes its QP non-finite. */
@@ -65,22 +66,11 @@ void setUp(void)
 }
 void tearDown(void) {}
 
-/* CANopen: a node takes part once started (NMT start); its boot-up message is not the test's. */
-static void nmt_start(tbm_bus_node_t *n)
-{
-    tbm_can_frame_t f;
-    while (tbm_bus_pop(n, &f)) {
-    }
-    TEST_ASSERT_EQUAL_INT(1, tbm_canopen_pack_nmt(TBM_CO_NMT_START, 0, &f));
-    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(n, &f, 0u));
-    TEST_ASSERT_EQUAL_INT(TBM_NMT_OPERATIONAL, n->nmt.state);
-}
-
 static void make_node(int i)
 {
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_init(&agents[i], &caches[i], i, &params, &settings, &build));
     TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_init(&nodes[i], &agents[i], &bus_settings));
-    nmt_start(&nodes[i]);
+    td_nmt_start(&nodes[i]);
     live[i] = 1;
 }
 
