@@ -9,14 +9,17 @@ without a drive fault."""
 from __future__ import annotations
 
 import ctypes as C
+import tomllib
 import uuid
+from pathlib import Path
 from typing import Any
 
 import canopen
+import cantools
 import numpy as np
 import pytest
 
-from tbmhil import _resources
+from tbmhil import _resources, _schema
 from tbmhil.bus import cia402
 from tbmhil.bus.harness import BusConfig, run_bus, validate_run
 from tbmhil.control import native
@@ -87,6 +90,79 @@ def test_eds_loads_in_canopen_with_the_mapping_the_c_module_packs(lib: native.Li
     assert cob == r.cob_id and len(data) == r.length // 8
     assert t.length // 8 == 8
     assert node.sdo[0x6076].raw == RATED_MNM
+
+
+# -- the DBC (tools/gen_dbc.py from the schema's [[proto.cia402]], the source of tbm_cia402.c's layout) --
+
+REPO = Path(__file__).resolve().parents[1]
+SCHEMA_PDOS: list[dict[str, Any]] = tomllib.loads((REPO / "firmware" / "schema" / "tbm.toml").read_text())[
+    "proto"]["cia402"]
+DRIVE_BASE = int(next(s.default for s in _schema.SETTINGS if s.name == "drive_node_id_base"))
+
+
+@pytest.mark.parametrize("dbc", ["tbm_canopen.dbc", "tbm_canopen_fd.dbc"])
+def test_dbc_decodes_the_c_rpdo_and_the_c_decodes_the_dbc_tpdo(lib: native.Lib, dbc: str) -> None:
+    """cantools (strict) decodes the RPDO1 the C encoder (tbm_cia402_pack_rpdo) produced to the values it sent,
+    and the C decoder (tbm_cia402_on_tpdo) reads a TPDO1 that cantools encoded to the same values; each
+    drive's identifiers are the C module's, cyclic at Ts."""
+    db = cantools.database.load_file(str(REPO / "firmware" / "proto" / dbc), strict=True)
+    assert isinstance(db, cantools.database.can.Database)
+    rated = RATED_MNM / 1000.0
+    for m in range(_schema.MAX_MOTORS_DEFAULT):             # the drives of the DBC: one per motor
+        node = DRIVE_BASE + m
+        r = db.get_message_by_frame_id(int(lib.dll.tbm_cia402_rpdo_id(node)))
+        t = db.get_message_by_frame_id(int(lib.dll.tbm_cia402_tpdo_id(node)))
+        assert (r.name, t.name) == (f"DRIVE_RPDO1_{m}", f"DRIVE_TPDO1_{m}")
+        assert (r.length, t.length) == (_schema.CIA402_RPDO_LEN, _schema.CIA402_TPDO_LEN)
+        assert not r.is_fd and not t.is_fd
+        assert r.cycle_time == t.cycle_time == round(1e3 * 0.01) and r.send_type == t.send_type == "Cyclic"
+        assert t.senders == [f"DRIVE{m}"] and r.receivers == {f"DRIVE{m}"}
+    ctl = _Controller(lib, DRIVE_BASE + 5, T_max=1500.0)
+    lib.check(lib.dll.tbm_cia402_drive_init(C.byref(ctl.d), DRIVE_BASE + 5, rated, -1500.0, 1500.0), "init")
+    rmsg, tmsg = db.get_message_by_name("DRIVE_RPDO1_5"), db.get_message_by_name("DRIVE_TPDO1_5")
+    cases = [(0x0040, 0.0), (0x0031, 100.0), (0x0033, 100.0),            # walking up: no torque yet
+             (0x0037, 812.3), (0x0037, -1234.5), (0x0037, 1500.0), (0x0037, -1e9),
+             (0x0008, 500.0)]                                          # Fault: the fault reset, no torque
+    for sw, torque in cases:
+        # the drive's TPDO, encoded by cantools from raw values, decoded by the C module
+        vel = -12345 if torque < 0 else 67890
+        pm_act = int(round(torque / rated * 1000)) if abs(torque) < 1e6 else -800
+        data = tmsg.encode({"Statusword": sw, "TorqueActual": pm_act, "VelocityActual": vel}, scaling=False)
+        ctl.tpdo(tmsg.frame_id, data)
+        assert (ctl.d.statusword, ctl.d.torque_pm, ctl.d.velocity) == (sw, pm_act, vel)
+        phys = tmsg.decode(data)
+        assert isinstance(phys, dict)
+        assert float(phys["VelocityActual"]) == pytest.approx(float(lib.dll.tbm_cia402_velocity_rad_s(C.byref(ctl.d))),
+                                                             rel=1e-6)
+        # the controller's RPDO, encoded by the C module, decoded by cantools
+        cob, payload = ctl.rpdo(torque)
+        assert cob == rmsg.frame_id
+        got = rmsg.decode(payload, decode_choices=False)
+        assert isinstance(got, dict)
+        enabled = bool(ctl.d.target_pm_sent)
+        want_pm = int(lib.dll.tbm_cia402_torque_to_pm(torque, rated, ctl.d.lo_pm, ctl.d.hi_pm, None)) if enabled else 0
+        assert got == {"Controlword": int(ctl.d.controlword), "TargetTorque": want_pm,
+                       "ModesOfOperation": _schema.CIA402_MODE_CST}, (sw, torque)
+    assert ctl.d.controlword == 0x0080                                 # the last case: fault reset
+    assert ctl.d.saturated >= 1                                        # -1e9 N m clamped to T_min
+
+
+def test_eds_maps_the_schema_pdo_layout() -> None:
+    """firmware/proto/tbm_drive.eds maps, in byte order, the objects and widths of the schema's
+    [[proto.cia402]] (the layout tbm_cia402.c packs and the DBC describes)."""
+    od: Any = canopen.import_od(EDS, node_id=DRIVE_BASE)
+    node: Any = canopen.LocalNode(DRIVE_BASE, od)
+    net = cia402.DriveNetwork(lambda i, d: None)
+    net.add_node(node)
+    node.rpdo.read(from_od=True)
+    node.tpdo.read(from_od=True)
+    bits = {"INTEGER8": 8, "INTEGER16": 16, "INTEGER32": 32, "UNSIGNED8": 8, "UNSIGNED16": 16, "UNSIGNED32": 32}
+    for d in SCHEMA_PDOS:
+        pdo = (node.rpdo if d["pdo"] == "RPDO" else node.tpdo)[1]
+        sigs = sorted(d["signal"], key=lambda sg: int(sg["byte"]))
+        assert [(v.index, v.length) for v in pdo.map] == [(int(sg["object"]), bits[sg["type"]]) for sg in sigs]
+        assert [v.offset for v in pdo.map] == [8 * int(sg["byte"]) for sg in sigs]
+        assert pdo.length // 8 == getattr(_schema, f"CIA402_{d['pdo']}_LEN")
 
 
 # -- the simulated drive ---------------------------------------------------------------------------

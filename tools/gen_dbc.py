@@ -327,13 +327,55 @@ def _canopen_services(agents: tuple[str, ...]) -> list[Msg]:
     return out
 
 
+# The CiA 402 drives (the schema's [[proto.cia402]], the one source of tbm_cia402.c's PDO layouts): RPDO1 and
+# TPDO1 of every motor's drive at the default node-IDs drive_node_id_base + motor (0-based), in the CANopen
+# DBCs (a drive is a CANopen device; the legacy DBC is the codec's source, whose frames all carry the E2E
+# header). The RPDO's sender is the agent that owns the motor, which the partition decides: Vector__XXX.
+CIA402: list[dict[str, Any]] = list(PROTO.get("cia402", []))
+DRIVE_NODE0 = int(next(s.default for s in SCHEMA.settings if s.name == "drive_node_id_base"))
+DRIVE_NODES = [f"DRIVE{m}" for m in range(MAX_MOTORS)]
+NO_NODE = "Vector__XXX"   # the DBC convention for a sender no node of the file stands for
+if DRIVE_NODE0 + MAX_MOTORS - 1 > 127:   # CiA 301 node-IDs are 1..127
+    raise SystemExit("the drives' default node-IDs leave 1..127")
+
+
+def cia402_signals(d: dict[str, Any]) -> tuple[Sig, ...]:
+    """The signals of one [[proto.cia402]] PDO (bytes, CiA 301 data types; tools/tbm_schema.py checked them)."""
+    out = []
+    for sg in d["signal"]:
+        bits, signed, _ = tbm_schema.CIA402_TYPES[sg["type"]]
+        out.append(Sig(sg["name"], 8 * int(sg["byte"]), bits, signed=signed,
+                       factor=_clean(1.0 / int(sg["per_unit"])) if "per_unit" in sg else 1.0, unit=sg.get("unit", ""),
+                       comment=sg["comment"], values=tuple((int(v["value"]), v["name"]) for v in sg.get("values", ()))))
+    return tuple(out)
+
+
+def _cia402_messages() -> list[Msg]:
+    out = []
+    for d in CIA402:
+        base, length = SCHEMA.limit(f"TBM_CIA402_{d['cob']}_BASE"), SCHEMA.limit(f"TBM_CIA402_{d['pdo']}_LEN")
+        sigs = cia402_signals(d)
+        cycle = int(round(int(d["cycle"]) * TS_MS))
+        for m in range(MAX_MOTORS):
+            node = DRIVE_NODE0 + m
+            if d["sender"] == "agent":
+                sender, receivers = NO_NODE, (DRIVE_NODES[m],)
+            elif d["sender"] == "drive":
+                sender, receivers = DRIVE_NODES[m], (SUPERVISOR, *AGENT_NODES)
+            else:
+                raise SystemExit(f"proto.cia402 {d['pdo']}: sender must be agent or drive, got {d['sender']!r}")
+            out.append(Msg(f"DRIVE_{d['cob']}_{m}", base + node, length, False, sender, receivers, sigs,
+                           d["comment"].format(m=m, id=node), cycle))
+    return out
+
+
 def messages(plan: str = "legacy") -> list[Msg]:
     """The schema's [[proto.message]]s: the supervisor's, and the per-agent ones for every agent, under
     the legacy plan (the schema's identifiers) or the CANopen default plan of a bus kind."""
     others = lambda a: tuple(n for n in NODES if n != f"AGENT{a}")  # noqa: E731
     agents = tuple(AGENT_NODES)
     canopen = plan != "legacy"
-    out = _canopen_services(agents) if canopen else []
+    out = _canopen_services(agents) + _cia402_messages() if canopen else []
     for d in PROTO["message"]:
         fd = bool(d.get("fd", False))
         sigs = tuple(_LAYOUTS[d["layout"]](fd))
@@ -377,7 +419,7 @@ def render(plan: str = "legacy") -> str:
         "",
         "BS_:",
         "",
-        "BU_: " + " ".join(NODES),
+        "BU_: " + " ".join(NODES + (DRIVE_NODES if plan != "legacy" else [])),
         "",
         "",
     ]
@@ -401,6 +443,10 @@ def render(plan: str = "legacy") -> str:
         ids = ", ".join(f"0x{m.frame_id:03X}" for m in msgs if m.sender == f"AGENT{a}")
         node = f"CANopen node-ID {CO_NODE0 + a}, " if plan != "legacy" else ""
         lines.append(f'CM_ BU_ AGENT{a} "MPC agent {a} ({node}identifiers {ids}).";')
+    if plan != "legacy":
+        for m, name in enumerate(DRIVE_NODES):
+            lines.append(f'CM_ BU_ {name} "CiA 402 drive of motor {m} (node-ID {DRIVE_NODE0 + m}, the default '
+                         'drive_node_id_base + motor; cyclic synchronous torque).";')
     for m in msgs:
         lines.append(f"CM_ BO_ {m.frame_id} {_q(m.comment)};")
         for s in m.signals:

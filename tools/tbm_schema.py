@@ -243,6 +243,59 @@ def _limits(raw: list[dict[str, Any]]) -> tuple[list[Limit], dict[str, int]]:
     return out, values
 
 
+#: CiA 301 data types of the CiA 402 PDO signals: (bits, signed, EDS DataType index)
+CIA402_TYPES: dict[str, tuple[int, bool, int]] = {
+    "INTEGER8": (8, True, 0x0002), "INTEGER16": (16, True, 0x0003), "INTEGER32": (32, True, 0x0004),
+    "UNSIGNED8": (8, False, 0x0005), "UNSIGNED16": (16, False, 0x0006), "UNSIGNED32": (32, False, 0x0007),
+}
+CIA402_PDO_MAX_BYTES = 8   # a PDO is one classic CAN frame
+
+
+def _cia402_limits(raw: list[dict[str, Any]], values: dict[str, int]) -> list[Limit]:
+    """The limits of the CiA 402 PDO layouts ([[proto.cia402]]; the schema file says which), checked:
+    known types, signals within the frame and not overlapping, unique names."""
+    out: list[Limit] = []
+
+    def add(name: str, v: int, doc: str, hexa: bool = False, suffix: str = "u") -> None:
+        if name in values:
+            raise SchemaError(f"proto.cia402: limit {name} is defined twice")
+        out.append(Limit(name, (f"0x{v:X}" if hexa else str(v)) + suffix, v, False, doc))
+        values[name] = v
+
+    for d in raw:
+        pdo, cob = _need(d, "pdo", "proto.cia402"), _need(d, "cob", "proto.cia402")
+        base = _need(d, "base", pdo)
+        if not isinstance(base, int) or not 0 <= base <= 0x780 or base & 0x7F:
+            raise SchemaError(f"proto.cia402 {pdo}: base {base!r} is not a CiA 301 function code (multiple of 0x80)")
+        add(f"TBM_CIA402_{cob}_BASE", base, f"CiA 301 predefined connection set: {cob} COB-ID base (+ node-ID).",
+            hexa=True)
+        used: set[int] = set()
+        end = 0
+        for sg in _need(d, "signal", pdo):
+            name = _need(sg, "name", pdo)
+            typ = _need(sg, "type", name)
+            if typ not in CIA402_TYPES:
+                raise SchemaError(f"proto.cia402 {pdo}.{name}: unknown type {typ!r} ({', '.join(CIA402_TYPES)})")
+            byte, nbytes = int(_need(sg, "byte", name)), CIA402_TYPES[typ][0] // 8
+            span = set(range(byte, byte + nbytes))
+            if byte < 0 or byte + nbytes > CIA402_PDO_MAX_BYTES or span & used:
+                raise SchemaError(f"proto.cia402 {pdo}.{name}: bytes {byte}..{byte + nbytes - 1} overlap another "
+                                  f"signal or leave the {CIA402_PDO_MAX_BYTES}-byte frame")
+            used |= span
+            end = max(end, byte + nbytes)
+            obj = int(_need(sg, "object", name))
+            add(f"TBM_CIA402_{pdo}_{_need(sg, 'macro', name)}_BYTE", byte,
+                f"{pdo} byte of {name} 0x{obj:04X} ({typ}, little endian).")
+            if "per_unit" in sg:
+                add(f"TBM_CIA402_{pdo}_{sg['macro']}_PER_UNIT", int(sg["per_unit"]),
+                    f"Units of {name} 0x{obj:04X} per {sg.get('unit', '1')}.", suffix="")
+            for v in sg.get("values", []):
+                add(_need(v, "c", name), int(_need(v, "value", name)), f"{name} 0x{obj:04X}: {_need(v, 'name', name)}.",
+                    suffix="")
+        add(f"TBM_CIA402_{pdo}_LEN", end, f"{cob} payload length, bytes (the end of its last signal).")
+    return out
+
+
 def _enums(raw: list[dict[str, Any]]) -> list[Enum]:
     out = []
     for d in raw:
@@ -340,6 +393,7 @@ def load(path: Path = SCHEMA_PATH, include_dir: Path = INCLUDE_DIR) -> Schema:
     """The schema, checked, with the parsed struct declarations of include_dir's headers."""
     raw = tomllib.loads(path.read_text(encoding="utf-8"))
     limits, values = _limits(raw.get("limit", []))
+    limits += _cia402_limits(raw.get("proto", {}).get("cia402", []), values)
     enums = _enums(raw.get("enum", []))
     err = next((e for e in enums if e.c == "tbm_err_t"), None)
     if err is None:

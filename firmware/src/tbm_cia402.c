@@ -215,10 +215,15 @@ int tbm_cia402_pack_rpdo(tbm_cia402_drive_t *d, tbm_real_t torque_Nm, int enable
     out->id = tbm_cia402_rpdo_id((int)d->node_id);
     out->len = (uint8_t)TBM_CIA402_RPDO_LEN;
     out->fd = 0u;
-    put_u16(&out->data[0], cw);
-    put_u16(&out->data[2], (uint16_t)pm);
-    out->data[4] = (uint8_t)TBM_CIA402_MODE_CST;
+    put_u16(&out->data[TBM_CIA402_RPDO_CONTROLWORD_BYTE], cw);
+    put_u16(&out->data[TBM_CIA402_RPDO_TARGET_TORQUE_BYTE], (uint16_t)pm);
+    out->data[TBM_CIA402_RPDO_MODE_BYTE] = (uint8_t)TBM_CIA402_MODE_CST;
     return 1;
+}
+
+static uint16_t get_u16(const uint8_t *p)
+{
+    return (uint16_t)((uint16_t)p[0] | (uint16_t)((uint16_t)p[1] << 8));
 }
 
 /* Two's complement little endian without implementation-defined conversions. */
@@ -256,9 +261,9 @@ int tbm_cia402_on_tpdo(tbm_cia402_drive_t *d, const tbm_can_frame_t *f)
         return -1;
     }
     was = d->state;
-    d->statusword = (uint16_t)((uint16_t)f->data[0] | (uint16_t)((uint16_t)f->data[1] << 8));
-    d->torque_pm = get_i16(&f->data[2]);
-    d->velocity = get_i32(&f->data[4]);
+    d->statusword = get_u16(&f->data[TBM_CIA402_TPDO_STATUSWORD_BYTE]);
+    d->torque_pm = get_i16(&f->data[TBM_CIA402_TPDO_TORQUE_BYTE]);
+    d->velocity = get_i32(&f->data[TBM_CIA402_TPDO_VELOCITY_BYTE]);
     d->have_tpdo = 1u;
     d->age = 0u;
     st = tbm_cia402_decode(d->statusword);

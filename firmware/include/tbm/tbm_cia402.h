@@ -5,7 +5,8 @@
  *        controller's side, and the process data of one drive in cyclic synchronous torque mode.
  *
  * Each motor's drive is a CANopen device with its own node-ID (setting drive_node_id_base + the
- * motor's index, 0-based). Its PDOs use CiA 301's predefined connection set of that node-ID:
+ * motor's index, 0-based). Its PDOs use CiA 301's predefined connection set of that node-ID (the
+ * layout's one source is the schema's [[proto.cia402]]; the macros are in tbm/tbm_schema.h):
  *
  *   RPDO1  0x200 + id, 5 bytes, controller -> drive, one per sample (with the setpoints):
  *          bytes 0-1  controlword 0x6040            UNSIGNED16, little endian
@@ -55,19 +56,15 @@
 extern "C" {
 #endif
 
-/** Modes of operation 0x6060: cyclic synchronous torque. */
-#define TBM_CIA402_MODE_CST 10
-/** CiA 301 predefined connection set: RPDO1 and TPDO1 function codes (+ node-ID). */
-#define TBM_CIA402_RPDO1_BASE 0x200u
-#define TBM_CIA402_TPDO1_BASE 0x180u
+/* The PDO layouts (the COB-ID bases TBM_CIA402_RPDO1_BASE / TBM_CIA402_TPDO1_BASE, the lengths
+ * TBM_CIA402_RPDO_LEN / TBM_CIA402_TPDO_LEN, each signal's first byte TBM_CIA402_<PDO>_<SIGNAL>_BYTE and
+ * TBM_CIA402_MODE_CST) are the schema's [[proto.cia402]] (tbm/tbm_schema.h); the DBCs' drive messages are
+ * generated from the same entries (tools/gen_dbc.py). */
 /** CANopen node-IDs 1..127. */
 #define TBM_CIA402_NODE_ID_MIN 1
 #define TBM_CIA402_NODE_ID_MAX 127
-/** Payload lengths, bytes. */
-#define TBM_CIA402_RPDO_LEN 5u
-#define TBM_CIA402_TPDO_LEN 8u
-/** rad/s of the motor shaft per unit of 0x606C. */
-#define TBM_CIA402_VELOCITY_UNIT_RAD_S 0.001
+/** rad/s of the motor shaft per unit of 0x606C (the schema's TBM_CIA402_TPDO_VELOCITY_PER_UNIT: 0.001). */
+#define TBM_CIA402_VELOCITY_UNIT_RAD_S (1.0 / (double)TBM_CIA402_TPDO_VELOCITY_PER_UNIT)
 /** Samples (tbm_cia402_tick calls) without a TPDO after which the drive's state is unknown. */
 #define TBM_CIA402_TPDO_TIMEOUT_SAMPLES 3u
 /** Rated torque 0x6076 when the setting drive_rated_torque_mNm is 0, mN m (TBM_SUPERV_T_N_DEFAULT_NM). */

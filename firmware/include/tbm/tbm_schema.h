@@ -101,6 +101,30 @@ extern "C" {
 #define TBM_BUS_STOP_TIME_DEFAULT_US 1000000u
 /** Samples in a row without a sequence of an agent after which the others declare it silent and stop waiting for it. */
 #define TBM_BUS_SILENT_SAMPLES 2
+/** CiA 301 predefined connection set: RPDO1 COB-ID base (+ node-ID). */
+#define TBM_CIA402_RPDO1_BASE 0x200u
+/** RPDO byte of Controlword 0x6040 (UNSIGNED16, little endian). */
+#define TBM_CIA402_RPDO_CONTROLWORD_BYTE 0u
+/** RPDO byte of TargetTorque 0x6071 (INTEGER16, little endian). */
+#define TBM_CIA402_RPDO_TARGET_TORQUE_BYTE 2u
+/** RPDO byte of ModesOfOperation 0x6060 (INTEGER8, little endian). */
+#define TBM_CIA402_RPDO_MODE_BYTE 4u
+/** ModesOfOperation 0x6060: CYCLIC_SYNC_TORQUE. */
+#define TBM_CIA402_MODE_CST 10
+/** RPDO1 payload length, bytes (the end of its last signal). */
+#define TBM_CIA402_RPDO_LEN 5u
+/** CiA 301 predefined connection set: TPDO1 COB-ID base (+ node-ID). */
+#define TBM_CIA402_TPDO1_BASE 0x180u
+/** TPDO byte of Statusword 0x6041 (UNSIGNED16, little endian). */
+#define TBM_CIA402_TPDO_STATUSWORD_BYTE 0u
+/** TPDO byte of TorqueActual 0x6077 (INTEGER16, little endian). */
+#define TBM_CIA402_TPDO_TORQUE_BYTE 2u
+/** TPDO byte of VelocityActual 0x606C (INTEGER32, little endian). */
+#define TBM_CIA402_TPDO_VELOCITY_BYTE 4u
+/** Units of VelocityActual 0x606C per rad/s. */
+#define TBM_CIA402_TPDO_VELOCITY_PER_UNIT 1000
+/** TPDO1 payload length, bytes (the end of its last signal). */
+#define TBM_CIA402_TPDO_LEN 8u
 
 /* ---- enums ------------------------------------------------------------------------------ */
 

@@ -38,13 +38,13 @@ from typing import Any, Callable, Iterable, Sequence, cast
 
 import canopen
 
-from .. import _resources
+from .. import _resources, _schema
 from ..control import native
 
-#: 0x6060 value of cyclic synchronous torque
-MODE_CST = 10
-#: rad/s of the motor shaft per unit of 0x606C (TBM_CIA402_VELOCITY_UNIT_RAD_S)
-VELOCITY_UNIT_RAD_S = 0.001
+#: 0x6060 value of cyclic synchronous torque (the schema's [[proto.cia402]], TBM_CIA402_MODE_CST)
+MODE_CST = _schema.CIA402_MODE_CST
+#: rad/s of the motor shaft per unit of 0x606C (TBM_CIA402_VELOCITY_UNIT_RAD_S: 1 / TBM_CIA402_TPDO_VELOCITY_PER_UNIT)
+VELOCITY_UNIT_RAD_S = 1.0 / _schema.CIA402_TPDO_VELOCITY_PER_UNIT
 #: 0x6076 when the setting drive_rated_torque_mNm is 0 (TBM_CIA402_RATED_DEFAULT_MNM), mN m
 RATED_DEFAULT_MNM = 1_875_000
 #: statusword of each device state (CiA 402; bits 0-3, 5, 6; bit 4 voltage enabled in the powered states)
