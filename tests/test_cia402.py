@@ -12,7 +12,7 @@ import ctypes as C
 import tomllib
 import uuid
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import canopen
 import cantools
@@ -97,7 +97,7 @@ def test_eds_loads_in_canopen_with_the_mapping_the_c_module_packs(lib: native.Li
 REPO = Path(__file__).resolve().parents[1]
 SCHEMA_PDOS: list[dict[str, Any]] = tomllib.loads((REPO / "firmware" / "schema" / "tbm.toml").read_text())[
     "proto"]["cia402"]
-DRIVE_BASE = int(next(s.default for s in _schema.SETTINGS if s.name == "drive_node_id_base"))
+DRIVE_BASE = int(cast(float, next(s.default for s in _schema.SETTINGS if s.name == "drive_node_id_base")))
 
 
 @pytest.mark.parametrize("dbc", ["tbm_canopen.dbc", "tbm_canopen_fd.dbc"])
@@ -132,8 +132,8 @@ def test_dbc_decodes_the_c_rpdo_and_the_c_decodes_the_dbc_tpdo(lib: native.Lib, 
         assert (ctl.d.statusword, ctl.d.torque_pm, ctl.d.velocity) == (sw, pm_act, vel)
         phys = tmsg.decode(data)
         assert isinstance(phys, dict)
-        assert float(phys["VelocityActual"]) == pytest.approx(float(lib.dll.tbm_cia402_velocity_rad_s(C.byref(ctl.d))),
-                                                             rel=1e-6)
+        c_rad_s = float(lib.dll.tbm_cia402_velocity_rad_s(C.byref(ctl.d)))
+        assert float(cast(float, phys["VelocityActual"])) == pytest.approx(c_rad_s, rel=1e-6)
         # the controller's RPDO, encoded by the C module, decoded by cantools
         cob, payload = ctl.rpdo(torque)
         assert cob == rmsg.frame_id
