@@ -328,6 +328,9 @@ def test_run_through_cia402_drives_on_the_loopback_bus() -> None:
     assert np.all(T[:3] == 0.0) and np.all(T[3] > 0.0)       # three samples to walk to Operation enabled
     assert np.allclose(T / 1.875, np.round(T / 1.875), atol=1e-6)   # whole per mille of T_N
     assert s["rmse_omega_m"] < 1.5 * native_run["rmse_omega_m"]
+    # the own motors' speeds are the drives' 0x606C over q_i: plausible, so no FAULT at all (0x606C taken
+    # as the pinion speed unconverted fails the plausibility checks within three samples)
+    assert s["faults"] == 0 and s["fault_list"] == []
 
 
 @pytest.mark.parametrize("duration,recovers", [(None, False), (0.03, True)])

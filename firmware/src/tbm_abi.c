@@ -313,6 +313,7 @@ static const abi_field_t agent_info_fields[] = {
     ABI_FIELD(tbm_agent_info_t, agent_offset),
     ABI_FIELD(tbm_agent_info_t, T_min_Nm),
     ABI_FIELD(tbm_agent_info_t, T_max_Nm),
+    ABI_FIELD(tbm_agent_info_t, q),
     ABI_FIELD(tbm_agent_info_t, conv_tol_Nm),
     ABI_FIELD(tbm_agent_info_t, config_hash),
     ABI_FIELD(tbm_agent_info_t, Ts_us),

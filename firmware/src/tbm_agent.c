@@ -809,6 +809,7 @@ tbm_err_t tbm_agent_init(tbm_agent_t *a, tbm_agent_cache_mem_t *cache, int id, c
         c->i_m[i] = (tbm_real_t)scratch->model.i_m[i];
         c->T_max_Nm[i] = (tbm_real_t)p->motor[i].T_max_Nm;
         c->T_min_Nm[i] = (tbm_real_t)p->motor[i].T_min_Nm;
+        c->q[i] = (tbm_real_t)p->motor[i].q;
     }
     for (i = 0; i < nx * nx; ++i) {
         c->A[i] = (tbm_real_t)scratch->model.A[i];
@@ -1634,6 +1635,7 @@ tbm_err_t tbm_agent_info(const tbm_agent_t *a, tbm_agent_info_t *info)
     info->n_p = c->n_p;
     memcpy(info->T_min_Nm, c->T_min_Nm, (size_t)c->n_motors * sizeof(tbm_real_t));
     memcpy(info->T_max_Nm, c->T_max_Nm, (size_t)c->n_motors * sizeof(tbm_real_t));
+    memcpy(info->q, c->q, (size_t)c->n_motors * sizeof(tbm_real_t));
     info->conv_tol_Nm = c->conv_tol_Nm;
     memcpy(info->own_motor, c->own_motor, (size_t)c->n_own * sizeof(int));
     memcpy(info->agent_offset, c->agent_offset, (size_t)(c->n_agents + 1) * sizeof(int));

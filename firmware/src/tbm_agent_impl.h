@@ -33,6 +33,7 @@ struct tbm_agent_cache {
     tbm_real_t Hc[TBM_MAX_NZ * TBM_MAX_NU];   /**< gradient map from U (own columns zero) */
     tbm_real_t Hc_a[TBM_MAX_BLOCKS * TBM_MAX_BLOCKS]; /**< hc_kron: Hc row (b, k), column of block c = Hc_a[b N + c] */
     tbm_real_t T_max_Nm[TBM_MAX_MOTORS];      /**< scaling per motor */
+    tbm_real_t q[TBM_MAX_MOTORS];             /**< reducer ratio of each motor (tbm_motor_params_t.q) */
     tbm_real_t T_min_Nm[TBM_MAX_MOTORS];
     uint32_t config_hash;                     /**< tbm_agent_config_hash of the build's inputs */
     uint32_t Ts_us;                           /**< Ts in us, rounded (the bus node's default SYNC period) */

@@ -803,6 +803,18 @@ static tbm_err_t begin_sample(tbm_bus_node_t *n, uint32_t now_us)
     tbm_err_t err;
 
     n->m = n->meas.meas;
+    if (n->cia402) {
+        /* CiA 402 drives: an own motor's pinion speed is its drive's velocity actual value 0x606C
+         * (motor shaft, rad/s) over the reducer ratio, once a TPDO is current (tbm_cia402.h);
+         * before that, and for a silent drive, MEAS's. */
+        for (j = 0; j < n->info.n_own; ++j) {
+            const tbm_cia402_drive_t *d = &n->drive[j];
+            if (isfinite(tbm_cia402_torque_Nm(d))) {
+                const int m = n->info.own_motor[j];
+                n->m.omega_p_rad_s[m] = tbm_cia402_velocity_rad_s(d) / n->info.q[m];
+            }
+        }
+    }
     if (n->join) {
         return join_sample(n);
     }

@@ -459,6 +459,42 @@ static void test_node_sends_rpdos_instead_of_setpoints_and_reads_tpdos(void)
     }
 }
 
+/* 0x606C as the pinion speed: an own motor's omega_p is its drive's velocity actual value (motor
+ * shaft) over the reducer ratio q_i once a TPDO is current, MEAS's before the first TPDO. */
+static void test_node_takes_the_pinion_speeds_from_0x606c(void)
+{
+    tbm_can_frame_t rpdo[N_MOT], f;
+    tbm_agent_info_t info;
+    tbm_meas_t m;
+    double x[TBM_MAX_NX];
+    int32_t vel[N_MOT];
+    int sp, i;
+    make_node((int)TBM_DRIVES_CIA402, 0x20);
+    TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_agent_info(&agent, &info));
+    TEST_ASSERT_EQUAL_INT(N_MOT, info.n_own);
+    (void)lp_equilibrium(&params, 4.0, 90e3, x);
+    lp_measure(N_MOT, x, 90e3, 4.0, &m);
+    (void)run_sample(0, rpdo, &sp);
+    for (i = 0; i < N_MOT; ++i) {
+        const int mo = info.own_motor[i];
+        TEST_ASSERT_EQUAL_FLOAT((float)m.omega_p_rad_s[mo], (float)node.m.omega_p_rad_s[mo]);
+        TEST_ASSERT_FLOAT_WITHIN(1e-3f, (float)params.motor[mo].q, (float)info.q[mo]);
+        /* the drive reports its motor 1 % + i % faster than MEAS's pinion speed times q */
+        vel[i] = (int32_t)lround((1.01 + 0.01 * i) * (double)m.omega_p_rad_s[mo] * (double)info.q[mo] /
+                                 TBM_CIA402_VELOCITY_UNIT_RAD_S);
+        f = tpdo(0x20 + mo, 0x0027u, 0, vel[i]);
+        TEST_ASSERT_EQUAL_INT(TBM_OK, tbm_bus_on_frame(&node, &f, 12000u));
+    }
+    (void)run_sample(1, rpdo, &sp);
+    for (i = 0; i < N_MOT; ++i) {
+        const int mo = info.own_motor[i];
+        const double want = (double)vel[i] * TBM_CIA402_VELOCITY_UNIT_RAD_S / (double)info.q[mo];
+        TEST_ASSERT_FLOAT_WITHIN((float)(1e-5 * want), (float)want, (float)node.m.omega_p_rad_s[mo]);
+        TEST_ASSERT_TRUE(fabs((double)node.m.omega_p_rad_s[mo] - (double)m.omega_p_rad_s[mo]) >
+                         0.005 * (double)m.omega_p_rad_s[mo]);
+    }
+}
+
 /* A drive whose TPDO stops: after TBM_CIA402_TPDO_TIMEOUT_SAMPLES samples the node sends FAULT
  * DRIVE (SILENT) once and no torque to it; the others keep theirs. */
 static void test_node_reports_a_silent_drive_and_stops_its_torque(void)
@@ -625,6 +661,7 @@ int main(void)
     RUN_TEST(test_rpdo_counts_nan_and_saturation_and_never_exceeds_t_max);
     RUN_TEST(test_tpdo_unpacks_torque_and_velocity_and_checks_id_and_length);
     RUN_TEST(test_node_sends_rpdos_instead_of_setpoints_and_reads_tpdos);
+    RUN_TEST(test_node_takes_the_pinion_speeds_from_0x606c);
     RUN_TEST(test_node_reports_a_silent_drive_and_stops_its_torque);
     RUN_TEST(test_node_fault_resets_end_and_a_reset_frame_allows_them_again);
     RUN_TEST(test_native_node_keeps_setpoints_and_cia402_settings_are_checked);

@@ -149,7 +149,7 @@ typedef struct tbm_agent_work tbm_agent_work_t;
      sizeof(tbm_real_t) * (size_t)(TBM_MAX_NX * TBM_MAX_NX + TBM_MAX_NX * TBM_MAX_MOTORS + 2 * TBM_MAX_NX + \
                                    TBM_MAX_NY * TBM_MAX_NY + TBM_MAX_NZ * TBM_MAX_NP +                     \
                                    TBM_MAX_NZ * TBM_MAX_NU + TBM_MAX_BLOCKS * TBM_MAX_BLOCKS +            \
-                                   6 * TBM_MAX_MOTORS + 3) +                                              \
+                                   7 * TBM_MAX_MOTORS + 3) +                                              \
      sizeof(int) * (size_t)(14 + TBM_MAX_MOTORS + 2 * TBM_MAX_NU + TBM_MAX_AGENTS + 1 + TBM_MAX_BLOCKS) +  \
      (size_t)TBM_MAX_MOTORS + 16u)
 
@@ -218,6 +218,7 @@ typedef struct {
                                                  own motors ascending within a block) */
     tbm_real_t T_min_Nm[TBM_MAX_MOTORS];    /**< torque limits of every motor, N m */
     tbm_real_t T_max_Nm[TBM_MAX_MOTORS];
+    tbm_real_t q[TBM_MAX_MOTORS];           /**< reducer ratio of every motor: motor-shaft speed = q omega_p, - */
     tbm_real_t conv_tol_Nm;                 /**< eps of Algorithm 1, N m */
     uint32_t config_hash;                   /**< tbm_agent_config_hash() of the parameters and settings */
     uint32_t Ts_us;                         /**< the sample time Ts, us (rounded; integer for the bus node) */

@@ -803,6 +803,7 @@ STRUCTS: dict[str, Struct] = {
         Field('agent_offset', 'int', '', (lambda L: L["max_agents"] + 1,)),
         Field('T_min_Nm', 'real', '', (lambda L: L["max_motors"],)),
         Field('T_max_Nm', 'real', '', (lambda L: L["max_motors"],)),
+        Field('q', 'real', '', (lambda L: L["max_motors"],)),
         Field('conv_tol_Nm', 'real', '', ()),
         Field('config_hash', 'uint32', '', ()),
         Field('Ts_us', 'uint32', '', ()),
