@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import shutil
 import struct
+import time
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,16 @@ def test_validate_pil_refuses_what_the_image_cannot_run() -> None:
     with pytest.raises(ValueError, match="another configuration"):
         pil.validate_pil(SimConfig(scenario="set2", duration_s=0.1, motors=4, agents=2, iterations=2),
                          "lockstep", "cortex-m4f", str(MACHINE))
+
+
+def test_every_image_gets_the_lockstep_clock() -> None:
+    """The harness's copy of each image runs the lockstep clock (its timeouts count its own instructions, not
+    the host's time while it sleeps), with its index and the timeouts it was given."""
+    v = pil.image_values(5, (1000, 2000, pil.PIL_SYNC_PERIOD_US))
+    assert v["tbm_image_lockstep_clock"] == 1
+    assert v["tbm_image_agent_index"] == 5
+    assert (v["tbm_image_meas_timeout_us"], v["tbm_image_step_timeout_us"]) == (1000, 2000)
+    assert v["tbm_image_sync_period_us"] == pil.PIL_SYNC_PERIOD_US
 
 
 # -- in QEMU ---------------------------------------------------------------------------------------------------
@@ -119,3 +130,58 @@ def test_pil_lockstep_matches_sim(m4f_image: Path) -> None:
     assert 50_000 < p["instructions_per_sample"]["p50"] <= p["instructions_per_sample"]["max"] < 50_000_000
     print(f"pil: identical setpoints {int(np.count_nonzero(d == 0))}/{d.size}, RMSE omega_m vs sim {rmse:.3g}, "
           f"counts {p['instructions_per_sample']}, critical path {p['critical_path_instructions']}")
+
+
+#: How long the relay holds every frame of agent 1 in test_pil_timeouts_follow_no_host_delay, s: longer than
+#: the agents' timeouts there (TIMEOUT_MS), as a slow or loaded host would.
+RELAY_DELAY_S = 0.3
+TIMEOUT_MS = 100.0
+
+
+class _DelayedBus:
+    """One agent's channel whose every frame reaches the relay RELAY_DELAY_S late (a slow host)."""
+
+    def __init__(self, bus: Any) -> None:
+        self.bus = bus
+
+    def recv(self, timeout: float | None = None) -> Any:
+        m = self.bus.recv(timeout=timeout)
+        if m is not None:
+            time.sleep(RELAY_DELAY_S)
+        return m
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.bus, name)
+
+
+class _DelayedRelay(pil.RelayBus):
+    """The relay with agent 1's channel delayed."""
+
+    def __init__(self, buses: Any) -> None:
+        super().__init__([_DelayedBus(buses[0]), *buses[1:]])
+
+
+@pytest.mark.pil
+@pytest.mark.parametrize("lockstep_clock", [1, 0])
+def test_pil_timeouts_follow_no_host_delay(m4f_image: Path, monkeypatch: pytest.MonkeyPatch,
+                                           lockstep_clock: int) -> None:
+    """The relay holds each of agent 1's frames 0.3 s, three times the agents' 100-ms timeouts; agent 2 sleeps
+    in WFI meanwhile, and QEMU's virtual clock follows the host's while a core sleeps. On the lockstep clock
+    (what run_pil gives the images) no timeout fires and the setpoints are sim's; on the board's clock
+    (tbm_image_lockstep_clock 0, the image as flashed) the same delay fires them: the host's speed would
+    decide, which is what made n = 32, M = 16 fail at sample 0 with 16 QEMUs on 2 cores."""
+    monkeypatch.setattr(pil, "PIL_LOCKSTEP_CLOCK", lockstep_clock)
+    monkeypatch.setattr(pil, "RelayBus", _DelayedRelay)
+    kw: dict[str, Any] = dict(scenario="set2", duration_s=0.05, plant="nonlinear", motors=4, agents=2, iterations=3,
+                              progress=False)
+    bc = BusConfig(iface="pil", meas_timeout_ms=TIMEOUT_MS, step_timeout_ms=TIMEOUT_MS)
+    result = pil.run_pil(SimConfig(**kw), bc, "cortex-m4f", machine_file=str(MACHINE))
+    s = summarize(result.trace)
+    codes = {f["code"] for f in s["fault_list"]}
+    assert s["pil"]["lockstep_clock"] is bool(lockstep_clock)
+    if lockstep_clock:
+        assert s["faults"] == 0, s["fault_list"]
+        d = np.abs(result.trace.torque_set - run_sim(SimConfig(**kw)).torque_set)
+        assert d.max() <= SETPOINT_STEP_NM + 1e-9, f"max |T_pil - T_sim| = {d.max():.4g} N m"
+    else:
+        assert "upstream_timeout" in codes, s["fault_list"]

@@ -21,8 +21,9 @@
 /* Which agent of the machine this node is (0-based). volatile: read at boot, so that a flash tool
  * (or the PIL harness, in a copy of the image) can set it without a rebuild. */
 const volatile uint32_t tbm_image_agent_index = 0u;
-/* The node's measurement and step timeouts, us; 0: tbm_bus_settings_default(). Set like the agent
- * index (the PIL harness gives lockstep runs the generous timeouts of `tbm-agent` in lockstep). */
+/* The node's measurement and step timeouts, us; 0: tbm_bus_settings_default() (derived from the SYNC
+ * period). Set like the agent index (the PIL harness: 0 unless --meas-timeout-ms / --step-timeout-ms,
+ * with its lockstep SYNC period and the port's lockstep clock, firmware/port/mps2). */
 const volatile uint32_t tbm_image_meas_timeout_us = 0u;
 const volatile uint32_t tbm_image_step_timeout_us = 0u;
 /* The node's SYNC period, us (its watchdog and the derived timeouts, tbm_bus.h); 0: Ts. */

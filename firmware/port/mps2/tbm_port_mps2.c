@@ -22,6 +22,16 @@
  *   the UART's receive interrupt (IRQ 0) and SysTick (every 1 ms) only wake the core; the port
  *   clears them and polls. Under -icount the virtual clock follows the host clock while the core
  *   sleeps, so QEMU uses no host CPU while the node waits for frames.
+ * - Lockstep clock (tbm_image_lockstep_clock = 1, written into the ELF by the PIL harness): the
+ *   port's clock counts only the instructions the core executes (1 ns each under -icount
+ *   shift=0), not the time it sleeps in WFI. That sleep is the host's time: how long the other
+ *   QEMU images, the relay and the harness took to deliver the next character, which grows with
+ *   the number of images per host core and with the host's load. In a lockstep run the supervisor
+ *   paces the samples, so no timeout of the node may depend on it: with this clock a timeout
+ *   measures the node's own work while it waits (receiving frames), never the host's speed.
+ *   SysTick is then off, since it could only wake the core into a clock that did not move; the
+ *   UART alone wakes it. 0 (the default): the board's clock is QEMU's virtual time, sleep included,
+ *   as on a real board.
  *
  * No libc I/O, no heap: <stdint.h> / <string.h> only.
  */
@@ -71,7 +81,12 @@
 #define CAL_SHORT 10000u
 #define CAL_LONG 20000u
 
+/* 1: the lockstep clock (see above; the PIL harness sets it in its copy of the image, as the agent
+ * index); 0: the board's clock. volatile: read at boot, never folded into the code. */
+const volatile uint32_t tbm_image_lockstep_clock = 0u;
+
 static int hw_ready;
+static int lockstep_clock;       /* tbm_image_lockstep_clock as read at hw_init */
 static uint32_t last_ticks;      /* timer reading of the last update (down counter) */
 static uint32_t ticks_total;     /* ticks since hw_init, wrapping */
 static uint32_t time_us;         /* microseconds since hw_init, wrapping */
@@ -137,10 +152,13 @@ static void hw_init(void)
     UART_BAUDDIV = MPS2_SYSCLK_HZ / 115200u; /* QEMU needs a valid divider (>= 16); no baud timing */
     UART_CTRL = UART_CTRL_TX_EN | UART_CTRL_RX_EN | UART_CTRL_RX_INT_EN;
     NVIC_ISER0 = 1u << UART_IRQ_RX;
+    lockstep_clock = tbm_image_lockstep_clock != 0u;
     SYST_CSR = 0u;
-    SYST_RVR = MPS2_SYSCLK_HZ / 1000u - 1u; /* 1 ms */
-    SYST_CVR = 0u;
-    SYST_CSR = 7u; /* ENABLE | TICKINT | CLKSOURCE: pends every 1 ms, wakes WFI */
+    if (!lockstep_clock) {
+        SYST_RVR = MPS2_SYSCLK_HZ / 1000u - 1u; /* 1 ms */
+        SYST_CVR = 0u;
+        SYST_CSR = 7u; /* ENABLE | TICKINT | CLKSOURCE: pends every 1 ms, wakes WFI */
+    }
     tbm_slcan_adapter_init(&adapter);
     line_len = 0;
     line_overflow = 0;
@@ -157,14 +175,21 @@ static void uart_put(const char *s, int n)
     }
 }
 
-/* Sleep until the UART has a byte or SysTick pends (at most 1 ms). */
+/* Sleep until the UART has a byte or SysTick pends (at most 1 ms; the lockstep clock: the UART
+ * only, and the sleep's ticks are not counted). */
 static void wait_event(void)
 {
     UART_INTCLEAR = UART_INT_RX;
     NVIC_ICPR0 = 1u << UART_IRQ_RX;
     SCB_ICSR = SCB_ICSR_PENDSTCLR;
     if ((UART_STATE & UART_STATE_RXFULL) == 0u) {
+        if (lockstep_clock) {
+            update_time(); /* the ticks up to the sleep count ... */
+        }
         __asm__ volatile("dsb\n\twfi" ::: "memory");
+        if (lockstep_clock) {
+            last_ticks = TIMER_VALUE; /* ... the sleep's do not (the host's time) */
+        }
     }
 }
 

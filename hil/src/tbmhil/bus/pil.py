@@ -13,8 +13,10 @@ goes to every other agent and to the harness, in the order it was read. It looks
 to :func:`tbmhil.bus.harness.run_bus`, which runs the usual lockstep loop on it against the plant: the
 frames are packed and checked by the C protocol as on vcan, no kernel CAN is involved.
 
-Each copy of the image gets its agent index (and the lockstep timeouts) written into the ELF
-(:func:`patch_elf`, the ``const volatile`` symbols of firmware/cross/main.c). Each agent reports the
+Each copy of the image gets its agent index, the lockstep timeouts and the lockstep clock (the image's
+clock counts its instructions, not its sleep: :data:`PIL_LOCKSTEP_CLOCK`) written into the ELF
+(:func:`image_values`, :func:`patch_elf`: the ``const volatile`` symbols of firmware/cross/main.c and
+firmware/port/mps2). Each agent reports the
 instructions of every sample's compute in STATUS page 5 (tbm_port_instructions, docs/hil.md); the
 summary gets them under ``pil``, with a cycle estimate from the CPI range of the target (:data:`TARGETS`).
 """
@@ -47,11 +49,21 @@ QEMU = "qemu-system-arm"
 #: Debian packages PIL needs (the Makefile's setup lists install them: tests/test_setup_lists.py).
 APT_PACKAGES = ("qemu-system-arm",)
 CONNECT_TIMEOUT_S = 20.0
-#: The agents' SYNC period in PIL, the protocol's largest (TBM_BUS_TIMEOUT_MAX_US): while a core sleeps in
-#: WFI QEMU's virtual clock follows the host's, and a loaded host (a CI runner, other jobs) can hold one
-#: sample of the relay up for seconds; in lockstep no timeout may fire. The measurement and step timeouts
-#: the node derives from it (tbm_bus.h: P/4 and P/(2 p_max M), e.g. 15 s and 5 s for p_max 3, M 2) then
-#: fit in it, as tbm_bus_init demands, unless --meas-timeout-ms / --step-timeout-ms set them.
+#: The images' lockstep clock (firmware/port/mps2, ``tbm_image_lockstep_clock``): an image's clock counts
+#: only the instructions it executes (1 ns each under -icount shift=0), not its sleep in WFI. While a core
+#: sleeps, QEMU's virtual clock follows the host's, and the sleep lasts as long as the other images, the
+#: relay and the harness take to deliver the next character: it grows with the images per host core (16
+#: QEMUs on 2 cores made the 625-ms step timeout of n = 32, M = 16 fire at sample 0) and with the host's
+#: load. In lockstep the harness paces the samples and a lost frame ends the run (BusError), so no node
+#: timeout may depend on that: with this clock a timeout measures the node's own work in a wait (taking in
+#: the frames over SLCAN), whatever the host's speed. tests/test_pil.py delays the relay beyond the
+#: timeouts to keep it so.
+PIL_LOCKSTEP_CLOCK = 1
+#: The agents' SYNC period in PIL, the protocol's largest (TBM_BUS_TIMEOUT_MAX_US), so that the timeouts the
+#: node derives from it (tbm_bus.h: P/4 and P/(2 p_max M): 15 s and 5 s for p_max 3, M 2; 625 ms for
+#: M 16), or those of --meas-timeout-ms / --step-timeout-ms, fit in it as tbm_bus_init demands. On the
+#: lockstep clock they bound the node's own instructions while it waits for the frames of one sample
+#: (625 ms: 625 M instructions), not time.
 PIL_SYNC_PERIOD_US = schema.BUS_TIMEOUT_MAX_US
 #: The harness's wait per sample in PIL (BusConfig.wait_s unless given).
 PIL_WAIT_S = 120.0
@@ -116,6 +128,14 @@ def _elf_symbols(data: bytes) -> tuple[dict[str, int], list[tuple[int, int, int,
             end = data.index(b"\0", stroff + st_name)
             syms[data[stroff + st_name:end].decode()] = st_value
     return syms, [(t, a, o, s) for t, a, o, s, _, _ in secs]
+
+
+def image_values(index: int, timeouts_us: tuple[int, int, int]) -> dict[str, int]:
+    """What the harness writes into agent ``index``'s (0-based) copy of the image: its index, the timeouts
+    (meas, step, SYNC period; us, 0: the node derives them) and the lockstep clock (PIL_LOCKSTEP_CLOCK)."""
+    return {"tbm_image_agent_index": index, "tbm_image_meas_timeout_us": timeouts_us[0],
+            "tbm_image_step_timeout_us": timeouts_us[1], "tbm_image_sync_period_us": timeouts_us[2],
+            "tbm_image_lockstep_clock": PIL_LOCKSTEP_CLOCK}
 
 
 def patch_elf(src: Path, dst: Path, values: dict[str, int]) -> None:
@@ -235,9 +255,7 @@ class QemuAgents:
         ports = []
         for a in range(self.M):
             elf = self.tmp / f"agent{a + 1}.elf"
-            patch_elf(self.image, elf, {"tbm_image_agent_index": a, "tbm_image_meas_timeout_us": self.timeouts_us[0],
-                                        "tbm_image_step_timeout_us": self.timeouts_us[1],
-                                        "tbm_image_sync_period_us": self.timeouts_us[2]})
+            patch_elf(self.image, elf, image_values(a, self.timeouts_us))
             port = _free_port()
             log = open(self.log_dir / f"qemu{a + 1}.log", "wb")   # noqa: SIM115 - closed with the process
             self.procs.append(subprocess.Popen(qemu_argv(self.target.board, elf, port), stdin=subprocess.DEVNULL,
@@ -395,6 +413,7 @@ def run_pil(cfg: SimConfig, bc: Any, target_name: str, image: str | None = None,
     tr.meta["pil"]["frames_relayed"] = relay.relayed
     tr.meta["pil"]["frames_not_relayed"] = relay.filtered
     tr.meta["pil"]["wall_time_s"] = time.time() - t0
+    tr.meta["pil"]["lockstep_clock"] = bool(PIL_LOCKSTEP_CLOCK)
     if machine_file:
         tr.meta["pil"]["machine"] = os.path.relpath(machine_file)
     return result
