@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from tbmhil.bus import pil
-from tbmhil.bus.harness import BusConfig
+from tbmhil.bus.harness import BusConfig, BusError
 from tbmhil.output.trace import summarize
 from tbmhil.simulation.loop import SimConfig, run_sim
 
@@ -139,14 +139,18 @@ TIMEOUT_MS = 100.0
 
 
 class _DelayedBus:
-    """One agent's channel whose every frame reaches the relay RELAY_DELAY_S late (a slow host)."""
+    """Agent 1's channel: the first frame of each of the relay's reads reaches the relay RELAY_DELAY_S late
+    (a slow or loaded host); only the first, so that frames sent meanwhile (heartbeats) cannot keep the
+    relay reading."""
 
     def __init__(self, bus: Any) -> None:
         self.bus = bus
+        self.armed = False
 
     def recv(self, timeout: float | None = None) -> Any:
         m = self.bus.recv(timeout=timeout)
-        if m is not None:
+        if m is not None and self.armed:
+            self.armed = False
             time.sleep(RELAY_DELAY_S)
         return m
 
@@ -160,28 +164,38 @@ class _DelayedRelay(pil.RelayBus):
     def __init__(self, buses: Any) -> None:
         super().__init__([_DelayedBus(buses[0]), *buses[1:]])
 
+    def _read(self, i: int) -> None:
+        if i == 0:
+            self.buses[0].armed = True
+        super()._read(i)
+
 
 @pytest.mark.pil
 @pytest.mark.parametrize("lockstep_clock", [1, 0])
 def test_pil_timeouts_follow_no_host_delay(m4f_image: Path, monkeypatch: pytest.MonkeyPatch,
-                                           lockstep_clock: int) -> None:
-    """The relay holds each of agent 1's frames 0.3 s, three times the agents' 100-ms timeouts; agent 2 sleeps
-    in WFI meanwhile, and QEMU's virtual clock follows the host's while a core sleeps. On the lockstep clock
-    (what run_pil gives the images) no timeout fires and the setpoints are sim's; on the board's clock
-    (tbm_image_lockstep_clock 0, the image as flashed) the same delay fires them: the host's speed would
-    decide, which is what made n = 32, M = 16 fail at sample 0 with 16 QEMUs on 2 cores."""
+                                           capfd: pytest.CaptureFixture[str], lockstep_clock: int) -> None:
+    """The relay holds agent 1's frames 0.3 s, three times the agents' 100-ms timeouts; agent 2 sleeps in WFI
+    meanwhile, and QEMU's virtual clock follows the host's while a core sleeps. On the lockstep clock (what
+    run_pil gives the images) no timeout fires and the setpoints are sim's; on the board's clock
+    (tbm_image_lockstep_clock 0, the image as flashed) the same delay fires them (the harness prints the
+    FAULT frames as they come; the run may then also miss a sample): the host's speed would decide, which is
+    what made n = 32, M = 16 fail at sample 0 with 16 QEMUs on 2 cores."""
     monkeypatch.setattr(pil, "PIL_LOCKSTEP_CLOCK", lockstep_clock)
     monkeypatch.setattr(pil, "RelayBus", _DelayedRelay)
-    kw: dict[str, Any] = dict(scenario="set2", duration_s=0.05, plant="nonlinear", motors=4, agents=2, iterations=3,
+    kw: dict[str, Any] = dict(scenario="set2", duration_s=0.03, plant="nonlinear", motors=4, agents=2, iterations=3,
                               progress=False)
-    bc = BusConfig(iface="pil", meas_timeout_ms=TIMEOUT_MS, step_timeout_ms=TIMEOUT_MS)
-    result = pil.run_pil(SimConfig(**kw), bc, "cortex-m4f", machine_file=str(MACHINE))
-    s = summarize(result.trace)
-    codes = {f["code"] for f in s["fault_list"]}
-    assert s["pil"]["lockstep_clock"] is bool(lockstep_clock)
+    bc = BusConfig(iface="pil", meas_timeout_ms=TIMEOUT_MS, step_timeout_ms=TIMEOUT_MS, wait_s=30.0)
     if lockstep_clock:
+        result = pil.run_pil(SimConfig(**kw), bc, "cortex-m4f", machine_file=str(MACHINE))
+        s = summarize(result.trace)
+        assert s["pil"]["lockstep_clock"] is True
         assert s["faults"] == 0, s["fault_list"]
+        assert "fault from" not in capfd.readouterr().err
         d = np.abs(result.trace.torque_set - run_sim(SimConfig(**kw)).torque_set)
         assert d.max() <= SETPOINT_STEP_NM + 1e-9, f"max |T_pil - T_sim| = {d.max():.4g} N m"
     else:
-        assert "upstream_timeout" in codes, s["fault_list"]
+        try:
+            pil.run_pil(SimConfig(**kw), bc, "cortex-m4f", machine_file=str(MACHINE))
+        except BusError:
+            pass
+        assert "upstream_timeout" in capfd.readouterr().err
