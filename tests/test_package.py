@@ -23,8 +23,8 @@ PACKAGE = SRC / "tbmhil"
 
 # The layers, lowest first (tbmhil/__init__.py's docstring): a module may import its own layer
 # and the ones before it. The root's private helpers (_version, _resources) are leaves below all.
-LAYERS = ("tbmhil._version", "tbmhil._schema", "tbmhil._resources", "tbmhil.params", "tbmhil.output", "tbmhil.control",
-          "tbmhil.simulation", "tbmhil.bus", "tbmhil.cli", "tbmhil")
+LAYERS = ("tbmhil._version", "tbmhil._schema", "tbmhil._resources", "tbmhil._signals", "tbmhil.params", "tbmhil.output",
+          "tbmhil.control", "tbmhil.simulation", "tbmhil.bus", "tbmhil.cli", "tbmhil")
 
 
 def _modules() -> dict[str, Path]:
