@@ -8,6 +8,7 @@ it, next to the harness's supervisor."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,22 +19,27 @@ from tbmhil.simulation.faults import parse_fault
 from tbmhil.simulation.loop import SimConfig
 
 
-def test_node_trips_its_overloaded_motor_on_the_loopback_bus() -> None:
-    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True, controller={"drives": 1},
-                    faults=[parse_fault("drive-overshoot:2:2.5@0.2")])
+def _peak_trip_of_motor_2(cfg: SimConfig) -> tuple[Any, int]:
+    """Runs cfg (drive 2 overshooting at 0.2 s) on the loopback bus and checks what every such run must
+    show: motor 2 (agent 1's) at 2.5 x ~1170 N m > T_N = 1875 N m trips PEAK, from the node that owns it,
+    once, and the machine's supervisor (the harness, tbm_superv on the plant's torque) trips it as well.
+    Returns the run and the sample of the node's trip."""
     r = run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime"))
     s = summarize(r.trace)
     node = [t for t in s["trips"] if t.get("source") is not None]
-    # motor 2 (agent 1's) at 2.5 x ~1170 N m > T_N = 1875 N m: PEAK, from the node that owns it, once
     assert node == [{"motor": 2, "cause": "peak", "at_s": node[0]["at_s"], "source": "agent 1"}]
     assert 0.2 < node[0]["at_s"] <= 0.25
-    # the machine's supervisor (the harness, tbm_superv on the plant's torque) trips it as well
     assert [t["motor"] for t in s["supervisor_trips"]] == [2]
-    e = s["fault_injection"][0]
-    assert e["detected_by_nodes"]["by"] == f"agent 1: TRIP drive_torque (detail {1 << 8 | 2})"
+    assert s["fault_injection"][0]["detected_by_nodes"]["by"] == f"agent 1: TRIP drive_torque (detail {1 << 8 | 2})"
     assert s["violations"] == 0
+    return r, int(round(node[0]["at_s"] / cfg.Ts_s))
+
+
+def test_node_trips_its_overloaded_motor_on_the_loopback_bus() -> None:
+    cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True, controller={"drives": 1},
+                    faults=[parse_fault("drive-overshoot:2:2.5@0.2")])
+    r, k = _peak_trip_of_motor_2(cfg)
     # latched: every setpoint ramps down from the trip on (1 s ramp; the run ends within it)
-    k = int(round(node[0]["at_s"] / cfg.Ts_s))
     T = r.trace.torque_set
     assert np.all(np.diff(T[k + 1:], axis=0) <= 1e-9) and np.all(T[-1] < T[k])
 
@@ -64,15 +70,7 @@ def test_native_node_trips_on_the_measured_drive_torque(monkeypatch: pytest.Monk
     the node falls back to its own setpoints, which never exceed T_N: only the harness trips."""
     cfg = SimConfig(scenario="step", plant="linear", duration_s=0.5, fd=True,
                     faults=[parse_fault("drive-overshoot:2:2.5@0.2")])
-    r = run_bus(cfg, BusConfig(fd=True, loopback=True, timing="realtime"))
-    s = summarize(r.trace)
-    node = [t for t in s["trips"] if t.get("source") is not None]
-    assert node == [{"motor": 2, "cause": "peak", "at_s": node[0]["at_s"], "source": "agent 1"}]
-    assert 0.2 < node[0]["at_s"] <= 0.25
-    assert [t["motor"] for t in s["supervisor_trips"]] == [2]
-    assert s["fault_injection"][0]["detected_by_nodes"]["by"] == f"agent 1: TRIP drive_torque (detail {1 << 8 | 2})"
-    assert s["violations"] == 0
-    k = int(round(node[0]["at_s"] / cfg.Ts_s))
+    r, k = _peak_trip_of_motor_2(cfg)
     T = r.trace.torque_set
     assert np.all(T[:k + 1] <= np.asarray(r.trace.torque_max_Nm) + 1e-9)   # the setpoints stayed within T_max
     assert np.max(r.trace.torque_drive[:k + 1, 1]) > 1875.0                # the drive's torque did not
