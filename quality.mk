@@ -16,7 +16,7 @@ SAN_ENV   = ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1:
             UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 
 clang-deps:
-	@tools/ensure_apt.sh clang libclang-rt-14-dev
+	@tools/ensure_apt.sh clang clang-14 libclang-rt-14-dev
 
 # The plain unit rules, built into another BUILD directory with the sanitizers in CFLAGS/LDFLAGS:
 # every test and the library under test are instrumented (Unity itself is not: not our code).
